@@ -1,0 +1,21 @@
+"""ROS-free planning core: numpy and scipy only; never imports rclpy.
+
+>>> from mpa_planner.core import plan, scenes
+>>> res = plan(scenes.get("1a"), seed=0)
+>>> res.feasible
+True
+"""
+from . import scenes
+from .geometry import Clearance, polyline_clearance, spline_clearance
+from .objective import PathCost
+from .optimizers import minimize_mpa, minimize_pso
+from .planner import ALGORITHMS, PRESETS, PlanResult, evaluate, plan
+from .scene import (CircleObstacle, InvalidValueError, OccupiedError, OutsideBoundsError, Scene,
+                    SceneError, minimum_enclosing_circle)
+
+__all__ = [
+    "Scene", "CircleObstacle", "SceneError", "InvalidValueError", "OutsideBoundsError",
+    "OccupiedError", "minimum_enclosing_circle", "plan", "evaluate", "PlanResult", "PRESETS",
+    "ALGORITHMS", "PathCost", "minimize_mpa", "minimize_pso", "scenes", "spline_clearance",
+    "polyline_clearance", "Clearance",
+]

@@ -1,0 +1,306 @@
+"""The path cost of the paper (Eqs 7-13) and its certified variant, vectorised.
+
+A population ``X`` has shape ``(n, 2N)``: row ``i`` holds the middle points
+of agent ``i`` as ``[x1, y1, ..., xN, yN]``. Both objectives share the
+paper's form ``cost = L (1 + rho V)``, ``L`` the length of the ``M``-point
+polyline and ``cost = inf`` when a middle point lies inside an (inflated)
+obstacle; they differ in the violation ``V = sum_ij max(1 - d_ij / r_j, 0)``:
+
+- ``"paper"``: ``d_ij`` is the distance from interpolation point ``i`` to
+  centre ``j`` (Eqs 9-11). Only the samples are checked.
+- ``"certified"``: ``d_ij`` is a lower bound of the distance from the
+  *continuous* spline piece between samples ``i`` and ``i + 1`` to centre ``j``:
+  the exact distance to the chord minus the chord's proven deviation bound
+  ``h^2 / 8 * max|c''|``. So ``V == 0`` proves that the whole curve, and the
+  ``M``-point polyline as well, keeps the margin from every obstacle.
+
+Radii are inflated by ``margin`` in both. Cost is evaluated for the whole
+population with a few array operations: obstacles near each sample are
+found with a dense filter (a matrix product) or, above ``grid_threshold``
+obstacles, with an :class:`~mpa_planner.core.spatial.ObstacleGrid`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .scene import InvalidValueError, Scene
+from .spatial import ObstacleGrid
+from .spline import spline_basis
+
+__all__ = ["PathCost", "CostTerms", "OBJECTIVES"]
+
+OBJECTIVES = ("certified", "paper")
+_SLACK = 1e-6   # m; the distance filters keep this much extra, so rounding never drops a pair
+
+
+@dataclass
+class CostTerms:
+    """Per-agent terms, each ``(n,)``: length L, violation V, middle point inside, cost."""
+
+    length: np.ndarray
+    violation: np.ndarray
+    inside: np.ndarray
+    cost: np.ndarray
+
+
+class PathCost:
+    """Callable cost ``X (n, 2N) -> (n,)`` of a scene; see the module docstring.
+
+    Attributes: ``lower``, ``upper`` ``(2N,)`` bounds of the decision vector,
+    ``basis`` (:class:`~mpa_planner.core.spline.SplineBasis`), ``evaluations``
+    (agents evaluated so far).
+    """
+
+    def __init__(self, scene: Scene, num_middle_points: int = 4, num_interpolation_points: int = 100,
+                 penalty: float = 100.0, margin: float = 0.0, objective: str = "certified",
+                 grid_threshold: int = 64):
+        if objective not in OBJECTIVES:
+            raise InvalidValueError("objective", objective, f"must be one of {OBJECTIVES}")
+        penalty = float(penalty)
+        if not np.isfinite(penalty) or penalty < 0:
+            raise InvalidValueError("penalty", penalty, "must be finite and >= 0")
+        margin = float(margin)
+        if not np.isfinite(margin) or margin < 0:
+            raise InvalidValueError("margin", margin, "must be finite and >= 0")
+        self.scene = scene
+        self.objective = objective
+        self.penalty = penalty
+        self.margin = margin
+        try:
+            b = spline_basis(int(num_middle_points), int(num_interpolation_points))
+        except ValueError as e:
+            field = "num_middle_points" if "middle" in str(e) else "num_interpolation_points"
+            value = num_middle_points if field == "num_middle_points" else num_interpolation_points
+            raise InvalidValueError(field, value, str(e).split(": ", 1)[-1]) from None
+        self.basis = b
+        n, m = b.num_middle_points, b.num_samples
+        self.num_middle_points, self.num_samples = n, m
+        self.dim = 2 * n
+        self.lower = np.tile(scene.lower, n)
+        self.upper = np.tile(scene.upper, n)
+        self._build_maps(scene, b)
+        obs = scene.obstacle_array
+        self.num_obstacles = len(obs)
+        self._ox, self._oy = obs[:, 0].copy(), obs[:, 1].copy()
+        self._rm = obs[:, 2] + margin
+        self._inv_rm = 1.0 / self._rm if len(obs) else np.zeros(0)
+        # [-2ox, -2oy, |o|^2 - r^2, 1, -2r] @ [qx; qy; 1; |q|^2 - reach^2; reach]
+        #   = |q - o|^2 - (r + reach)^2, negative where the pair may violate
+        rs = self._rm + _SLACK
+        self._rs2 = rs ** 2
+        self._O_aug = np.column_stack([-2.0 * obs[:, 0], -2.0 * obs[:, 1],
+                                       obs[:, 0] ** 2 + obs[:, 1] ** 2 - rs ** 2,
+                                       np.ones(len(obs)), -2.0 * rs])
+        self.grids: list[ObstacleGrid] = []
+        if len(obs) > grid_threshold:
+            span = abs(complex(*scene.goal) - complex(*scene.start))
+            diag = float(np.hypot(*(scene.upper - scene.lower)))
+            pad = max(3.0 * span / (m - 1), 0.005 * diag, 1e-6)
+            # A hierarchy of grids, pads growing x4: every agent is looked up in the
+            # finest grid whose pad covers its reach; the last covers the workspace.
+            centres = obs[:, 0] + 1j * obs[:, 1]
+            while True:
+                self.grids.append(ObstacleGrid(centres, self._rm, pad=pad))
+                if pad >= 2.0 * diag or len(self.grids) >= 6:
+                    break
+                pad *= 4.0
+            self._pads = np.array([gr.pad for gr in self.grids])
+            # a dummy obstacle (index K) far away with zero radius, for padded gathers
+            self._ox_ext = np.append(self._ox, 1e150)
+            self._oy_ext = np.append(self._oy, 1e150)
+            self._rm_ext = np.append(self._rm, 0.0)
+        self.evaluations = 0
+
+    def _build_maps(self, scene: Scene, b) -> None:
+        """Column blocks of the linear map ``A = [X, 1] @ W`` (rows: agents, columns: quantities).
+
+        Blocks: chords dx, dy ``(M-1)`` each; (certified) c'' at the knots
+        ``(N+2)`` each; then the query block of ``Q = q + N`` columns each: x, y,
+        1, ``|.|^2 - reach^2`` and ``reach`` of the query points (chord midpoints,
+        or samples for the paper objective) followed by the N middle points
+        (reach 0). The last two are filled after the product. The last row of
+        ``W`` holds the start and goal terms.
+        """
+        n, m = b.num_middle_points, b.num_samples
+        s, g = np.array(scene.start), np.array(scene.goal)
+        vals = b.values                                                   # (M, N+2)
+        chords = np.diff(vals, axis=0)                                    # (M-1, N+2)
+        query = 0.5 * (vals[:-1] + vals[1:]) if self.objective == "certified" else vals
+        qmap = np.vstack([query, np.eye(n + 2)[1:-1]])                    # (Q, N+2)
+        nq = qmap.shape[0]
+        blocks = [("dx", chords, 0), ("dy", chords, 1)]
+        if self.objective == "certified":
+            blocks += [("c2x", b.second_at_knots, 0), ("c2y", b.second_at_knots, 1)]
+        blocks += [("qx", qmap, 0), ("qy", qmap, 1)]
+        cols, self._cols, pos = [], {}, 0
+        for name, blk, comp in blocks:
+            w = np.zeros((2 * n + 1, blk.shape[0]))
+            w[comp:2 * n:2, :] = blk[:, 1:-1].T
+            w[-1, :] = blk[:, 0] * s[comp] + blk[:, -1] * g[comp]
+            cols.append(w)
+            self._cols[name] = pos
+            pos += blk.shape[0]
+        for name, value in (("ones", 1.0), ("qq", 0.0), ("reach", 0.0)):
+            w = np.zeros((2 * n + 1, nq))
+            w[-1, :] = value
+            cols.append(w)
+            self._cols[name] = pos
+            pos += nq
+        self._W = np.ascontiguousarray(np.hstack(cols))                   # (2N+1, R)
+        self._width = pos
+        self._nq_points = query.shape[0]
+        self._nq = nq
+        c = self._cols
+        self._gather_cols = np.array([c["qx"], c["qy"], c["dx"], c["dy"]], dtype=np.intp)
+        self._hh = (1.0 / (m - 1)) ** 2 / 8.0 * (1.0 + 1e-9)
+
+    # ------------------------------------------------------------------ public
+    def __call__(self, X: np.ndarray) -> np.ndarray:
+        return self.terms(X).cost
+
+    def samples(self, X: np.ndarray) -> np.ndarray:
+        """Interpolation points ``(n, M)`` complex of a population ``(n, 2N)``."""
+        X = np.atleast_2d(np.asarray(X, dtype=np.float64))
+        vals = self.basis.values
+        s, g = complex(*self.scene.start), complex(*self.scene.goal)
+        z = X[:, 0::2] + 1j * X[:, 1::2]
+        return z @ vals[:, 1:-1].T + vals[:, 0] * s + vals[:, -1] * g
+
+    def terms(self, X: np.ndarray) -> CostTerms:
+        """Length, violation, middle-point-inside flag and cost of each agent of ``X`` ``(n, 2N)``."""
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim == 1:
+            X = X[None, :]
+        n = X.shape[0]
+        self.evaluations += n
+        c = self._cols
+        m1 = self.num_samples - 1
+        Xa = np.empty((n, self.dim + 1))
+        Xa[:, :-1] = X
+        Xa[:, -1] = 1.0
+        A = Xa @ self._W                                                  # (n, R)
+        dx, dy = A[:, c["dx"]:c["dx"] + m1], A[:, c["dy"]:c["dy"] + m1]  # (n, M-1)
+        sq = dx * dx
+        sq += dy * dy
+        seglen = np.sqrt(sq)
+        length = seglen.sum(axis=1)
+        if self.num_obstacles == 0:
+            zero = np.zeros(n)
+            return CostTerms(length, zero, zero.astype(bool), length.copy())
+        nq, q = self._nq, self._nq_points
+        qx, qy = A[:, c["qx"]:c["qx"] + nq], A[:, c["qy"]:c["qy"] + nq]  # (n, Q)
+        qq = A[:, c["qq"]:c["qq"] + nq]
+        np.multiply(qx, qx, out=qq)
+        qq += qy * qy
+        if self.objective == "certified":
+            # Proven chord deviation bound per agent: h^2/8 * max_t |c''(t)|; c'' is
+            # piecewise linear in t, so its norm peaks at a knot.
+            npk = self.num_middle_points + 2
+            c2x, c2y = A[:, c["c2x"]:c["c2x"] + npk], A[:, c["c2y"]:c["c2y"] + npk]
+            c2 = c2x * c2x
+            c2 += c2y * c2y
+            dev = np.sqrt(c2.max(axis=1))
+            dev *= self._hh
+            dev += 1e-12                                                  # (n,)
+            reach = 0.5 * np.sqrt(sq.max(axis=1)) + dev                  # curve within reach of a midpoint
+        else:
+            dev = reach = None
+        if self.grids:
+            ii, ss, kk, inside = self._grid_candidates(qx, qy, reach)
+        else:
+            if reach is not None:
+                A[:, c["reach"]:c["reach"] + q] = reach[:, None]
+                qq[:, :q] -= (reach * reach)[:, None]
+            qaug = A[:, c["qx"]:c["reach"] + nq].reshape(n, 5, nq)
+            prod = np.matmul(self._O_aug, qaug)                           # (n, K, Q)
+            flat = np.flatnonzero(prod < 0.0)
+            ik, ss = np.divmod(flat, nq)
+            ii, kk = np.divmod(ik, self.num_obstacles)
+            knot = ss >= q
+            inside = np.zeros(n, dtype=bool)
+            if knot.any():
+                # exact: a middle point inside an inflated obstacle
+                ki, kk_, ks = ii[knot], kk[knot], ss[knot]
+                px = A[ki, c["qx"] + ks] - self._ox[kk_]
+                py = A[ki, c["qy"] + ks] - self._oy[kk_]
+                inside[ki[px * px + py * py < self._rm[kk_] ** 2]] = True
+                keep = ~knot
+                ii, ss, kk, flat = ii[keep], ss[keep], kk[keep], flat[keep]
+            if dev is None and len(ii):
+                # paper objective: the product already holds d^2 - (r + slack)^2
+                d = np.sqrt(np.maximum(prod.ravel().take(flat) + self._rs2[kk], 0.0))
+                v = 1.0 - d * self._inv_rm[kk]
+                np.maximum(v, 0.0, out=v)
+                violation = np.bincount(ii, weights=v, minlength=n)
+                cost = length * (1.0 + self.penalty * violation)
+                if inside.any():
+                    cost[inside] = np.inf
+                return CostTerms(length, violation, inside, cost)
+        if len(ii):
+            g = A.ravel().take((ii * self._width + ss)[:, None] + self._gather_cols)
+            wx = self._ox[kk] - g[:, 0]                                   # centre - query point
+            wy = self._oy[kk] - g[:, 1]
+            if dev is not None:
+                # closest point of the chord  mid + u e,  |u| <= 1/2
+                ex, ey = g[:, 2], g[:, 3]
+                ee = ex * ex + ey * ey
+                ee[ee == 0] = 1.0
+                u = (wx * ex + wy * ey) / ee
+                u = np.minimum(np.maximum(u, -0.5), 0.5)
+                wx -= u * ex
+                wy -= u * ey
+                d = np.sqrt(wx * wx + wy * wy) - dev[ii]
+            else:
+                d = np.sqrt(wx * wx + wy * wy)
+            v = 1.0 - d * self._inv_rm[kk]
+            np.maximum(v, 0.0, out=v)
+            violation = np.bincount(ii, weights=v, minlength=n)
+        else:
+            violation = np.zeros(n)
+        cost = length * (1.0 + self.penalty * violation)
+        if inside.any():
+            cost[inside] = np.inf
+        return CostTerms(length, violation, inside, cost)
+
+    # ----------------------------------------------------------------- private
+    def _grid_candidates(self, qx, qy, reach):
+        """Candidates from the grid index; ``qx``, ``qy`` ``(n, Q)`` (query points, then middle points)."""
+        q = self._nq_points
+        px, py = qx[:, q:], qy[:, q:]                                    # middle points (n, N)
+        cand = self.grids[0].candidates(px + 1j * py)                     # (n, N, cap)
+        ddx = px[:, :, None] - self._ox_ext[cand]
+        ddy = py[:, :, None] - self._oy_ext[cand]
+        rr = self._rm_ext[cand]
+        inside = np.any(ddx * ddx + ddy * ddy < rr * rr, axis=(1, 2))
+        qx, qy = qx[:, :q], qy[:, :q]
+        if reach is None:
+            ii, ss, kk = self._grid_lookup(0, qx, qy, None)
+        else:
+            level = np.searchsorted(self._pads, reach)                   # per agent
+            parts = []
+            for lv in np.unique(level):
+                rows = np.nonzero(level == lv)[0]
+                i, s_, k = self._grid_lookup(min(int(lv), len(self.grids) - 1),
+                                             qx[rows], qy[rows], reach[rows])
+                parts.append((rows[i], s_, k))
+            if len(parts) == 1:
+                ii, ss, kk = parts[0]
+            else:
+                ii, ss, kk = (np.concatenate(p) for p in zip(*parts))
+        return ii, ss, kk, inside
+
+    def _grid_lookup(self, level, qx, qy, reach):
+        """Candidates of query points ``(n, q)`` from grid ``level``."""
+        cand = self.grids[level].candidates(qx + 1j * qy)                # (n, q, cap)
+        ddx = qx[:, :, None] - self._ox_ext[cand]
+        ddy = qy[:, :, None] - self._oy_ext[cand]
+        lim = self._rm_ext[cand] + _SLACK
+        if reach is not None:
+            lim += reach[:, None, None]
+        flat = np.flatnonzero(ddx * ddx + ddy * ddy < lim * lim)
+        cap, q = cand.shape[2], qx.shape[1]
+        rest, _ = np.divmod(flat, cap)
+        ii, ss = np.divmod(rest, q)
+        return ii, ss, cand.ravel()[flat]

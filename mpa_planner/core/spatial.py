@@ -1,0 +1,79 @@
+"""Uniform-grid spatial index of circles, for scenes with many obstacles.
+
+Each obstacle is registered in every cell that its disc, grown by ``pad``,
+overlaps. A query point then only needs the obstacles listed in its own
+cell: any circle within ``pad`` of the point's disc test is listed there.
+Points outside the grid's extent (which covers every grown disc) have no
+candidates at all.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["ObstacleGrid"]
+
+
+class ObstacleGrid:
+    """Grid over circles ``centres`` ``(K,)`` complex with radii ``(K,)``.
+
+    ``pad``: how far (beyond a radius) a query point may be and still need
+    the obstacle. ``cell``: cell edge length (default ``pad``).
+    Attributes: ``table`` ``(n_cells + 1, cap)`` obstacle indices, padded with
+    ``K`` (a dummy index); the last row is the empty cell for outside points.
+    """
+
+    def __init__(self, centres: np.ndarray, radii: np.ndarray, pad: float, cell: float | None = None,
+                 max_cells: int = 1 << 20):
+        centres = np.asarray(centres, dtype=complex)
+        radii = np.asarray(radii, dtype=float)
+        self.pad = float(pad)
+        grow = radii + self.pad
+        x0 = float(np.min(centres.real - grow))
+        x1 = float(np.max(centres.real + grow))
+        y0 = float(np.min(centres.imag - grow))
+        y1 = float(np.max(centres.imag + grow))
+        cell = float(cell if cell is not None else self.pad)
+        while ((x1 - x0) / cell + 1) * ((y1 - y0) / cell + 1) > max_cells:
+            cell *= 2.0
+        self.cell = cell
+        self.origin = complex(x0, y0)
+        self.nx = int(np.floor((x1 - x0) / cell)) + 1
+        self.ny = int(np.floor((y1 - y0) / cell)) + 1
+        n_cells = self.nx * self.ny
+        # Cell ranges of each grown disc's bounding square.
+        ix0 = np.clip(np.floor((centres.real - grow - x0) / cell).astype(int), 0, self.nx - 1)
+        ix1 = np.clip(np.floor((centres.real + grow - x0) / cell).astype(int), 0, self.nx - 1)
+        iy0 = np.clip(np.floor((centres.imag - grow - y0) / cell).astype(int), 0, self.ny - 1)
+        iy1 = np.clip(np.floor((centres.imag + grow - y0) / cell).astype(int), 0, self.ny - 1)
+        cnt_x, cnt_y = ix1 - ix0 + 1, iy1 - iy0 + 1
+        per = cnt_x * cnt_y
+        owner = np.repeat(np.arange(len(radii)), per)
+        local = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
+        cx = ix0[owner] + local % cnt_x[owner]
+        cy = iy0[owner] + local // cnt_x[owner]
+        cells = cy * self.nx + cx
+        order = np.argsort(cells, kind="stable")
+        cells, owner = cells[order], owner[order]
+        counts = np.bincount(cells, minlength=n_cells)
+        cap = max(1, int(counts.max()) if len(counts) else 1)
+        starts = np.cumsum(counts) - counts
+        slot = np.arange(len(cells)) - starts[cells]
+        table = np.full((n_cells + 1, cap), len(radii), dtype=np.intp)
+        table[cells, slot] = owner
+        self.table = table
+        self.capacity = cap
+        self.num_obstacles = len(radii)
+
+    def cells_of(self, points: np.ndarray) -> np.ndarray:
+        """Cell index of each complex point (``n_cells`` for points outside the grid)."""
+        rel = (points - self.origin) / self.cell
+        ix = np.floor(rel.real)
+        iy = np.floor(rel.imag)
+        outside = (ix < 0) | (ix >= self.nx) | (iy < 0) | (iy >= self.ny) | ~np.isfinite(rel)
+        idx = np.where(outside, self.nx * self.ny,
+                       np.nan_to_num(iy) * self.nx + np.nan_to_num(ix)).astype(np.intp)
+        return idx
+
+    def candidates(self, points: np.ndarray) -> np.ndarray:
+        """Obstacle indices ``(..., cap)`` near each point (padding value ``K``)."""
+        return self.table[self.cells_of(points)]
