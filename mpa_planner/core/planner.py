@@ -14,8 +14,9 @@ import numpy as np
 from .geometry import piece_coefficients, polyline_clearance, spline_clearance
 from .objective import OBJECTIVES, PathCost
 from .optimizers import minimize_mpa, minimize_pso
-from .optimizers.common import make_rng
+from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
+from .seeding import route_guess
 from .scene import InvalidValueError, Scene
 
 __all__ = ["plan", "evaluate", "PlanResult", "PRESETS", "ALGORITHMS"]
@@ -29,11 +30,11 @@ PRESETS: dict[str, dict] = {
     "paper": dict(algorithm="mpa", num_agents=25, max_iterations=500, num_middle_points=4,
                   num_interpolation_points=100, penalty=100.0,
                   options=dict(variant="original", num_populations=1, init="uniform"),
-                  refine=0),
-    "default": dict(algorithm="mpa", num_agents=16, max_iterations=150, num_middle_points=4,
+                  refine=0, route_seed=False),
+    "default": dict(algorithm="mpa", num_agents=20, max_iterations=150, num_middle_points=4,
                     num_interpolation_points=100, penalty=100.0,
-                    options=dict(variant="original", num_populations=6, init="lhs"),
-                    refine=60),
+                    options=dict(variant="original", num_populations=2, init="lhs"),
+                    refine=100, route_seed=True),
 }
 
 _MPA_OPTIONS = {"fads", "p", "levy_beta", "levy_scale", "variant", "num_populations", "init"}
@@ -128,13 +129,16 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
          num_agents: int | None = None, max_iterations: int | None = None,
          num_middle_points: int | None = None, num_interpolation_points: int | None = None,
          penalty: float | None = None, margin: float = 0.0, objective: str = "certified",
-         refine: int | None = None, callback=None, **options) -> PlanResult:
+         refine: int | None = None, route_seed: bool | None = None, callback=None,
+         **options) -> PlanResult:
     """Plan a path through ``scene``; explicit arguments override the ``preset``.
 
     ``algorithm``: ``"mpa"`` or ``"pso"``. ``objective``: ``"certified"`` (default:
     plans against the obstacles inflated by ``margin`` with a proof that the whole
     curve clears them) or ``"paper"`` (Eqs 7-13 as they are, samples only).
     ``refine``: iterations of the final vectorised local search (0: none).
+    ``route_seed``: seed the first population around the exact shortest route
+    (:mod:`~mpa_planner.core.seeding`); the other populations start spread out.
     ``callback(iteration, best_cost, best_x)`` after every iteration; returning
     true stops the run (the result then has ``status == "stopped"``).
     Extra keyword ``options`` go to the optimiser (MPA: ``fads``, ``p``,
@@ -172,6 +176,17 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     scene.check_clear(margin)
     cost = PathCost(scene, n_mid, n_int, penalty=penalty, margin=margin, objective=objective)
     rng, seed_used = make_rng(seed)
+    route_seed = bool(p["route_seed"] if route_seed is None else route_seed)
+    if route_seed:
+        guess = route_guess(cost, rng)
+        if guess is not None:
+            pops = opts.get("num_populations", 1) if algorithm == "mpa" else 1
+            init = initial_population(opts.get("init", "uniform"), pops * num_agents, cost.lower,
+                                      cost.upper, rng)
+            noise = rng.normal(0.0, 0.01, (num_agents - 1, cost.dim)) * (cost.upper - cost.lower)
+            init[0] = guess
+            init[1:num_agents] = np.clip(guess + noise, cost.lower, cost.upper)
+            opts["init"] = init
     minimize = minimize_mpa if algorithm == "mpa" else minimize_pso
     res = minimize(cost, cost.lower, cost.upper, num_agents=num_agents, max_iterations=max_iterations,
                    seed=rng, callback=callback, **opts)
@@ -180,7 +195,7 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     if refine and status == "ok":
         starts = res.get("population_best", res.x[None, :])
         ref = refine_population(cost, starts, rng, iterations=refine, callback=callback,
-                                iteration_offset=res.nit)
+                                iteration_offset=res.nit, sigma0=0.002)
         if ref.fun < res.fun:
             x = ref.x
         history = np.concatenate([history, np.minimum(ref.history, res.fun)])
@@ -189,7 +204,8 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
             status = "stopped"
     settings = dict(preset=preset, num_agents=num_agents, max_iterations=max_iterations,
                     num_middle_points=n_mid, num_interpolation_points=n_int, penalty=float(penalty),
-                    refine=refine, **opts)
+                    refine=refine, route_seed=route_seed,
+                    **{k: (v if isinstance(v, (str, int, float)) else "array") for k, v in opts.items()})
     return _build_result(scene, cost, x, history=history, evaluations=nfev, iterations=len(history),
                          wall_time=time.perf_counter() - t0, seed=seed_used, algorithm=algorithm,
                          status=status, message=res.message if status == "ok" else "stopped by callback",
