@@ -237,7 +237,7 @@ class Scene:
             j = int(np.argmin(d))
             if d[j] < margin:
                 raise OccupiedError(
-                    name, tuple(p),
+                    name, getattr(self, name),
                     f"inside obstacle {j} {self.obstacles[j].as_tuple()} inflated by margin {margin}")
 
     def with_obstacles(self, obstacles: Iterable) -> "Scene":

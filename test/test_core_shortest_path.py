@@ -1,0 +1,131 @@
+"""Exact tangent-graph shortest path against closed forms and polygon bounds."""
+import itertools
+
+import numpy as np
+import pytest
+from scipy.sparse.csgraph import dijkstra
+
+from mpa_planner.core import Scene
+from mpa_planner.core.geometry import polyline_clearance, segment_distances
+from mpa_planner.core.shortest_path import shortest_path
+
+
+def test_no_obstacles_straight_line():
+    sp = shortest_path(Scene((1, 2), (-3, 5), []))
+    assert sp.reachable and sp.length == pytest.approx(5.0)
+
+
+def test_single_circle_between_start_and_goal_closed_form():
+    # start (-d, 0), goal (d, 0), circle r at the origin: 2 sqrt(d^2 - r^2) + r (pi - 2 acos(r/d))
+    for d, r in [(2.0, 1.0), (5.0, 0.5), (1.5, 1.4)]:
+        sp = shortest_path(Scene((-d, 0), (d, 0), [(0, 0, r)]))
+        exact = 2 * np.sqrt(d * d - r * r) + r * (np.pi - 2 * np.arccos(r / d))
+        assert sp.length == pytest.approx(exact, rel=1e-12)
+        clr, _ = polyline_clearance(sp.path[:, 0] + 1j * sp.path[:, 1], np.array([[0, 0, r]]))
+        assert clr >= -1e-12
+
+
+def test_margin_inflates():
+    a = shortest_path(Scene((-2, 0), (2, 0), [(0, 0, 0.5)]), margin=0.5)
+    b = shortest_path(Scene((-2, 0), (2, 0), [(0, 0, 1.0)]))
+    assert a.length == pytest.approx(b.length, rel=1e-12)
+
+
+def test_overlapping_circles_wall():
+    # two overlapping circles forming a wall across y = 0; the path must go round both
+    obs = [(0, 0.6, 0.8), (0, -0.6, 0.8)]
+    sp = shortest_path(Scene((-3, 0), (3, 0), obs))
+    assert sp.reachable and sp.length > 6.0
+    clr, _ = polyline_clearance(sp.path[:, 0] + 1j * sp.path[:, 1], np.array(obs))
+    assert clr >= -1e-9
+    # symmetric scene: going over or under is the same length; compare against the polygon bounds
+    lo, hi = _polygon_bounds(Scene((-3, 0), (3, 0), obs), sides=32)
+    assert lo - 1e-9 <= sp.length <= hi + 1e-9
+
+
+def test_start_enclosed_is_unreachable():
+    ring = [(2 * np.cos(a), 2 * np.sin(a), 0.7) for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)]
+    sp = shortest_path(Scene((0, 0), (6, 0), ring))
+    assert not sp.reachable and sp.length == np.inf
+    assert not shortest_path(Scene((0, 0), (6, 0), [(0, 0, 1)])).reachable
+
+
+def test_bounds_respected():
+    # a wide circle that leaves only the route through y < 0, since y > 0 is cut by the bounds
+    sc = Scene((-3, 0), (3, 0), [(0, 0.5, 1.5)], bounds=((-4, 4), (-4, 1.9)))
+    sp = shortest_path(sc)
+    assert np.all(sp.path[:, 1] <= 1.9 + 1e-9)
+    assert np.min(sp.path[:, 1]) < -0.9
+
+
+def _enters_convex(a, b, poly, eps=1e-9):
+    """Cyrus-Beck: does segment a-b pass through the interior of the CCW convex polygon?"""
+    t0, t1 = 0.0, 1.0
+    d = b - a
+    for k in range(len(poly)):
+        e = poly[(k + 1) % len(poly)] - poly[k]
+        # inside: cross(e, z - p_k) > 0
+        num = e.real * (a - poly[k]).imag - e.imag * (a - poly[k]).real
+        den = e.real * d.imag - e.imag * d.real
+        if abs(den) < 1e-15:
+            if num <= eps:
+                return False
+            continue
+        t = -num / den
+        if den > 0:
+            t0 = max(t0, t)
+        else:
+            t1 = min(t1, t)
+        if t1 - t0 <= eps:
+            return False
+    # the clipped piece must be strictly inside (not just along an edge)
+    mid = a + 0.5 * (t0 + t1) * d
+    return all((poly[(k + 1) % len(poly)] - poly[k]).real * (mid - poly[k]).imag
+               - (poly[(k + 1) % len(poly)] - poly[k]).imag * (mid - poly[k]).real > eps
+               for k in range(len(poly)))
+
+
+def _polygon_graph_length(start, goal, polys):
+    """Visibility graph over convex polygons (independent implementation): exact shortest path among them."""
+    nodes = [complex(*start), complex(*goal)] + [v for p in polys for v in p]
+    nodes = np.array(nodes)
+    n = len(nodes)
+    W = np.full((n, n), np.inf)
+    edges = [(p[i], p[(i + 1) % len(p)]) for p in polys for i in range(len(p))]
+    for i, j in itertools.combinations(range(n), 2):
+        a, b = nodes[i], nodes[j]
+        ok = True
+        for p in polys:
+            if _enters_convex(a, b, p):
+                ok = False
+                break
+        if ok:
+            W[i, j] = W[j, i] = abs(b - a)
+    W[np.isinf(W)] = 0
+    dist = dijkstra(W, directed=False, indices=0)
+    return dist[1]
+
+
+def _polygon_bounds(scene, sides=96):
+    """Inscribed polygons (smaller obstacles) bound the optimum from below, circumscribed from above."""
+    ang = np.linspace(0, 2 * np.pi, sides, endpoint=False)
+    obs = scene.obstacle_array
+    inner = [[complex(x, y) + r * np.exp(1j * a) for a in ang] for x, y, r in obs]
+    outer = [[complex(x, y) + r / np.cos(np.pi / sides) * np.exp(1j * a) for a in ang] for x, y, r in obs]
+    return (_polygon_graph_length(scene.start, scene.goal, inner),
+            _polygon_graph_length(scene.start, scene.goal, outer))
+
+
+@pytest.mark.parametrize("case", range(4))
+def test_random_scenes_between_polygon_bounds(case):
+    rng = np.random.default_rng(100 + case)
+    obs = []
+    while len(obs) < 4:
+        x, y, r = rng.uniform(1, 7), rng.uniform(1, 7), rng.uniform(0.4, 1.2)
+        if np.hypot(x, y) > r + 0.2 and np.hypot(x - 8, y - 8) > r + 0.2:
+            obs.append((x, y, r))
+    sc = Scene((0, 0), (8, 8), obs)
+    sp = shortest_path(sc)
+    lo, hi = _polygon_bounds(sc, sides=24)
+    assert lo - 1e-9 <= sp.length <= hi + 1e-9
+    assert hi - lo < 0.03 * sp.length
