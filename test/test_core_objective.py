@@ -94,7 +94,7 @@ def test_grid_index_gives_same_costs_as_dense(objective):
     sc = Scene((0, 0), (7, 7), [tuple(o) for o in obs[keep]])
     dense = PathCost(sc, 4, 100, objective=objective, grid_threshold=10 ** 9)
     grid = PathCost(sc, 4, 100, objective=objective, grid_threshold=0)
-    assert grid.grids and not dense.grids
+    assert grid.grid is not None and dense.grid is None
     X = np.vstack([rng.uniform(-10, 10, (200, 8)),                      # wild paths
                    np.tile(np.linspace(0, 7, 6)[1:-1].repeat(2), (200, 1)) + rng.normal(0, 0.3, (200, 8))])
     a, b = dense.terms(X), grid.terms(X)

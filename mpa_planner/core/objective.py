@@ -93,20 +93,12 @@ class PathCost:
         self._O_aug = np.column_stack([-2.0 * obs[:, 0], -2.0 * obs[:, 1],
                                        obs[:, 0] ** 2 + obs[:, 1] ** 2 - rs ** 2,
                                        np.ones(len(obs)), -2.0 * rs])
-        self.grids: list[ObstacleGrid] = []
+        self.grid: ObstacleGrid | None = None
         if len(obs) > grid_threshold:
             span = abs(complex(*scene.goal) - complex(*scene.start))
             diag = float(np.hypot(*(scene.upper - scene.lower)))
             pad = max(3.0 * span / (m - 1), 0.005 * diag, 1e-6)
-            # A hierarchy of grids, pads growing x4: every agent is looked up in the
-            # finest grid whose pad covers its reach; the last covers the workspace.
-            centres = obs[:, 0] + 1j * obs[:, 1]
-            while True:
-                self.grids.append(ObstacleGrid(centres, self._rm, pad=pad))
-                if pad >= 2.0 * diag or len(self.grids) >= 6:
-                    break
-                pad *= 4.0
-            self._pads = np.array([gr.pad for gr in self.grids])
+            self.grid = ObstacleGrid(obs[:, 0] + 1j * obs[:, 1], self._rm, pad=pad)
             # a dummy obstacle (index K) far away with zero radius, for padded gathers
             self._ox_ext = np.append(self._ox, 1e150)
             self._oy_ext = np.append(self._oy, 1e150)
@@ -207,8 +199,8 @@ class PathCost:
             reach = 0.5 * np.sqrt(sq.max(axis=1)) + dev                  # curve within reach of a midpoint
         else:
             dev = reach = None
-        if self.grids:
-            ii, ss, kk, inside = self._grid_candidates(qx, qy, reach)
+        if self.grid is not None:
+            ii, ss, kk, inside = self._grid_candidates(A, qx, qy, seglen, dev)
         else:
             if reach is not None:
                 A[:, c["reach"]:c["reach"] + q] = reach[:, None]
@@ -265,42 +257,89 @@ class PathCost:
         return CostTerms(length, violation, inside, cost)
 
     # ----------------------------------------------------------------- private
-    def _grid_candidates(self, qx, qy, reach):
-        """Candidates from the grid index; ``qx``, ``qy`` ``(n, Q)`` (query points, then middle points)."""
+    def _grid_candidates(self, A, qx, qy, seglen, dev):
+        """Candidates from the grid index; ``qx``, ``qy`` ``(n, Q)`` (query points, then middle points).
+
+        A chord longer than the grid's pad allows is split into sub-chords, each
+        looked up by its own midpoint; pairs found twice are merged.
+        """
         q = self._nq_points
+        grid = self.grid
         px, py = qx[:, q:], qy[:, q:]                                    # middle points (n, N)
-        cand = self.grids[0].candidates(px + 1j * py)                     # (n, N, cap)
-        ddx = px[:, :, None] - self._ox_ext[cand]
-        ddy = py[:, :, None] - self._oy_ext[cand]
-        rr = self._rm_ext[cand]
-        inside = np.any(ddx * ddx + ddy * ddy < rr * rr, axis=(1, 2))
+        inside = self._lookup(px, py, None)[3]
         qx, qy = qx[:, :q], qy[:, :q]
-        if reach is None:
-            ii, ss, kk = self._grid_lookup(0, qx, qy, None)
+        n = qx.shape[0]
+        if dev is None:                                                   # sample points
+            ii, ss, kk, _ = self._lookup(qx, qy, None)
+            return ii, ss, kk, inside
+        c = self._cols
+        m1 = q
+        half = 0.5 * seglen                                              # (n, q)
+        room = grid.pad - dev                                            # (n,)
+        tight = room < 0.25 * grid.pad                                   # absurd curvature: check all
+        room = np.maximum(room, 0.25 * grid.pad)
+        pieces = np.maximum(np.ceil(half / room[:, None]), 1.0).astype(np.intp)
+        pieces[tight] = 1
+        parts = []
+        if np.all(pieces == 1):
+            i, s_, k, _ = self._lookup(qx, qy, half + dev[:, None])
+            ok = ~tight[i]
+            parts.append((i[ok], s_[ok], k[ok]))
         else:
-            level = np.searchsorted(self._pads, reach)                   # per agent
-            parts = []
-            for lv in np.unique(level):
-                rows = np.nonzero(level == lv)[0]
-                i, s_, k = self._grid_lookup(min(int(lv), len(self.grids) - 1),
-                                             qx[rows], qy[rows], reach[rows])
-                parts.append((rows[i], s_, k))
-            if len(parts) == 1:
-                ii, ss, kk = parts[0]
-            else:
-                ii, ss, kk = (np.concatenate(p) for p in zip(*parts))
+            counts = pieces.ravel()
+            seg = np.repeat(np.arange(n * m1), counts)
+            local = np.arange(seg.size) - np.repeat(np.cumsum(counts) - counts, counts)
+            jj = counts[seg]
+            frac = (local + 0.5) / jj - 0.5                               # sub-chord centres along the chord
+            si, ss_ = np.divmod(seg, m1)
+            ex = A[si, c["dx"] + ss_]
+            ey = A[si, c["dy"] + ss_]
+            cx = qx[si, ss_] + frac * ex
+            cy = qy[si, ss_] + frac * ey
+            sub_reach = half[si, ss_] / jj + dev[si]
+            sub, k = grid.pairs(cx, cy)
+            ddx = cx[sub] - self._ox[k]
+            ddy = cy[sub] - self._oy[k]
+            lim = self._rm[k] + sub_reach[sub] + _SLACK
+            hit = ddx * ddx + ddy * ddy < lim * lim
+            key = np.unique(seg[sub[hit]] * self.num_obstacles + k[hit])
+            segk, k = np.divmod(key, self.num_obstacles)
+            i, s_ = np.divmod(segk, m1)
+            ok = ~tight[i]
+            parts.append((i[ok], s_[ok], k[ok]))
+        if tight.any():                                                  # dense, for those agents only
+            rows = np.nonzero(tight)[0]
+            dx_ = qx[rows][:, :, None] - self._ox
+            dy_ = qy[rows][:, :, None] - self._oy
+            lim = self._rm + (half[rows] + dev[rows, None] + _SLACK)[:, :, None]
+            i, s_, k = np.nonzero(dx_ * dx_ + dy_ * dy_ < lim * lim)
+            parts.append((rows[i], s_, k))
+        if len(parts) == 1:
+            ii, ss, kk = parts[0]
+        else:
+            ii, ss, kk = (np.concatenate(p) for p in zip(*parts))
         return ii, ss, kk, inside
 
-    def _grid_lookup(self, level, qx, qy, reach):
-        """Candidates of query points ``(n, q)`` from grid ``level``."""
-        cand = self.grids[level].candidates(qx + 1j * qy)                # (n, q, cap)
-        ddx = qx[:, :, None] - self._ox_ext[cand]
-        ddy = qy[:, :, None] - self._oy_ext[cand]
-        lim = self._rm_ext[cand] + _SLACK
-        if reach is not None:
-            lim += reach[:, None, None]
-        flat = np.flatnonzero(ddx * ddx + ddy * ddy < lim * lim)
-        cap, q = cand.shape[2], qx.shape[1]
-        rest, _ = np.divmod(flat, cap)
-        ii, ss = np.divmod(rest, q)
-        return ii, ss, cand.ravel()[flat]
+    def _lookup(self, qx, qy, reach):
+        """Grid candidates of points ``(n, q)`` within ``reach`` ``(n, q)`` (None: 0) of an inflated circle.
+
+        Returns ``(agent, index, obstacle, inside)``; ``inside`` ``(n,)`` is True
+        where a point lies strictly inside a circle (computed with ``reach=None``).
+        """
+        n, q = qx.shape
+        fx, fy = qx.ravel(), qy.ravel()
+        pid, k = self.grid.pairs(fx, fy)
+        ddx = fx[pid] - self._ox[k]
+        ddy = fy[pid] - self._oy[k]
+        d2 = ddx * ddx + ddy * ddy
+        r = self._rm[k]
+        inside = None
+        if reach is None:
+            inside = np.zeros(n, dtype=bool)
+            inside[pid[d2 < r * r] // q] = True
+            lim = r + _SLACK
+        else:
+            lim = r + reach.ravel()[pid] + _SLACK
+        hit = d2 < lim * lim
+        ii, ss = np.divmod(pid[hit], q)
+        return ii, ss, k[hit], inside

@@ -36,7 +36,8 @@ class ObstacleGrid:
         while ((x1 - x0) / cell + 1) * ((y1 - y0) / cell + 1) > max_cells:
             cell *= 2.0
         self.cell = cell
-        self.origin = complex(x0, y0)
+        self.x0, self.y0 = x0, y0
+        self.inv_cell = 1.0 / cell
         self.nx = int(np.floor((x1 - x0) / cell)) + 1
         self.ny = int(np.floor((y1 - y0) / cell)) + 1
         n_cells = self.nx * self.ny
@@ -51,6 +52,11 @@ class ObstacleGrid:
         local = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
         cx = ix0[owner] + local % cnt_x[owner]
         cy = iy0[owner] + local // cnt_x[owner]
+        # keep only the cells that the grown disc really meets (not its bounding square's corners)
+        gx = np.clip(centres.real[owner], x0 + cx * cell, x0 + (cx + 1) * cell)
+        gy = np.clip(centres.imag[owner], y0 + cy * cell, y0 + (cy + 1) * cell)
+        meets = np.hypot(gx - centres.real[owner], gy - centres.imag[owner]) <= grow[owner] * (1 + 1e-12)
+        owner, cx, cy = owner[meets], cx[meets], cy[meets]
         cells = cy * self.nx + cx
         order = np.argsort(cells, kind="stable")
         cells, owner = cells[order], owner[order]
@@ -61,19 +67,34 @@ class ObstacleGrid:
         table = np.full((n_cells + 1, cap), len(radii), dtype=np.intp)
         table[cells, slot] = owner
         self.table = table
+        # CSR form: obstacles of cell c are members[start[c]:start[c] + count[c]]
+        self.members = owner.astype(np.intp)
+        self.count = np.append(counts, 0).astype(np.intp)             # last: the empty outside cell
+        self.start = np.append(starts, len(owner)).astype(np.intp)
         self.capacity = cap
         self.num_obstacles = len(radii)
 
-    def cells_of(self, points: np.ndarray) -> np.ndarray:
-        """Cell index of each complex point (``n_cells`` for points outside the grid)."""
-        rel = (points - self.origin) / self.cell
-        ix = np.floor(rel.real)
-        iy = np.floor(rel.imag)
-        outside = (ix < 0) | (ix >= self.nx) | (iy < 0) | (iy >= self.ny) | ~np.isfinite(rel)
-        idx = np.where(outside, self.nx * self.ny,
-                       np.nan_to_num(iy) * self.nx + np.nan_to_num(ix)).astype(np.intp)
-        return idx
+    def cells_of(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Cell index of each point (``n_cells`` for points outside the grid, or not finite)."""
+        fx = np.floor((x - self.x0) * self.inv_cell)
+        fy = np.floor((y - self.y0) * self.inv_cell)
+        outside = ~((fx >= 0) & (fx < self.nx) & (fy >= 0) & (fy < self.ny))
+        idx = fy * self.nx + fx
+        idx[outside] = self.nx * self.ny
+        return idx.astype(np.intp)
 
-    def candidates(self, points: np.ndarray) -> np.ndarray:
+    def pairs(self, x: np.ndarray, y: np.ndarray):
+        """All (point, obstacle) pairs that share a cell: flat arrays ``(query_index, obstacle)``.
+
+        ``x``, ``y`` are flat ``(P,)``; the pairs list each point's cell members once.
+        """
+        cells = self.cells_of(x, y)
+        cnt = self.count[cells]
+        total = int(cnt.sum())
+        qid = np.repeat(np.arange(len(cells)), cnt)
+        offs = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        return qid, self.members[self.start[cells][qid] + offs]
+
+    def candidates(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Obstacle indices ``(..., cap)`` near each point (padding value ``K``)."""
-        return self.table[self.cells_of(points)]
+        return self.table[self.cells_of(x, y)]
