@@ -1,0 +1,11 @@
+# Source me (bash): the venv with the ROS 2 Jazzy wheels plus this repo's colcon install/.
+# Used by the Makefile, the tests' helpers and interactive shells:  source .ci/env.sh
+_mpa_root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+export PATH="$_mpa_root/.venv/bin:$PATH"
+export AMENT_PREFIX_PATH="$_mpa_root/.venv${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
+export CMAKE_PREFIX_PATH="$_mpa_root/.venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}"
+if [ -f "$_mpa_root/install/setup.bash" ]; then
+  # shellcheck disable=SC1091
+  COLCON_CURRENT_PREFIX="$_mpa_root/install" source "$_mpa_root/install/setup.bash"
+fi
+unset _mpa_root

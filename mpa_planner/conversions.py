@@ -1,0 +1,196 @@
+"""ROS messages <-> core types: the only module that knows both.
+
+Every function that reads a message validates it and raises :class:`InputError`
+with the matching ``PlannerStatus`` error code and a message naming the field
+and the value.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from geometry_msgs.msg import Point, PoseStamped, Quaternion
+from mpa_planner_msgs.msg import PlannerStatus
+from nav_msgs.msg import Path
+from std_msgs.msg import ColorRGBA
+from visualization_msgs.msg import Marker, MarkerArray
+
+from .core import CircleObstacle, InvalidValueError, OccupiedError, OutsideBoundsError, SceneError
+
+__all__ = ["InputError", "pose_from_msg", "obstacles_from_msg", "path_to_msg", "path_from_msg",
+           "status_msg", "markers_msg", "error_from_scene", "yaw_from_quaternion", "quaternion_from_yaw"]
+
+
+class InputError(ValueError):
+    """Bad input from a message; ``code`` is a ``PlannerStatus`` error code."""
+
+    def __init__(self, code: int, message: str):
+        self.code = int(code)
+        super().__init__(message)
+
+
+def error_from_scene(exc: SceneError) -> InputError:
+    """Map a core validation error to the PlannerStatus code."""
+    if isinstance(exc, OccupiedError):
+        code = PlannerStatus.START_OCCUPIED if exc.field == "start" else PlannerStatus.GOAL_OCCUPIED
+    elif isinstance(exc, OutsideBoundsError):
+        code = PlannerStatus.START_OUTSIDE_BOUNDS if exc.field == "start" else PlannerStatus.GOAL_OUTSIDE_BOUNDS
+    else:
+        code = PlannerStatus.INVALID_INPUT
+    return InputError(code, str(exc))
+
+
+def yaw_from_quaternion(q: Quaternion) -> float | None:
+    """Yaw (rad) of a quaternion; None for the all-zero quaternion (no orientation given)."""
+    x, y, z, w = q.x, q.y, q.z, q.w
+    if x == y == z == w == 0.0:
+        return None
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def quaternion_from_yaw(yaw: float) -> Quaternion:
+    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
+
+
+def _check_frame(field: str, frame: str, frame_id: str) -> None:
+    if frame not in ("", frame_id):
+        raise InputError(PlannerStatus.FRAME_MISMATCH,
+                         f"{field}.header.frame_id={frame!r}: expected {frame_id!r}")
+
+
+def pose_from_msg(field: str, msg, frame_id: str) -> tuple[float, float, float | None]:
+    """``(x, y, yaw or None)`` of a PoseStamped or PoseWithCovarianceStamped in ``frame_id``."""
+    _check_frame(field, msg.header.frame_id, frame_id)
+    pose = msg.pose.pose if hasattr(msg.pose, "covariance") else msg.pose
+    p, q = pose.position, pose.orientation
+    for name, v in (("position.x", p.x), ("position.y", p.y), ("position.z", p.z),
+                    ("orientation.x", q.x), ("orientation.y", q.y), ("orientation.z", q.z),
+                    ("orientation.w", q.w)):
+        if not math.isfinite(v):
+            raise InputError(PlannerStatus.INVALID_INPUT, f"{field}.pose.{name}={v!r}: is not finite")
+    return float(p.x), float(p.y), yaw_from_quaternion(q)
+
+
+def obstacles_from_msg(msg, frame_id: str, max_obstacles: int) -> tuple[CircleObstacle, ...]:
+    """Circles of an ObstacleArray; each polygon becomes its minimum enclosing circle."""
+    _check_frame("obstacles", msg.header.frame_id, frame_id)
+    n = len(msg.circles) + len(msg.polygons)
+    if n > max_obstacles:
+        raise InputError(PlannerStatus.TOO_MANY_OBSTACLES,
+                         f"obstacles: {n} obstacles, more than max_obstacles={max_obstacles}")
+    out = []
+    try:
+        for i, c in enumerate(msg.circles):
+            try:
+                out.append(CircleObstacle(c.center.x, c.center.y, c.radius))
+            except SceneError as e:
+                raise InvalidValueError(f"circles[{i}].{'radius' if e.field.endswith('.r') else e.field}",
+                                        e.value, e.reason) from None
+        for i, poly in enumerate(msg.polygons):
+            pts = [(p.x, p.y) for p in poly.points]
+            if not pts:
+                raise InvalidValueError(f"polygons[{i}]", pts, "has no points")
+            try:
+                out.append(CircleObstacle.from_polygon(pts))
+            except SceneError as e:
+                raise InvalidValueError(f"polygons[{i}]", pts, e.reason) from None
+    except SceneError as e:
+        raise InputError(PlannerStatus.INVALID_INPUT, f"obstacles.{e}") from None
+    return tuple(out)
+
+
+def path_to_msg(points: np.ndarray, frame_id: str, stamp, goal_yaw: float | None) -> Path:
+    """nav_msgs/Path through ``points`` ``(K, 2)``: each pose faces along the path, the last the goal yaw."""
+    pts = np.asarray(points, dtype=float)
+    d = np.empty_like(pts)
+    if len(pts) > 2:
+        d[1:-1] = pts[2:] - pts[:-2]
+    if len(pts) > 1:
+        d[0] = pts[1] - pts[0]
+        d[-1] = pts[-1] - pts[-2]
+    else:
+        d[:] = (1.0, 0.0)
+    yaw = np.arctan2(d[:, 1], d[:, 0])
+    if goal_yaw is not None:
+        yaw[-1] = goal_yaw
+    path = Path()
+    path.header.frame_id = frame_id
+    path.header.stamp = stamp
+    qz, qw = np.sin(yaw / 2.0), np.cos(yaw / 2.0)
+    poses = []
+    for (x, y), z, w in zip(pts.tolist(), qz.tolist(), qw.tolist()):
+        ps = PoseStamped()
+        ps.header = path.header
+        ps.pose.position.x, ps.pose.position.y = x, y
+        ps.pose.orientation.z, ps.pose.orientation.w = z, w
+        poses.append(ps)
+    path.poses = poses
+    return path
+
+
+def path_from_msg(msg: Path, frame_id: str) -> np.ndarray:
+    """``(K, 2)`` positions of a nav_msgs/Path in ``frame_id`` (validated)."""
+    _check_frame("path", msg.header.frame_id, frame_id)
+    pts = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses], dtype=float).reshape(-1, 2)
+    if not np.all(np.isfinite(pts)):
+        i = int(np.nonzero(~np.all(np.isfinite(pts), axis=1))[0][0])
+        raise InputError(PlannerStatus.INVALID_INPUT, f"path.poses[{i}].pose.position={pts[i].tolist()}: "
+                                                      "is not finite")
+    return pts
+
+
+def status_msg(stamp, frame_id: str, code: int, message: str = "", result=None,
+               algorithm: str = "") -> PlannerStatus:
+    st = PlannerStatus()
+    st.header.stamp = stamp
+    st.header.frame_id = frame_id
+    st.error_code = int(code)
+    st.error_msg = message
+    st.algorithm = algorithm
+    if result is not None:
+        st.success = code == PlannerStatus.NONE and bool(result.success)
+        st.algorithm = result.algorithm
+        st.length = float(result.length)
+        st.cost = float(result.cost) if math.isfinite(result.cost) else float("inf")
+        st.min_clearance = float(result.min_clearance)
+        st.iterations = int(result.iterations)
+        st.evaluations = int(result.evaluations)
+        st.planning_time = float(result.wall_time)
+    return st
+
+
+def _color(r, g, b, a):
+    return ColorRGBA(r=float(r), g=float(g), b=float(b), a=float(a))
+
+
+def markers_msg(obstacles, margin: float, middle_points, frame_id: str, stamp) -> MarkerArray:
+    """Obstacles (red cylinders), their inflated margins (translucent) and middle points (blue spheres)."""
+    arr = MarkerArray()
+    clear = Marker()
+    clear.header.frame_id, clear.header.stamp = frame_id, stamp
+    clear.action = Marker.DELETEALL
+    arr.markers.append(clear)
+    for i, ob in enumerate(obstacles):
+        for ns, r, color, h in (("obstacles", ob.r, _color(0.8, 0.1, 0.1, 0.9), 0.2),
+                                ("margins", ob.r + margin, _color(1.0, 0.6, 0.0, 0.3), 0.1)):
+            if ns == "margins" and margin <= 0.0:
+                continue
+            m = Marker()
+            m.header.frame_id, m.header.stamp = frame_id, stamp
+            m.ns, m.id, m.type, m.action = ns, i, Marker.CYLINDER, Marker.ADD
+            m.pose.position.x, m.pose.position.y, m.pose.position.z = ob.x, ob.y, h / 2.0
+            m.pose.orientation.w = 1.0
+            m.scale.x = m.scale.y = 2.0 * r
+            m.scale.z = h
+            m.color = color
+            arr.markers.append(m)
+    if middle_points is not None and len(middle_points):
+        m = Marker()
+        m.header.frame_id, m.header.stamp = frame_id, stamp
+        m.ns, m.id, m.type, m.action = "middle_points", 0, Marker.SPHERE_LIST, Marker.ADD
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = 0.15
+        m.color = _color(0.1, 0.3, 1.0, 1.0)
+        m.points = [Point(x=float(x), y=float(y), z=0.1) for x, y in np.asarray(middle_points)]
+        arr.markers.append(m)
+    return arr

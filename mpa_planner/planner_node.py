@@ -1,0 +1,371 @@
+"""planner_node: the rclpy face of the planner. Topics, services, action and parameters; no maths.
+
+Goals from ``goal_pose``, the ``plan_path`` service or the ``compute_path``
+action become :class:`~mpa_planner.worker.PlanRequest` objects for the
+planning thread; the latest wins. See README.md for topics, parameters and QoS.
+"""
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+from mpa_planner_msgs.action import ComputePath
+from mpa_planner_msgs.msg import ObstacleArray, PlannerStatus
+from mpa_planner_msgs.srv import IsPathValid, PlanPath
+from nav_msgs.msg import Path
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
+                                SetParametersResult)
+from rclpy.action import ActionServer, CancelResponse, GoalResponse
+from rclpy.callback_groups import ReentrantCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from visualization_msgs.msg import MarkerArray
+
+from . import conversions as conv
+from .core import ALGORITHMS, PathCost, Scene, SceneError, polyline_clearance, scenes
+from .worker import Outcome, PlannerWorker, PlanRequest
+
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+_I, _F, _S, _B, _FA = (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE,
+                       ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_BOOL,
+                       ParameterType.PARAMETER_DOUBLE_ARRAY)
+
+#: name: (default, type, description, (min, max) or None)
+PARAMETERS = {
+    "algorithm": ("mpa", _S, "optimiser: mpa (Marine Predators Algorithm) or pso (the paper's baseline)", None),
+    "num_agents": (20, _I, "search agents per population", (2, 10000)),
+    "max_iterations": (150, _I, "optimiser iterations", (1, 100000)),
+    "num_middle_points": (4, _I, "N, middle points of the spline (the 2N decision variables)", (1, 50)),
+    "num_interpolation_points": (100, _I, "M, samples of the spline for the length and the violation",
+                                 (2, 10000)),
+    "penalty": (100.0, _F, "rho, weight of the violation in the cost L (1 + rho V)", (0.0, 1e9)),
+    "robot_radius": (0.0, _F, "m, robot radius; margin = robot_radius + safety_distance", (0.0, 1e6)),
+    "safety_distance": (0.0, _F, "m, extra clearance kept from every obstacle", (0.0, 1e6)),
+    "bounds": ([-10.0, 10.0, -10.0, 10.0], _FA, "m, workspace [xmin, xmax, ymin, ymax] for the middle points",
+               None),
+    "seed": (-1, _I, "random seed of each plan; negative: a fresh one every plan", (-1, 2 ** 62)),
+    "frame_id": ("map", _S, "frame of poses, obstacles and the published path", None),
+    "max_obstacles": (5000, _I, "more obstacles than this are rejected (TOO_MANY_OBSTACLES)", (1, 10 ** 6)),
+    "scene": ("1a", _S, "built-in paper scene giving the initial start and obstacles ('' for none)", None),
+    "replan_on_obstacles": (True, _B, "replan the last goal when new obstacles invalidate the last path", None),
+    "publish_markers": (True, _B, "publish planner_markers (obstacles, margins, middle points)", None),
+    "feedback_every": (10, _I, "action feedback every this many iterations", (1, 100000)),
+}
+
+
+class PlannerNode(Node):
+    """The planner node; state changes only through validated inputs."""
+
+    def __init__(self, **kwargs):
+        super().__init__("planner_node", **kwargs)
+        for name, (default, ptype, desc, rng) in PARAMETERS.items():
+            d = ParameterDescriptor(description=desc, type=ptype)
+            if rng is not None and ptype == _I:
+                d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
+            elif rng is not None and ptype == _F:
+                d.floating_point_range = [FloatingPointRange(from_value=rng[0], to_value=rng[1], step=0.0)]
+            self.declare_parameter(name, default, d)
+        self._lock = threading.Lock()
+        self._start = None                      # (x, y, yaw)
+        self._obstacles: tuple = ()
+        self._last_goal = None                  # (x, y, yaw) of the last successful plan
+        self._last_path = None                  # (K, 2) of the last published path
+        problem = self._check_parameters(self._parameters.values())
+        if problem:
+            raise SystemExit(f"planner_node: bad parameter: {problem}")
+        self._apply_scene(self.get_parameter("scene").value)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._plan_pub = self.create_publisher(Path, "plan", LATCHED)
+        self._status_pub = self.create_publisher(PlannerStatus, "plan_status", RELIABLE)
+        self._marker_pub = self.create_publisher(MarkerArray, "planner_markers", LATCHED)
+        self.create_subscription(PoseStamped, "goal_pose", self._on_goal, RELIABLE)
+        self.create_subscription(PoseStamped, "start_pose", self._on_start, RELIABLE)
+        self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_start, RELIABLE)
+        self.create_subscription(ObstacleArray, "obstacles", self._on_obstacles, LATCHED)
+        slow = ReentrantCallbackGroup()         # service/action callbacks wait for their plan
+        self.create_service(PlanPath, "plan_path", self._on_plan_path, callback_group=slow)
+        self.create_service(IsPathValid, "is_path_valid", self._on_is_path_valid)
+        self._action = ActionServer(self, ComputePath, "compute_path", self._execute_action,
+                                    goal_callback=lambda _goal: GoalResponse.ACCEPT,
+                                    cancel_callback=lambda _handle: CancelResponse.ACCEPT,
+                                    callback_group=slow)
+        self._worker = PlannerWorker(self._on_plan_done)
+        self.get_logger().info(
+            f"ready: frame '{self.frame_id}', scene '{self.get_parameter('scene').value}', "
+            f"{len(self._obstacles)} obstacles, start {self._start}")
+        self._publish_markers(None)
+
+    # ------------------------------------------------------------ parameters
+    @property
+    def frame_id(self) -> str:
+        return self.get_parameter("frame_id").value
+
+    @property
+    def margin(self) -> float:
+        return float(self.get_parameter("robot_radius").value + self.get_parameter("safety_distance").value)
+
+    def _check_parameters(self, params) -> str:
+        for p in params:
+            v = p.value
+            if p.name == "algorithm" and v not in ALGORITHMS:
+                return f"algorithm={v!r}: must be one of {ALGORITHMS}"
+            if p.name == "frame_id" and (not isinstance(v, str) or not v):
+                return f"frame_id={v!r}: must be a non-empty string"
+            if p.name == "scene" and v not in ("", *scenes.names()):
+                return f"scene={v!r}: must be '' or one of {scenes.names()}"
+            if p.name == "bounds":
+                b = list(v) if v is not None else []
+                if len(b) != 4 or not all(math.isfinite(x) for x in b):
+                    return f"bounds={b!r}: must be 4 finite numbers [xmin, xmax, ymin, ymax]"
+                if not (b[0] < b[1] and b[2] < b[3]):
+                    return f"bounds={b!r}: need xmin < xmax and ymin < ymax"
+        return ""
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        problem = self._check_parameters(params)
+        if problem:
+            self.get_logger().warn(f"parameter rejected: {problem}")
+            return SetParametersResult(successful=False, reason=problem)
+        for p in params:
+            if p.name == "scene":
+                self._apply_scene(p.value)
+        return SetParametersResult(successful=True)
+
+    def _apply_scene(self, name: str) -> None:
+        if not name:
+            return
+        sc = scenes.get(name)
+        with self._lock:
+            self._start = (sc.start[0], sc.start[1], None)
+            self._obstacles = sc.obstacles
+
+    def _plan_kwargs(self) -> dict:
+        g = self.get_parameter
+        seed = g("seed").value
+        return dict(algorithm=g("algorithm").value, num_agents=g("num_agents").value,
+                    max_iterations=g("max_iterations").value, num_middle_points=g("num_middle_points").value,
+                    num_interpolation_points=g("num_interpolation_points").value,
+                    penalty=float(g("penalty").value), margin=self.margin, seed=None if seed < 0 else seed)
+
+    # ------------------------------------------------------------------ inputs
+    def _on_start(self, msg) -> None:
+        try:
+            x, y, yaw = conv.pose_from_msg("start", msg, self.frame_id)
+        except conv.InputError as e:
+            self._reject(e, "start")
+            return
+        with self._lock:
+            self._start = (x, y, yaw)
+
+    def _on_obstacles(self, msg: ObstacleArray) -> None:
+        try:
+            obstacles = conv.obstacles_from_msg(msg, self.frame_id, self.get_parameter("max_obstacles").value)
+        except conv.InputError as e:
+            self._reject(e, "obstacles")
+            return
+        with self._lock:
+            self._obstacles = obstacles
+            last_goal, last_path = self._last_goal, self._last_path
+        self._publish_markers(None)
+        if not (self.get_parameter("replan_on_obstacles").value and last_goal is not None):
+            return
+        obs = np.array([o.as_tuple() for o in obstacles]).reshape(-1, 3)
+        obs[:, 2] += self.margin
+        clearance, _ = polyline_clearance(last_path[:, 0] + 1j * last_path[:, 1], obs)
+        if clearance >= 0.0:
+            return                               # the published path still keeps the margin
+        self.get_logger().info(f"obstacles changed, last path blocked (clearance {clearance:.3f}): replanning")
+        try:
+            self._worker.submit(self._request(last_goal, source="replan"))
+        except conv.InputError as e:
+            self._reject(e, "replan")
+
+    def _on_goal(self, msg: PoseStamped) -> None:
+        try:
+            goal = conv.pose_from_msg("goal", msg, self.frame_id)
+            req = self._request(goal, source="topic")
+        except conv.InputError as e:
+            self._reject(e, "goal_pose")
+            return
+        self._worker.submit(req)
+
+    def _request(self, goal, start=None, source="topic", **kw) -> PlanRequest:
+        """A validated PlanRequest from the current state (raises InputError)."""
+        with self._lock:
+            start = start or self._start
+            obstacles = self._obstacles
+        if start is None:
+            raise conv.InputError(PlannerStatus.NO_START, "no start pose yet: publish start_pose or initialpose")
+        b = self.get_parameter("bounds").value
+        try:
+            scene = Scene(start[:2], goal[:2], obstacles, ((b[0], b[1]), (b[2], b[3])))
+            scene.check_clear(self.margin)
+        except SceneError as e:
+            raise conv.error_from_scene(e) from None
+        return PlanRequest(scene=scene, plan_kwargs=self._plan_kwargs(), goal_yaw=goal[2], source=source,
+                           feedback_every=self.get_parameter("feedback_every").value, **kw)
+
+    def _reject(self, err: conv.InputError, what: str) -> None:
+        self.get_logger().warn(f"{what} rejected: {err}")
+        self._status_pub.publish(conv.status_msg(self.get_clock().now().to_msg(), self.frame_id, err.code,
+                                                 str(err), algorithm=self.get_parameter("algorithm").value))
+
+    # ----------------------------------------------------------------- results
+    def _code(self, req: PlanRequest) -> tuple[int, str]:
+        if req.outcome == Outcome.SUCCESS:
+            return PlannerStatus.NONE, ""
+        if req.outcome == Outcome.PREEMPTED:
+            return PlannerStatus.PREEMPTED, "preempted by a newer goal"
+        if req.outcome == Outcome.CANCELED:
+            return PlannerStatus.CANCELED, "canceled"
+        if req.outcome == Outcome.INVALID:
+            err = conv.error_from_scene(req.error)
+            return err.code, str(err)
+        res = req.result
+        return PlannerStatus.NO_VALID_PATH, (f"no certified collision-free path: min clearance "
+                                             f"{res.min_clearance:.4g} < margin {res.margin:.4g}")
+
+    def _on_plan_done(self, req: PlanRequest) -> None:
+        """Worker thread: publish the status of every request, the path of a successful one."""
+        code, message = self._code(req)
+        stamp = self.get_clock().now().to_msg()
+        res = req.result if req.outcome in (Outcome.SUCCESS, Outcome.NO_VALID_PATH) else None
+        req.status = conv.status_msg(stamp, self.frame_id, code, message, res,
+                                     algorithm=req.plan_kwargs.get("algorithm", ""))
+        req.path = Path()
+        req.path.header.frame_id, req.path.header.stamp = self.frame_id, stamp
+        if code == PlannerStatus.NONE:
+            req.path = conv.path_to_msg(req.result.path, self.frame_id, stamp, req.goal_yaw)
+            with self._lock:
+                self._last_goal = (req.scene.goal[0], req.scene.goal[1], req.goal_yaw)
+                self._last_path = req.result.path
+            self._plan_pub.publish(req.path)
+            self._publish_markers(req.result.middle_points)
+            self.get_logger().info(
+                f"plan {req.id} ({req.source}): length {res.length:.4f} m, clearance {res.min_clearance:.4f} m, "
+                f"{res.evaluations} evaluations, {1000 * res.wall_time:.1f} ms")
+        elif code != PlannerStatus.PREEMPTED:
+            self.get_logger().warn(f"plan {req.id} ({req.source}) failed: {message}")
+        self._status_pub.publish(req.status)
+
+    def _publish_markers(self, middle_points) -> None:
+        if not self.get_parameter("publish_markers").value:
+            return
+        with self._lock:
+            obstacles = self._obstacles
+        self._marker_pub.publish(conv.markers_msg(obstacles, self.margin, middle_points, self.frame_id,
+                                                  self.get_clock().now().to_msg()))
+
+    # ------------------------------------------------------- service / action
+    def _request_from(self, request, **kw) -> PlanRequest:
+        goal = conv.pose_from_msg("goal", request.goal, self.frame_id)
+        start = conv.pose_from_msg("start", request.start, self.frame_id) if request.use_start else None
+        return self._request(goal, start=start, **kw)
+
+    def _immediate(self, err: conv.InputError):
+        self._reject(err, "request")
+        status = conv.status_msg(self.get_clock().now().to_msg(), self.frame_id, err.code, str(err),
+                                 algorithm=self.get_parameter("algorithm").value)
+        path = Path()
+        path.header.frame_id = self.frame_id
+        return path, status
+
+    def _on_plan_path(self, request, response):
+        try:
+            req = self._request_from(request, source="service")
+        except conv.InputError as e:
+            response.path, response.status = self._immediate(e)
+            return response
+        self._worker.submit(req)
+        while not req.done.wait(0.05):
+            if not rclpy.ok(context=self.context):
+                req.cancel.set()
+        response.path, response.status = req.path, req.status
+        return response
+
+    def _execute_action(self, goal_handle):
+        result = ComputePath.Result()
+        try:
+            req = self._request_from(goal_handle.request, source="action")
+        except conv.InputError as e:
+            result.path, result.status = self._immediate(e)
+            goal_handle.abort()
+            return result
+        latest = {}
+        req.feedback = lambda it, cost, x: latest.update(it=it, cost=cost, x=x)
+        kw = req.plan_kwargs
+        lengths = PathCost(req.scene, kw["num_middle_points"], kw["num_interpolation_points"])
+        self._worker.submit(req)
+        sent = -1
+        while not req.done.wait(0.02):
+            if goal_handle.is_cancel_requested or not rclpy.ok(context=self.context):
+                req.cancel.set()
+            fb = dict(latest)
+            if fb and fb["it"] != sent:
+                sent = fb["it"]
+                length = float(lengths.terms(np.asarray(fb["x"])[None, :]).length[0])
+                goal_handle.publish_feedback(ComputePath.Feedback(
+                    iteration=int(fb["it"]), best_cost=float(fb["cost"]), best_length=length))
+        result.path, result.status = req.path, req.status
+        if req.outcome == Outcome.SUCCESS:
+            goal_handle.succeed()
+        elif req.outcome == Outcome.CANCELED and goal_handle.is_cancel_requested:
+            goal_handle.canceled()
+        else:
+            goal_handle.abort()
+        return result
+
+    def _on_is_path_valid(self, request, response):
+        try:
+            pts = conv.path_from_msg(request.path, self.frame_id)
+        except conv.InputError as e:
+            self._reject(e, "is_path_valid")
+            response.is_valid, response.first_invalid_index, response.min_clearance = False, -1, float("nan")
+            return response
+        with self._lock:
+            obstacles = self._obstacles
+        obs = np.array([o.as_tuple() for o in obstacles]).reshape(-1, 3)
+        obs[:, 2] += self.margin
+        if len(pts) == 0:
+            response.is_valid, response.first_invalid_index, response.min_clearance = True, -1, float("inf")
+            return response
+        seq = pts[:, 0] + 1j * pts[:, 1]
+        clearance, per_seg = polyline_clearance(np.r_[seq, seq[-1:]] if len(seq) == 1 else seq, obs)
+        bad = np.nonzero(per_seg < 0.0)[0]
+        response.is_valid = len(bad) == 0
+        response.first_invalid_index = int(bad[0]) if len(bad) else -1
+        response.min_clearance = float(clearance)
+        return response
+
+    def destroy_node(self):
+        self._worker.stop()
+        self._action.destroy()
+        return super().destroy_node()
+
+
+def main(args=None):
+    rclpy.init(args=args)
+    node = None
+    executor = MultiThreadedExecutor(num_threads=4)
+    try:
+        node = PlannerNode()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,22 @@
+cmake_minimum_required(VERSION 3.8)
+project(mpa_planner_msgs)
+
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(std_msgs REQUIRED)
+find_package(geometry_msgs REQUIRED)
+find_package(nav_msgs REQUIRED)
+find_package(action_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/CircleObstacle.msg"
+  "msg/ObstacleArray.msg"
+  "msg/PlannerStatus.msg"
+  "srv/PlanPath.srv"
+  "srv/IsPathValid.srv"
+  "action/ComputePath.action"
+  DEPENDENCIES std_msgs geometry_msgs nav_msgs action_msgs
+)
+
+ament_export_dependencies(rosidl_default_runtime)
+ament_package()
