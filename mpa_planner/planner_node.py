@@ -158,8 +158,15 @@ class PlannerNode(Node):
     def _on_start(self, msg) -> None:
         try:
             x, y, yaw = conv.pose_from_msg("start", msg, self.frame_id)
+            with self._lock:
+                obstacles = self._obstacles
+            b = self.get_parameter("bounds").value
+            try:
+                Scene((x, y), (x, y), obstacles, ((b[0], b[1]), (b[2], b[3]))).check_clear(self.margin)
+            except SceneError as e:
+                raise conv.error_from_scene(e) from None
         except conv.InputError as e:
-            self._reject(e, "start")
+            self._reject(e, "start")             # the last good start stays
             return
         with self._lock:
             self._start = (x, y, yaw)

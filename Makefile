@@ -1,0 +1,28 @@
+# Quick start:  make demo   |   make test
+SHELL := /bin/bash
+ENV := source .ci/env.sh &&
+
+.PHONY: setup demo test test-core bench bench-node clean
+
+setup:            ## venv with the pinned ROS 2 Jazzy wheels, colcon build into install/
+	bash .ci/setup.sh
+
+demo: setup       ## run planner_node on the built-in scene, send a goal, print the Path
+	$(ENV) python -m mpa_planner.demo
+
+test: setup       ## every test (core without ROS, node over DDS)
+	$(ENV) python -m pytest -q test
+
+test-core:        ## the core's tests only; needs just numpy, scipy and pytest
+	python3 -m pytest -q test -k core
+
+bench: setup      ## benchmark figures (core and node); installs the optional mealpy
+	.venv/bin/python -m pip install -q mealpy
+	$(ENV) python benchmarks/bench_core.py
+	$(ENV) python benchmarks/bench_node.py
+
+bench-node: setup
+	$(ENV) python benchmarks/bench_node.py
+
+clean:
+	rm -rf build install log

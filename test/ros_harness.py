@@ -1,0 +1,160 @@
+"""Helpers for the node tests: an isolated DDS domain, the installed node as a process, a client node.
+
+Imported by test_node_*.py only. ``require_ros()`` skips those tests when
+rclpy is missing, unless ``MPA_REQUIRE_ROS=1`` (set by ``make test``), where a
+missing ROS install is a failure.
+"""
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+DOMAIN_ID = 10 + os.getpid() % 90          # one DDS domain per test run, so parallel runs do not cross
+
+
+def require_ros():
+    try:
+        import rclpy  # noqa: F401
+        import mpa_planner_msgs.msg  # noqa: F401
+    except ImportError as e:
+        if os.environ.get("MPA_REQUIRE_ROS") == "1":
+            raise
+        pytest.skip(f"ROS 2 not available ({e}); run `make test`", allow_module_level=True)
+
+
+def ros_env() -> dict:
+    env = dict(os.environ)
+    env["ROS_DOMAIN_ID"] = str(DOMAIN_ID)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def node_executable() -> str:
+    """``<prefix>/lib/mpa_planner/planner_node`` via the ament index, as ``ros2 run`` resolves it."""
+    from ament_index_python.packages import get_package_prefix
+    return os.path.join(get_package_prefix("mpa_planner"), "lib", "mpa_planner", "planner_node")
+
+
+class NodeProcess:
+    """The installed planner_node in its own process group; ``params`` become ``-p name:=value``."""
+
+    def __init__(self, params: dict | None = None):
+        args = []
+        for k, v in (params or {}).items():
+            if isinstance(v, str) and v == "":
+                v = "''"
+            elif isinstance(v, bool):
+                v = "true" if v else "false"
+            elif isinstance(v, (list, tuple)):
+                v = "[" + ",".join(repr(float(x)) for x in v) + "]"
+            args += ["-p", f"{k}:={v}"]
+        self.proc = subprocess.Popen([node_executable(), "--ros-args", *args], env=ros_env(),
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                                     start_new_session=True)
+        self.output = ""
+
+    def send(self, sig):
+        """Send ``sig`` to the node's process group, as a terminal's Ctrl-C would."""
+        os.killpg(self.proc.pid, sig)
+
+    def stop(self, sig=signal.SIGINT, timeout=5.0) -> float:
+        """Signal the group and wait; returns the seconds it took to exit."""
+        t0 = time.monotonic()
+        if self.proc.poll() is None:
+            self.send(sig)
+        try:
+            out, _ = self.proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            out, _ = self.proc.communicate()
+        self.output += out or ""
+        return time.monotonic() - t0
+
+
+class Client:
+    """A test-side ROS node in its own context, with helpers to wait while spinning."""
+
+    def __init__(self, name="mpa_test_client"):
+        import rclpy
+        from rclpy.node import Node
+        self.rclpy = rclpy
+        self.ctx = rclpy.Context()
+        rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
+        self.node = Node(name, context=self.ctx)
+        from rclpy.executors import SingleThreadedExecutor
+        self.executor = SingleThreadedExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, predicate, timeout=10.0) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if predicate():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return bool(predicate())
+
+    def spin_for(self, seconds):
+        self.spin_until(lambda: False, timeout=seconds)
+
+    def wait_future(self, future, timeout=15.0):
+        assert self.spin_until(future.done, timeout), "timed out waiting for a response"
+        return future.result()
+
+    def close(self):
+        self.node.destroy_node()
+        self.executor.shutdown()
+        self.rclpy.try_shutdown(context=self.ctx)
+
+
+def pose(x, y, yaw=None, frame="map"):
+    from geometry_msgs.msg import PoseStamped
+    p = PoseStamped()
+    p.header.frame_id = frame
+    p.pose.position.x, p.pose.position.y = float(x), float(y)
+    if yaw is None:
+        p.pose.orientation.w = 1.0
+    else:
+        p.pose.orientation.z, p.pose.orientation.w = math.sin(yaw / 2), math.cos(yaw / 2)
+    return p
+
+
+def obstacle_array(circles=(), polygons=(), frame="map"):
+    from geometry_msgs.msg import Point32, Polygon
+    from mpa_planner_msgs.msg import CircleObstacle, ObstacleArray
+    msg = ObstacleArray()
+    msg.header.frame_id = frame
+    for x, y, r in circles:
+        c = CircleObstacle()
+        c.center.x, c.center.y, c.radius = float(x), float(y), float(r)
+        msg.circles.append(c)
+    for pts in polygons:
+        msg.polygons.append(Polygon(points=[Point32(x=float(a), y=float(b), z=0.0) for a, b in pts]))
+    return msg
+
+
+def latched_qos():
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def yaw_of(q) -> float:
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+def polyline_clearance(points, circles) -> float:
+    """Exact clearance of a polyline to circles (independent of the package's geometry module)."""
+    best = math.inf
+    for (ax, ay), (bx, by) in zip(points[:-1], points[1:]):
+        ex, ey = bx - ax, by - ay
+        ee = ex * ex + ey * ey
+        for cx, cy, r in circles:
+            t = 0.0 if ee == 0 else max(0.0, min(1.0, ((cx - ax) * ex + (cy - ay) * ey) / ee))
+            best = min(best, math.hypot(ax + t * ex - cx, ay + t * ey - cy) - r)
+    return best
