@@ -11,7 +11,7 @@ demo: setup       ## run planner_node on the built-in scene, send a goal, print 
 	$(ENV) python -m mpa_planner.demo
 
 test: setup       ## every test (core without ROS, node over DDS)
-	$(ENV) python -m pytest -q test
+	$(ENV) MPA_REQUIRE_ROS=1 python -m pytest -q test
 
 test-core:        ## the core's tests only; needs just numpy, scipy and pytest
 	python3 -m pytest -q test -k core

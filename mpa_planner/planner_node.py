@@ -7,6 +7,7 @@ planning thread; the latest wins. See README.md for topics, parameters and QoS.
 from __future__ import annotations
 
 import math
+import signal
 import threading
 
 import numpy as np
@@ -23,6 +24,7 @@ from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
 from visualization_msgs.msg import MarkerArray
 
 from . import conversions as conv
@@ -351,23 +353,40 @@ class PlannerNode(Node):
         response.min_clearance = float(clearance)
         return response
 
+    def stop_planning(self) -> None:
+        """Stop the worker: the running plan ends within one iteration and its waiters are answered."""
+        self._worker.stop()
+
     def destroy_node(self):
         self._worker.stop()
         self._action.destroy()
         return super().destroy_node()
 
 
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(args=None):
-    rclpy.init(args=args)
+    """Entry point. Ctrl-C and SIGTERM stop the plan, let waiting callbacks answer, then close cleanly."""
+    # Our own handlers, so the context stays valid until the callbacks have finished.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGINT, _raise_interrupt)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
     node = None
     executor = MultiThreadedExecutor(num_threads=4)
     try:
         node = PlannerNode()
         executor.add_node(node)
-        executor.spin()
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        if node is not None:
+            node.stop_planning()
         executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()

@@ -92,7 +92,7 @@ class PlannerWorker:
             self._cv.notify()
         if dropped is not None:
             dropped.cancel.set()
-            self._finish(dropped, Outcome.CANCELED, notify=False)
+            self._finish(dropped, Outcome.CANCELED)
         self._thread.join(timeout)
 
     # ----------------------------------------------------------------- thread
@@ -133,7 +133,7 @@ class PlannerWorker:
             return
         req.result = res
         if self._stopping:
-            self._finish(req, Outcome.CANCELED, notify=False)
+            self._finish(req, Outcome.CANCELED)
         elif req.preempted.is_set():
             self._finish(req, Outcome.PREEMPTED)
         elif req.cancel.is_set():
@@ -143,10 +143,9 @@ class PlannerWorker:
         else:
             self._finish(req, Outcome.NO_VALID_PATH)
 
-    def _finish(self, req: PlanRequest, outcome: str, notify: bool = True) -> None:
+    def _finish(self, req: PlanRequest, outcome: str) -> None:
         req.outcome = outcome
         try:
-            if notify:
-                self._on_done(req)
+            self._on_done(req)
         finally:
             req.done.set()
