@@ -53,7 +53,7 @@ def main(argv=None) -> int:
     code = 1
     try:
         deadline = time.monotonic() + args.timeout
-        while client.count_subscribers("goal_pose") == 0 and time.monotonic() < deadline:
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
             rclpy.spin_once(client, timeout_sec=0.1)
         goal = PoseStamped()
         goal.header.frame_id = "map"

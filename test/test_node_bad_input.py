@@ -31,8 +31,8 @@ def ros():
     c.obs = c.node.create_publisher(ObstacleArray, "obstacles", latched_qos())
     c.srv = c.node.create_client(PlanPath, "plan_path")
     c.action = ActionClient(c.node, ComputePath, "compute_path")
-    assert c.spin_until(lambda: c.srv.service_is_ready() and c.node.count_subscribers("goal_pose") > 0
-                        and c.node.count_subscribers("obstacles") > 0, 20), node.output
+    assert c.spin_until(lambda: c.srv.service_is_ready() and c.goal.get_subscription_count() > 0
+                        and c.obs.get_subscription_count() > 0 and c.start.get_subscription_count() > 0, 20), node.output
     c.node_proc = node
     yield c
     c.close()
@@ -40,11 +40,13 @@ def ros():
 
 
 def _expect(ros, publish, code, words):
+    """Publish, then wait for a status with ``code`` (statuses still in flight from earlier are skipped)."""
     n = len(ros.statuses)
     publish()
-    assert ros.spin_until(lambda: len(ros.statuses) > n, 10), f"no status for {words}"
-    st = ros.statuses[-1]
-    assert not st.success and st.error_code == code, (st.error_code, st.error_msg)
+    assert ros.spin_until(lambda: any(s.error_code == code for s in ros.statuses[n:]), 10), \
+        f"no status {code} for {words}: {[(s.error_code, s.error_msg) for s in ros.statuses[n:]]}"
+    st = next(s for s in ros.statuses[n:] if s.error_code == code)
+    assert not st.success
     assert words in st.error_msg, st.error_msg
     assert ros.node_proc.proc.poll() is None, ros.node_proc.output
     return st
@@ -53,9 +55,8 @@ def _expect(ros, publish, code, words):
 def _plan_ok(ros, x=8.0, y=8.0):
     n, npaths = len(ros.statuses), len(ros.paths)
     ros.goal.publish(pose(x, y))
-    assert ros.spin_until(lambda: len(ros.statuses) > n and len(ros.paths) > npaths, 15)
-    st = ros.statuses[-1]
-    assert st.success, st.error_msg
+    assert ros.spin_until(lambda: any(s.success for s in ros.statuses[n:]) and len(ros.paths) > npaths, 15), \
+        [(s.error_code, s.error_msg) for s in ros.statuses[n:]]
     return [(p.pose.position.x, p.pose.position.y) for p in ros.paths[-1].poses]
 
 
@@ -64,6 +65,7 @@ def test_no_start_yet(ros):
 
 
 def test_setup_good_state(ros):
+    assert ros.spin_until(lambda: ros.start.get_subscription_count() > 0, 10)
     ros.obs.publish(obstacle_array(GOOD))
     ros.start.publish(pose(0.0, 0.0))
     ros.spin_for(0.5)

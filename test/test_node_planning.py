@@ -44,12 +44,12 @@ def ros():
     c.plan_srv = c.node.create_client(PlanPath, "plan_path")
     c.valid_srv = c.node.create_client(IsPathValid, "is_path_valid")
     c.action = ActionClient(c.node, ComputePath, "compute_path")
-    assert c.spin_until(lambda: c.node.count_subscribers("goal_pose") > 0 and c.plan_srv.service_is_ready()
+    assert c.spin_until(lambda: c.goal_pub.get_subscription_count() > 0 and c.plan_srv.service_is_ready()
                         and c.set_params.service_is_ready(), 20), node.output
     assert c.action.wait_for_server(timeout_sec=10)
+    assert c.spin_until(lambda: c.start_pub.get_subscription_count() > 0, 10)
     c.start_pub.publish(pose(0.0, 0.0))
-    assert c.spin_until(lambda: c.node.count_subscribers("start_pose") > 0, 5)
-    c.spin_for(0.3)
+    c.spin_for(0.5)
     yield c
     client.close()
     node.stop()
@@ -83,7 +83,7 @@ def _goal_and_wait(ros, x, y, yaw=None, timeout=15):
     n_paths, n_status = len(ros.paths), len(ros.statuses)
     ros.goal_pub.publish(pose(x, y, yaw))
     assert ros.spin_until(lambda: len(ros.statuses) > n_status, timeout)
-    st = ros.statuses[-1]
+    st = ros.statuses[n_status]
     if st.success:
         assert ros.spin_until(lambda: len(ros.paths) > n_paths, 5)
     return st, (ros.paths[-1] if len(ros.paths) > n_paths else None)

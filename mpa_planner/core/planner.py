@@ -88,7 +88,7 @@ def _spline_knots(scene: Scene, middle: np.ndarray) -> np.ndarray:
 
 
 def _build_result(scene, cost: PathCost, x, *, history, evaluations, iterations, wall_time, seed,
-                  algorithm, status="ok", message="", settings=None, path_density=4) -> PlanResult:
+                  algorithm, status="ok", message="", settings=None, path_density=2) -> PlanResult:
     terms = cost.terms(np.asarray(x, float)[None, :])
     basis = cost.basis
     knots = _spline_knots(scene, x)
