@@ -12,10 +12,12 @@ from .optimizers import minimize_mpa, minimize_pso
 from .planner import ALGORITHMS, PRESETS, PlanResult, evaluate, plan
 from .scene import (CircleObstacle, InvalidValueError, OccupiedError, OutsideBoundsError, Scene,
                     SceneError, minimum_enclosing_circle)
+from .scene_io import load_scene
+from .shortest_path import ShortestPath, shortest_path
 
 __all__ = [
     "Scene", "CircleObstacle", "SceneError", "InvalidValueError", "OutsideBoundsError",
     "OccupiedError", "minimum_enclosing_circle", "plan", "evaluate", "PlanResult", "PRESETS",
     "ALGORITHMS", "PathCost", "minimize_mpa", "minimize_pso", "scenes", "spline_clearance",
-    "polyline_clearance", "Clearance",
+    "polyline_clearance", "Clearance", "shortest_path", "ShortestPath", "load_scene",
 ]
