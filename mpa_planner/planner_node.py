@@ -16,7 +16,7 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
 from mpa_planner_msgs.action import ComputePath
 from mpa_planner_msgs.msg import ObstacleArray, PlannerStatus
 from mpa_planner_msgs.srv import IsPathValid, PlanPath
-from nav_msgs.msg import Path
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
                                 SetParametersResult)
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
@@ -33,6 +33,9 @@ from .worker import Outcome, PlannerWorker, PlanRequest
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+ROBOT_POSE_TYPES = {"odometry": Odometry, "pose_stamped": PoseStamped,
+                    "pose_with_covariance_stamped": PoseWithCovarianceStamped}
 
 _I, _F, _S, _B, _FA = (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE,
                        ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_BOOL,
@@ -53,7 +56,16 @@ PARAMETERS = {
                None),
     "seed": (-1, _I, "random seed of each plan; negative: a fresh one every plan", (-1, 2 ** 62)),
     "frame_id": ("map", _S, "frame of poses, obstacles and the published path", None),
-    "max_obstacles": (5000, _I, "more obstacles than this are rejected (TOO_MANY_OBSTACLES)", (1, 10 ** 6)),
+    "max_obstacles": (20000, _I, "more obstacles (topic circles + map circles) are rejected (TOO_MANY_OBSTACLES)",
+                      (1, 10 ** 7)),
+    "map_occupied_threshold": (65, _I, "map cells with occupancy >= this (percent) are obstacles", (1, 100)),
+    "map_unknown_is_occupied": (True, _B, "treat unknown map cells (-1) as obstacles", None),
+    "use_map_bounds": (True, _B, "when a map arrives, its extent becomes the bounds", None),
+    "max_map_cells": (4000000, _I, "larger maps are rejected (INVALID_INPUT)", (1, 10 ** 9)),
+    "use_robot_pose": (False, _B, "take the start from robot_pose_topic when no start pose was given", None),
+    "robot_pose_topic": ("odom", _S, "topic of the robot pose, in frame_id (read at start-up)", None),
+    "robot_pose_type": ("odometry", _S, "type on robot_pose_topic: odometry | pose_stamped | "
+                                        "pose_with_covariance_stamped (read at start-up)", None),
     "scene": ("1a", _S, "built-in paper scene giving the initial start and obstacles ('' for none)", None),
     "replan_on_obstacles": (True, _B, "replan the last goal when new obstacles invalidate the last path", None),
     "publish_markers": (True, _B, "publish planner_markers (obstacles, margins, middle points)", None),
@@ -74,8 +86,12 @@ class PlannerNode(Node):
                 d.floating_point_range = [FloatingPointRange(from_value=rng[0], to_value=rng[1], step=0.0)]
             self.declare_parameter(name, default, d)
         self._lock = threading.Lock()
-        self._start = None                      # (x, y, yaw)
-        self._obstacles: tuple = ()
+        self._start = None                      # (x, y, yaw) given by start_pose / initialpose / the scene
+        self._start_given = False               # a start pose was received (it wins over the robot pose)
+        self._robot_pose = None                 # (x, y, yaw) from robot_pose_topic
+        self._topic_obstacles: tuple = ()       # from the obstacles topic (or the scene)
+        self._map_obstacles: tuple = ()         # circles covering the map's occupied cells
+        self._map_bounds = None
         self._last_goal = None                  # (x, y, yaw) of the last successful plan
         self._last_path = None                  # (K, 2) of the last published path
         problem = self._check_parameters(self._parameters.values())
@@ -91,6 +107,10 @@ class PlannerNode(Node):
         self.create_subscription(PoseStamped, "start_pose", self._on_start, RELIABLE)
         self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_start, RELIABLE)
         self.create_subscription(ObstacleArray, "obstacles", self._on_obstacles, LATCHED)
+        self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
+        if self.get_parameter("use_robot_pose").value:
+            self.create_subscription(ROBOT_POSE_TYPES[self.get_parameter("robot_pose_type").value],
+                                     self.get_parameter("robot_pose_topic").value, self._on_robot_pose, RELIABLE)
         slow = ReentrantCallbackGroup()         # service/action callbacks wait for their plan
         self.create_service(PlanPath, "plan_path", self._on_plan_path, callback_group=slow)
         self.create_service(IsPathValid, "is_path_valid", self._on_is_path_valid)
@@ -102,6 +122,16 @@ class PlannerNode(Node):
         self.get_logger().info(
             f"ready: frame '{self.frame_id}', scene '{self.get_parameter('scene').value}', "
             f"{len(self._obstacles)} obstacles, start {self._start}")
+
+    @property
+    def _obstacles(self) -> tuple:
+        return self._topic_obstacles + self._map_obstacles
+
+    def _bounds(self):
+        if self._map_bounds is not None and self.get_parameter("use_map_bounds").value:
+            return self._map_bounds
+        b = self.get_parameter("bounds").value
+        return ((b[0], b[1]), (b[2], b[3]))
         self._publish_markers(None)
 
     # ------------------------------------------------------------ parameters
@@ -122,6 +152,8 @@ class PlannerNode(Node):
                 return f"frame_id={v!r}: must be a non-empty string"
             if p.name == "scene" and v not in ("", *scenes.names()):
                 return f"scene={v!r}: must be '' or one of {scenes.names()}"
+            if p.name == "robot_pose_type" and v not in ROBOT_POSE_TYPES:
+                return f"robot_pose_type={v!r}: must be one of {tuple(ROBOT_POSE_TYPES)}"
             if p.name == "bounds":
                 b = list(v) if v is not None else []
                 if len(b) != 4 or not all(math.isfinite(x) for x in b):
@@ -146,7 +178,8 @@ class PlannerNode(Node):
         sc = scenes.get(name)
         with self._lock:
             self._start = (sc.start[0], sc.start[1], None)
-            self._obstacles = sc.obstacles
+            self._start_given = False
+            self._topic_obstacles = sc.obstacles
 
     def _plan_kwargs(self) -> dict:
         g = self.get_parameter
@@ -162,9 +195,8 @@ class PlannerNode(Node):
             x, y, yaw = conv.pose_from_msg("start", msg, self.frame_id)
             with self._lock:
                 obstacles = self._obstacles
-            b = self.get_parameter("bounds").value
             try:
-                Scene((x, y), (x, y), obstacles, ((b[0], b[1]), (b[2], b[3]))).check_clear(self.margin)
+                Scene((x, y), (x, y), obstacles, self._bounds()).check_clear(self.margin)
             except SceneError as e:
                 raise conv.error_from_scene(e) from None
         except conv.InputError as e:
@@ -172,17 +204,57 @@ class PlannerNode(Node):
             return
         with self._lock:
             self._start = (x, y, yaw)
+            self._start_given = True
+
+    def _on_robot_pose(self, msg) -> None:
+        try:
+            pose = conv.pose_from_msg("robot_pose", msg, self.frame_id)
+        except conv.InputError as e:
+            self.get_logger().warn(f"robot pose ignored: {e}", throttle_duration_sec=5.0)
+            return
+        with self._lock:
+            self._robot_pose = pose
+
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        try:
+            circles, bounds = conv.map_to_circles(
+                msg, self.frame_id, self.get_parameter("map_occupied_threshold").value,
+                self.get_parameter("map_unknown_is_occupied").value, self.get_parameter("max_map_cells").value)
+            with self._lock:
+                total = len(self._topic_obstacles) + len(circles)
+            limit = self.get_parameter("max_obstacles").value
+            if total > limit:
+                raise conv.InputError(PlannerStatus.TOO_MANY_OBSTACLES,
+                                      f"map: {len(circles)} circles (+ {total - len(circles)} from obstacles), "
+                                      f"more than max_obstacles={limit}")
+        except conv.InputError as e:
+            self._reject(e, "map")               # the last good map stays
+            return
+        with self._lock:
+            self._map_obstacles = circles
+            self._map_bounds = bounds
+        self.get_logger().info(f"map {msg.info.width}x{msg.info.height} at {msg.info.resolution} m: "
+                               f"{len(circles)} circles, bounds {bounds}")
+        self._obstacles_changed()
 
     def _on_obstacles(self, msg: ObstacleArray) -> None:
         try:
-            obstacles = conv.obstacles_from_msg(msg, self.frame_id, self.get_parameter("max_obstacles").value)
+            with self._lock:
+                n_map = len(self._map_obstacles)
+            obstacles = conv.obstacles_from_msg(msg, self.frame_id,
+                                                self.get_parameter("max_obstacles").value - n_map)
         except conv.InputError as e:
-            self._reject(e, "obstacles")
+            self._reject(e, "obstacles")         # the last good obstacles stay
             return
         with self._lock:
-            self._obstacles = obstacles
-            last_goal, last_path = self._last_goal, self._last_path
+            self._topic_obstacles = obstacles
+        self._obstacles_changed()
+
+    def _obstacles_changed(self) -> None:
+        """Markers, and a replan when the last published path no longer keeps the margin."""
         self._publish_markers(None)
+        with self._lock:
+            obstacles, last_goal, last_path = self._obstacles, self._last_goal, self._last_path
         if not (self.get_parameter("replan_on_obstacles").value and last_goal is not None):
             return
         obs = np.array([o.as_tuple() for o in obstacles]).reshape(-1, 3)
@@ -208,13 +280,15 @@ class PlannerNode(Node):
     def _request(self, goal, start=None, source="topic", **kw) -> PlanRequest:
         """A validated PlanRequest from the current state (raises InputError)."""
         with self._lock:
-            start = start or self._start
+            if start is None:
+                use_robot = (self.get_parameter("use_robot_pose").value and not self._start_given
+                             and self._robot_pose is not None)
+                start = self._robot_pose if use_robot else self._start
             obstacles = self._obstacles
         if start is None:
             raise conv.InputError(PlannerStatus.NO_START, "no start pose yet: publish start_pose or initialpose")
-        b = self.get_parameter("bounds").value
         try:
-            scene = Scene(start[:2], goal[:2], obstacles, ((b[0], b[1]), (b[2], b[3])))
+            scene = Scene(start[:2], goal[:2], obstacles, self._bounds())
             scene.check_clear(self.margin)
         except SceneError as e:
             raise conv.error_from_scene(e) from None

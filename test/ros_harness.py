@@ -20,7 +20,7 @@ DOMAIN_ID = 10 + os.getpid() % 90          # one DDS domain per test run, so par
 def require_ros():
     try:
         import rclpy  # noqa: F401
-        import mpa_planner_msgs.msg  # noqa: F401
+        from mpa_planner_msgs.msg import PlannerStatus  # noqa: F401  (the folder alone imports as a namespace)
     except ImportError as e:
         if os.environ.get("MPA_REQUIRE_ROS") == "1":
             raise

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = [
+    "spline_extent",
     "segment_distances",
     "polyline_clearance",
     "Clearance",
@@ -64,6 +65,30 @@ def polyline_clearance(points: np.ndarray, obstacles: np.ndarray, chunk: int = 1
         d, _ = segment_distances(a[:, None], b[:, None], c[None, :])
         per_seg = np.minimum(per_seg, np.min(d - obs[k0:k0 + step, 2][None, :], axis=1))
     return float(per_seg.min()), per_seg
+
+
+def spline_extent(coef: np.ndarray, breaks: np.ndarray):
+    """Exact bounding box ``((xmin, xmax), (ymin, ymax))`` of a piecewise-cubic path.
+
+    Extremes of each cubic coordinate lie at a piece's ends or where its derivative
+    ``3 c3 u^2 + 2 c2 u + c1`` vanishes inside the piece.
+    """
+    widths = np.diff(breaks)
+    out = []
+    for comp in (np.real, np.imag):
+        c3, c2, c1, c0 = (comp(coef[k]) for k in range(4))
+        cand = [np.zeros_like(widths), widths]
+        a, b, c = 3 * c3, 2 * c2, c1
+        disc = b * b - 4 * a * c
+        with np.errstate(invalid="ignore", divide="ignore"):
+            sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+            for r in ((-b + sq) / (2 * a), (-b - sq) / (2 * a), -c / np.where(b != 0, b, np.nan)):
+                ok = np.isfinite(r) & (r > 0) & (r < widths)
+                cand.append(np.where(ok, r, 0.0))
+        u = np.stack(cand)                                  # (5, P)
+        v = ((c3 * u + c2) * u + c1) * u + c0
+        out.append((float(v.min()), float(v.max())))
+    return tuple(out)
 
 
 def piece_coefficients(basis, knots: np.ndarray) -> np.ndarray:

@@ -14,6 +14,10 @@ obstacle; they differ in the violation ``V = sum_ij max(1 - d_ij / r_j, 0)``:
   ``h^2 / 8 * max|c''|``. So ``V == 0`` proves that the whole curve, and the
   ``M``-point polyline as well, keeps the margin from every obstacle.
 
+  The certified objective also keeps the whole curve inside the workspace
+  bounds (the paper bounds only the middle points): a chord whose reach disc
+  leaves the box adds ``excursion / (0.01 * diagonal)`` to ``V``.
+
 Radii are inflated by ``margin`` in both. Cost is evaluated for the whole
 population with a few array operations: obstacles near each sample are
 found with a dense filter (a matrix product) or, above ``grid_threshold``
@@ -147,6 +151,8 @@ class PathCost:
         c = self._cols
         self._gather_cols = np.array([c["qx"], c["qy"], c["dx"], c["dy"]], dtype=np.intp)
         self._hh = (1.0 / (m - 1)) ** 2 / 8.0 * (1.0 + 1e-9)
+        (self._bx0, self._bx1), (self._by0, self._by1) = scene.bounds
+        self._inv_bscale = 1.0 / (0.01 * float(np.hypot(self._bx1 - self._bx0, self._by1 - self._by0)))
 
     # ------------------------------------------------------------------ public
     def __call__(self, X: np.ndarray) -> np.ndarray:
@@ -251,12 +257,25 @@ class PathCost:
             violation = np.bincount(ii, weights=v, minlength=n)
         else:
             violation = np.zeros(n)
+        if dev is not None:
+            violation = violation + self._bounds_violation(qx[:, :q], qy[:, :q], reach)
         cost = length * (1.0 + self.penalty * violation)
         if inside.any():
             cost[inside] = np.inf
         return CostTerms(length, violation, inside, cost)
 
     # ----------------------------------------------------------------- private
+    def _bounds_violation(self, mx, my, reach):
+        """``(n,)`` excursion of the chords' reach discs outside the bounds, scaled (0 when inside)."""
+        rmax = reach.max()
+        if (mx.min() - rmax >= self._bx0 and mx.max() + rmax <= self._bx1
+                and my.min() - rmax >= self._by0 and my.max() + rmax <= self._by1):
+            return 0.0
+        r = reach[:, None]
+        out = (np.maximum(self._bx0 - (mx - r), 0.0) + np.maximum((mx + r) - self._bx1, 0.0)
+               + np.maximum(self._by0 - (my - r), 0.0) + np.maximum((my + r) - self._by1, 0.0))
+        return out.sum(axis=1) * self._inv_bscale
+
     def _grid_candidates(self, A, qx, qy, seglen, dev):
         """Candidates from the grid index; ``qx``, ``qy`` ``(n, Q)`` (query points, then middle points).
 

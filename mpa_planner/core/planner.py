@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .geometry import piece_coefficients, polyline_clearance, spline_clearance
+from .geometry import piece_coefficients, polyline_clearance, spline_clearance, spline_extent
 from .objective import OBJECTIVES, PathCost
 from .optimizers import minimize_mpa, minimize_pso
 from .optimizers.common import initial_population, make_rng
@@ -49,7 +49,8 @@ class PlanResult:
     - ``cost``, ``violation``: the objective's value and its V (see ``objective``).
     - ``min_clearance``: certified lower bound (within ``1e-9``) of the distance
       from the continuous spline to the nearest obstacle edge; ``inf`` without obstacles.
-    - ``feasible``: ``min_clearance >= margin`` and the cost is finite.
+    - ``feasible``: ``min_clearance >= margin``, the whole curve inside the bounds
+      (``inside_bounds``, exact) and the cost finite.
     - ``middle_points`` ``(N, 2)``; ``path`` ``(K, 2)`` dense samples of the spline
       (start first, goal last) whose polyline also keeps the margin when feasible;
       ``path_clearance``: exact clearance of that polyline.
@@ -64,6 +65,7 @@ class PlanResult:
     middle_points: np.ndarray
     path: np.ndarray
     path_clearance: float
+    inside_bounds: bool
     history: np.ndarray
     evaluations: int
     iterations: int
@@ -93,9 +95,14 @@ def _build_result(scene, cost: PathCost, x, *, history, evaluations, iterations,
     basis = cost.basis
     knots = _spline_knots(scene, x)
     obs = scene.obstacle_array
-    clr = spline_clearance(piece_coefficients(basis, knots), basis.knots_t, obs)
+    coef = piece_coefficients(basis, knots)
+    clr = spline_clearance(coef, basis.knots_t, obs)
+    (ex0, ex1), (ey0, ey1) = spline_extent(coef, basis.knots_t)
+    (bx0, bx1), (by0, by1) = scene.bounds
+    tol = 1e-9 * max(1.0, abs(bx0), abs(bx1), abs(by0), abs(by1))
+    in_bounds = ex0 >= bx0 - tol and ex1 <= bx1 + tol and ey0 >= by0 - tol and ey1 <= by1 + tol
     finite = bool(np.isfinite(terms.cost[0]))
-    feasible = finite and clr.lower >= cost.margin
+    feasible = finite and clr.lower >= cost.margin and in_bounds
     # Dense path: the M samples refined path_density times; its polyline is
     # checked exactly and, if it cut a corner, the certified M-point one is used.
     m = basis.num_samples
@@ -113,7 +120,7 @@ def _build_result(scene, cost: PathCost, x, *, history, evaluations, iterations,
         length=float(terms.length[0]), cost=float(terms.cost[0]), violation=float(terms.violation[0]),
         feasible=bool(feasible), min_clearance=float(clr.lower),
         middle_points=np.asarray(x, float).reshape(-1, 2).copy(), path=path,
-        path_clearance=float(path_clr), history=np.asarray(history, float), evaluations=int(evaluations),
+        path_clearance=float(path_clr), inside_bounds=bool(in_bounds), history=np.asarray(history, float), evaluations=int(evaluations),
         iterations=int(iterations), wall_time=float(wall_time), seed=seed, algorithm=algorithm,
         objective=cost.objective, margin=cost.margin, status=status, message=message,
         settings=dict(settings or {}))

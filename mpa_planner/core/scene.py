@@ -206,14 +206,15 @@ class Scene:
             px, py = getattr(self, name)
             if not (x0 <= px <= x1 and y0 <= py <= y1):
                 raise OutsideBoundsError(name, (px, py), f"outside bounds {self.bounds}")
+        arr = np.array([o.as_tuple() for o in obs], dtype=float).reshape(-1, 3)
+        arr.setflags(write=False)
+        object.__setattr__(self, "_array", arr)
 
     # ------------------------------------------------------------------ helpers
     @property
     def obstacle_array(self) -> np.ndarray:
-        """Obstacles as an array of shape ``(K, 3)``: columns x, y, r."""
-        if not self.obstacles:
-            return np.zeros((0, 3))
-        return np.array([o.as_tuple() for o in self.obstacles], dtype=float)
+        """Obstacles as a read-only array of shape ``(K, 3)``: columns x, y, r."""
+        return self._array
 
     @property
     def lower(self) -> np.ndarray:
