@@ -1,10 +1,11 @@
 """The paper's experiments (Tables 1-5) over many seeds, as Markdown tables beside the paper's numbers.
 
 Every table row is a configuration run for ``seeds`` seeds (0 .. seeds-1);
-statistics are over the lengths of the runs' paths: mean, std, best, worst,
-the feasible rate (certified clearance >= margin), the optimality gap of the
-median to the exact shortest path, and the median wall time. Infeasible runs
-count in the feasible rate and are left out of the length statistics.
+statistics are over the lengths of the runs' paths (those with a finite
+cost): mean, std, best, worst, the optimality gap of the median to the exact
+shortest path, and the median wall time; beside them two rates: certified
+feasible (the continuous curve keeps the margin) and "V = 0" (no sample
+inside an obstacle: the paper's own acceptance).
 """
 from __future__ import annotations
 
@@ -33,7 +34,9 @@ PAPER_TABLE4 = {10: (7.708715, 21.657349), 15: (7.693902, 23.730421), 20: (7.571
 @dataclass
 class Row:
     label: str
-    lengths: np.ndarray          # (seeds,), inf where infeasible
+    lengths: np.ndarray          # (seeds,), inf where the cost is infinite
+    feasible: np.ndarray         # (seeds,) bool, certified
+    samples_clear: np.ndarray    # (seeds,) bool, V == 0 with a finite cost
     evaluations: int
     wall_time: float             # median s
     exact: float
@@ -41,31 +44,30 @@ class Row:
     paper_time: float | None = None
     histories: list | None = None
 
-    @property
-    def feasible(self) -> np.ndarray:
-        return np.isfinite(self.lengths)
-
     def stats(self) -> dict:
-        ok = self.lengths[self.feasible]
+        ok = self.lengths[np.isfinite(self.lengths)]
         nan = float("nan")
-        return dict(feasible=float(self.feasible.mean()), mean=float(ok.mean()) if len(ok) else nan,
+        return dict(feasible=float(self.feasible.mean()), clear=float(self.samples_clear.mean()), mean=float(ok.mean()) if len(ok) else nan,
                     std=float(ok.std(ddof=1)) if len(ok) > 1 else nan, best=float(ok.min()) if len(ok) else nan,
                     worst=float(ok.max()) if len(ok) else nan, median=float(np.median(ok)) if len(ok) else nan)
 
 
 def run_config(label, scene, seeds, exact, progress=None, keep_history=False, **kw) -> Row:
-    lengths, times, hist, nfev = [], [], [], 0
+    lengths, feas, clear, times, hist, nfev = [], [], [], [], [], 0
     for s in range(seeds):
         t0 = time.perf_counter()
         r = plan(scene, seed=s, **kw)
         times.append(time.perf_counter() - t0)
-        lengths.append(r.length if r.feasible else np.inf)
+        finite = bool(np.isfinite(r.cost))
+        lengths.append(r.length if finite else np.inf)
+        feas.append(r.feasible)
+        clear.append(finite and r.violation == 0.0)
         nfev = r.evaluations
         if keep_history:
             hist.append(r.history)
         if progress:
             progress()
-    return Row(label, np.array(lengths), nfev, float(np.median(times)), exact,
+    return Row(label, np.array(lengths), np.array(feas), np.array(clear), nfev, float(np.median(times)), exact,
                histories=hist if keep_history else None)
 
 
@@ -132,14 +134,15 @@ def markdown(title: str, rows, note: str = "") -> str:
     out = [f"### {title}", ""]
     if note:
         out += [note, ""]
-    out.append("| configuration | evaluations | feasible | mean | std | best | worst | median gap to exact | "
-               "median time (s) | paper Result | paper time (s) |")
-    out.append("|---|---|---|---|---|---|---|---|---|---|---|")
+    out.append("| configuration | evaluations | certified feasible | V = 0 | mean | std | best | worst | "
+               "median gap to exact | median time (s) | paper Result | paper time (s) |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         s = r.stats()
         f = (lambda v: f"{v:.6f}" if np.isfinite(v) else "–")
         gap = s["median"] / r.exact - 1.0 if np.isfinite(s["median"]) else float("nan")
-        out.append(f"| {r.label} | {r.evaluations} | {100 * s['feasible']:.0f}% | {f(s['mean'])} | "
+        out.append(f"| {r.label} | {r.evaluations} | {100 * s['feasible']:.0f}% | {100 * s['clear']:.0f}% | "
+                   f"{f(s['mean'])} | "
                    f"{s['std']:.2e} | {f(s['best'])} | {f(s['worst'])} | "
                    f"{'–' if not np.isfinite(gap) else f'{100 * gap:+.3f}%'} | {r.wall_time:.3f} | "
                    f"{'' if r.paper is None else f'{r.paper:.6f}'} | "
@@ -159,8 +162,10 @@ def write_all(out_dir: str, seeds: int = 30, objectives=("paper", "certified"), 
              "4": ("table4-pso.md", "Table 4: PSO against MPA, scene 1a", table_pso)}
     for key in tables:
         fname, title, fn = specs[key]
-        parts = [f"## {title}\n", header, f"{seeds} seeds a row (0..{seeds - 1}); lengths of certified-feasible "
-                                          "paths; gap = median / exact shortest path - 1.\n"]
+        parts = [f"## {title}\n", header, f"{seeds} seeds a row (0..{seeds - 1}); length statistics over the "
+                                          "runs with a finite cost; certified feasible: the continuous path keeps "
+                                          "the margin; V = 0: no sample inside an obstacle (the paper's test); "
+                                          "gap = median / exact shortest path - 1.\n"]
         for obj in objectives:
             rows = fn(seeds, obj, progress)
             parts.append(markdown(f"objective = {obj}", rows))
