@@ -28,3 +28,26 @@ def test_params_yaml_matches_declared_parameters():
     text = open(os.path.join(get_package_share_directory("mpa_planner"), "config", "params.yaml")).read()
     for name in PARAMETERS:
         assert f"    {name}:" in text, name
+
+
+def test_conversions_accept_every_robot_pose_type_and_reject_bad_frames():
+    import math
+
+    from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
+    from nav_msgs.msg import Odometry
+
+    from mpa_planner import conversions as conv
+    for cls in (Odometry, PoseStamped, PoseWithCovarianceStamped):
+        m = cls()
+        m.header.frame_id = "map"
+        p = m.pose.pose if hasattr(m.pose, "covariance") else m.pose
+        p.position.x, p.position.y = 1.5, -2.0
+        p.orientation.z, p.orientation.w = math.sin(0.3), math.cos(0.3)
+        x, y, yaw = conv.pose_from_msg("robot_pose", m, "map")
+        assert (x, y) == (1.5, -2.0) and abs(yaw - 0.6) < 1e-12
+        m.header.frame_id = "odom"
+        try:
+            conv.pose_from_msg("robot_pose", m, "map")
+            raise AssertionError("frame mismatch not detected")
+        except conv.InputError as e:
+            assert e.code == conv.PlannerStatus.FRAME_MISMATCH and "'odom'" in str(e)

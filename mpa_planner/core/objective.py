@@ -213,22 +213,15 @@ class PathCost:
                 qq[:, :q] -= (reach * reach)[:, None]
             qaug = A[:, c["qx"]:c["reach"] + nq].reshape(n, 5, nq)
             prod = np.matmul(self._O_aug, qaug)                           # (n, K, Q)
-            flat = np.flatnonzero(prod < 0.0)
-            ik, ss = np.divmod(flat, nq)
+            flat = np.flatnonzero(prod[:, :, :q] < 0.0)
+            ik, ss = np.divmod(flat, q)
             ii, kk = np.divmod(ik, self.num_obstacles)
-            knot = ss >= q
-            inside = np.zeros(n, dtype=bool)
-            if knot.any():
-                # exact: a middle point inside an inflated obstacle
-                ki, kk_, ks = ii[knot], kk[knot], ss[knot]
-                px = A[ki, c["qx"] + ks] - self._ox[kk_]
-                py = A[ki, c["qy"] + ks] - self._oy[kk_]
-                inside[ki[px * px + py * py < self._rm[kk_] ** 2]] = True
-                keep = ~knot
-                ii, ss, kk, flat = ii[keep], ss[keep], kk[keep], flat[keep]
+            # a middle point inside an inflated obstacle (within the 1e-6 m slack)
+            knots = prod[:, :, q:] < 0.0
+            inside = knots.any(axis=(1, 2)) if knots.any() else np.zeros(n, dtype=bool)
             if dev is None and len(ii):
                 # paper objective: the product already holds d^2 - (r + slack)^2
-                d = np.sqrt(np.maximum(prod.ravel().take(flat) + self._rs2[kk], 0.0))
+                d = np.sqrt(np.maximum(prod.ravel().take(ik * nq + ss) + self._rs2[kk], 0.0))
                 v = 1.0 - d * self._inv_rm[kk]
                 np.maximum(v, 0.0, out=v)
                 violation = np.bincount(ii, weights=v, minlength=n)
