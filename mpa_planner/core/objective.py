@@ -94,9 +94,16 @@ class PathCost:
         #   = |q - o|^2 - (r + reach)^2, negative where the pair may violate
         rs = self._rm + _SLACK
         self._rs2 = rs ** 2
-        self._O_aug = np.column_stack([-2.0 * obs[:, 0], -2.0 * obs[:, 1],
-                                       obs[:, 0] ** 2 + obs[:, 1] ** 2 - rs ** 2,
-                                       np.ones(len(obs)), -2.0 * rs])
+        rows = [np.column_stack([-2.0 * obs[:, 0], -2.0 * obs[:, 1], obs[:, 0] ** 2 + obs[:, 1] ** 2 - rs ** 2,
+                                 np.ones(len(obs)), -2.0 * rs])]
+        if objective == "certified":
+            # the bounds as four half-planes: value = distance of the reach disc inside the
+            # box edge, negative (an excursion) where the curve may leave the box
+            (x0, x1), (y0, y1) = scene.bounds
+            rows.append(np.array([[1.0, 0.0, -x0, 0.0, -1.0], [-1.0, 0.0, x1, 0.0, -1.0],
+                                  [0.0, 1.0, -y0, 0.0, -1.0], [0.0, -1.0, y1, 0.0, -1.0]]))
+        self._O_aug = np.vstack(rows)
+        self._n_rows = len(self._O_aug)
         self.grid: ObstacleGrid | None = None
         if len(obs) > grid_threshold:
             span = abs(complex(*scene.goal) - complex(*scene.start))
@@ -184,7 +191,7 @@ class PathCost:
         sq += dy * dy
         seglen = np.sqrt(sq)
         length = seglen.sum(axis=1)
-        if self.num_obstacles == 0:
+        if self.num_obstacles == 0 and self.objective == "paper":
             zero = np.zeros(n)
             return CostTerms(length, zero, zero.astype(bool), length.copy())
         nq, q = self._nq, self._nq_points
@@ -205,20 +212,31 @@ class PathCost:
             reach = 0.5 * np.sqrt(sq.max(axis=1)) + dev                  # curve within reach of a midpoint
         else:
             dev = reach = None
+        bounds_v = None
         if self.grid is not None:
             ii, ss, kk, inside = self._grid_candidates(A, qx, qy, seglen, dev)
         else:
             if reach is not None:
-                A[:, c["reach"]:c["reach"] + q] = reach[:, None]
-                qq[:, :q] -= (reach * reach)[:, None]
+                # per chord: the curve between two samples lies within half the chord
+                # plus the deviation bound of the chord's midpoint
+                r_seg = A[:, c["reach"]:c["reach"] + q]
+                np.multiply(seglen, 0.5, out=r_seg)
+                r_seg += dev[:, None]
+                qq[:, :q] -= r_seg * r_seg
             qaug = A[:, c["qx"]:c["reach"] + nq].reshape(n, 5, nq)
-            prod = np.matmul(self._O_aug, qaug)                           # (n, K, Q)
+            prod = np.matmul(self._O_aug, qaug)                           # (n, K [+ 4], Q)
             flat = np.flatnonzero(prod[:, :, :q] < 0.0)
             ik, ss = np.divmod(flat, q)
-            ii, kk = np.divmod(ik, self.num_obstacles)
+            ii, kk = np.divmod(ik, self._n_rows)
             # a middle point inside an inflated obstacle (within the 1e-6 m slack)
-            knots = prod[:, :, q:] < 0.0
+            knots = prod[:, :self.num_obstacles, q:] < 0.0
             inside = knots.any(axis=(1, 2)) if knots.any() else np.zeros(n, dtype=bool)
+            if dev is not None and len(kk) and kk.max() >= self.num_obstacles:
+                out = kk >= self.num_obstacles                           # the bounds half-planes
+                excursion = -prod.ravel().take(ik[out] * nq + ss[out])
+                bounds_v = np.bincount(ii[out], weights=excursion, minlength=n) * self._inv_bscale
+                keep = ~out
+                ii, ss, kk, ik = ii[keep], ss[keep], kk[keep], ik[keep]
             if dev is None and len(ii):
                 # paper objective: the product already holds d^2 - (r + slack)^2
                 d = np.sqrt(np.maximum(prod.ravel().take(ik * nq + ss) + self._rs2[kk], 0.0))
@@ -251,20 +269,19 @@ class PathCost:
         else:
             violation = np.zeros(n)
         if dev is not None:
-            violation = violation + self._bounds_violation(qx[:, :q], qy[:, :q], reach)
+            if self.grid is not None:
+                violation = violation + self._bounds_violation(qx[:, :q], qy[:, :q], 0.5 * seglen + dev[:, None])
+            elif bounds_v is not None:
+                violation = violation + bounds_v
         cost = length * (1.0 + self.penalty * violation)
         if inside.any():
             cost[inside] = np.inf
         return CostTerms(length, violation, inside, cost)
 
     # ----------------------------------------------------------------- private
-    def _bounds_violation(self, mx, my, reach):
-        """``(n,)`` excursion of the chords' reach discs outside the bounds, scaled (0 when inside)."""
-        rmax = reach.max()
-        if (mx.min() - rmax >= self._bx0 and mx.max() + rmax <= self._bx1
-                and my.min() - rmax >= self._by0 and my.max() + rmax <= self._by1):
-            return 0.0
-        r = reach[:, None]
+    def _bounds_violation(self, mx, my, r):
+        """``(n,)`` excursion of the chords' reach discs (centres ``(n, q)``, radii ``r`` ``(n, q)``)
+        outside the bounds, scaled (0 when inside)."""
         out = (np.maximum(self._bx0 - (mx - r), 0.0) + np.maximum((mx + r) - self._bx1, 0.0)
                + np.maximum(self._by0 - (my - r), 0.0) + np.maximum((my + r) - self._by1, 0.0))
         return out.sum(axis=1) * self._inv_bscale
