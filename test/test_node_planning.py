@@ -172,13 +172,19 @@ def test_action_feedback_and_result(ros):
     assert finite and all(f.best_length >= math.dist((0, 0), (8, 8)) - 1e-9 for f in finite)
 
 
+def _long_action(ros):
+    """Send a compute_path goal that plans for many seconds; return its handle once feedback flows."""
+    feedback = []
+    gh = ros.wait_future(ros.action.send_goal_async(ComputePath.Goal(goal=pose(8.0, 8.0)),
+                                                    feedback_callback=lambda f: feedback.append(f)))
+    assert gh.accepted and ros.spin_until(lambda: len(feedback) > 0, 10)
+    return gh
+
+
 def test_action_cancel(ros):
     assert all(r.successful for r in _set(ros, max_iterations=20000))
     try:
-        feedback = []
-        gh = ros.wait_future(ros.action.send_goal_async(ComputePath.Goal(goal=pose(8.0, 8.0)),
-                                                        feedback_callback=lambda f: feedback.append(f)))
-        assert ros.spin_until(lambda: len(feedback) > 0, 10)
+        gh = _long_action(ros)
         t0 = time.monotonic()
         cancel = ros.wait_future(gh.cancel_goal_async())
         assert len(cancel.goals_canceling) == 1
@@ -194,10 +200,7 @@ def test_action_cancel(ros):
 def test_new_goal_aborts_running_action(ros):
     assert all(r.successful for r in _set(ros, max_iterations=20000))
     try:
-        feedback = []
-        gh = ros.wait_future(ros.action.send_goal_async(ComputePath.Goal(goal=pose(8.0, 8.0)),
-                                                        feedback_callback=lambda f: feedback.append(f)))
-        assert ros.spin_until(lambda: len(feedback) > 0, 10)
+        gh = _long_action(ros)
         ros.goal_pub.publish(pose(8.0, 1.0))
         res = ros.wait_future(gh.get_result_async(), 10)
         from action_msgs.msg import GoalStatus

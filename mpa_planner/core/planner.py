@@ -17,7 +17,7 @@ from .optimizers import minimize_mpa, minimize_pso
 from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
 from .seeding import route_guess
-from .scene import InvalidValueError, Scene
+from .scene import InvalidValueError, Scene, points_array
 
 __all__ = ["plan", "evaluate", "PlanResult", "PRESETS", "ALGORITHMS"]
 
@@ -223,14 +223,7 @@ def evaluate(scene: Scene, middle_points, num_interpolation_points: int = 100, p
              margin: float = 0.0, objective: str = "certified") -> PlanResult:
     """Evaluate given middle points ``(N, 2)`` without optimising (same fields as :func:`plan`)."""
     t0 = time.perf_counter()
-    try:
-        mid = np.asarray(middle_points, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidValueError("middle_points", middle_points, "must be an (N, 2) array") from None
-    if mid.ndim != 2 or mid.shape[1] != 2 or mid.shape[0] < 1:
-        raise InvalidValueError("middle_points", middle_points, "must be an (N, 2) array, N >= 1")
-    if not np.all(np.isfinite(mid)):
-        raise InvalidValueError("middle_points", middle_points, "has a non-finite coordinate")
+    mid = points_array("middle_points", middle_points)
     cost = PathCost(scene, len(mid), num_interpolation_points, penalty=penalty, margin=margin,
                     objective=objective)
     return _build_result(scene, cost, mid.ravel(), history=np.zeros(0), evaluations=1, iterations=0,

@@ -21,6 +21,7 @@ __all__ = [
     "CircleObstacle",
     "Scene",
     "minimum_enclosing_circle",
+    "points_array",
 ]
 
 
@@ -113,20 +114,26 @@ def _circle_three(a, b, c):
     return centre, float(math.hypot(ux, uy))
 
 
+def points_array(field: str, points) -> np.ndarray:
+    """``(n, 2)`` float array of finite points, n >= 1, or an :class:`InvalidValueError` naming ``field``."""
+    try:
+        pts = np.asarray(points, dtype=float)
+    except (TypeError, ValueError):
+        raise InvalidValueError(field, points, "must be a list of (x, y) points") from None
+    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 1:
+        raise InvalidValueError(field, points, "must be a non-empty list of (x, y) points")
+    if not np.all(np.isfinite(pts)):
+        raise InvalidValueError(field, points, "has a non-finite coordinate")
+    return pts
+
+
 def minimum_enclosing_circle(points) -> tuple[tuple[float, float], float]:
     """Exact smallest circle containing all ``points`` (shape ``(n, 2)``).
 
     Welzl's incremental algorithm (deterministic order, O(n^3) worst case,
     fine for polygon vertex lists). Returns ``((cx, cy), r)``.
     """
-    try:
-        pts = np.asarray(points, dtype=float)
-    except (TypeError, ValueError):
-        raise InvalidValueError("polygon", points, "must be a list of (x, y) points") from None
-    if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 1:
-        raise InvalidValueError("polygon", points, "must be a non-empty list of (x, y) points")
-    if not np.all(np.isfinite(pts)):
-        raise InvalidValueError("polygon", points, "has a non-finite coordinate")
+    pts = points_array("polygon", points)
     # Relative tolerance for "inside" tests, so round-off never drops a point.
     scale = max(1.0, float(np.max(np.abs(pts))))
     eps = 1e-12 * scale

@@ -105,6 +105,20 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
         return f
 
     fit_old = prey_old = None
+
+    def remember(prey, fitness, it):
+        """Marine memory: an agent keeps its previous position where the new one is worse
+        (the reference resets the memory at the first iteration)."""
+        nonlocal fit_old, prey_old
+        if it == 0:
+            fit_old, prey_old = fitness, prey
+        keep = fit_old < fitness
+        if keep.any():
+            prey = np.where(keep[:, :, None], prey_old, prey)
+            fitness = np.where(keep, fit_old, fitness)
+        fit_old, prey_old = fitness, prey
+        return prey, fitness
+
     shape = (S, n, d)
     sel = rows[:, None]
     phase1_end, phase2_end = T / 3.0, 2.0 * T / 3.0
@@ -112,13 +126,7 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
     for it in range(T):
         fitness = evaluate(prey)
         if memory:
-            if it == 0:
-                fit_old, prey_old = fitness, prey
-            keep = fit_old < fitness
-            if keep.any():
-                prey = np.where(keep[:, :, None], prey_old, prey)
-                fitness = np.where(keep, fit_old, fitness)
-            fit_old, prey_old = fitness, prey
+            prey, fitness = remember(prey, fitness, it)
         elite = top_pos[:, None, :]
         cf = (1.0 - it / T) ** (2.0 * it / T)
         # All of this iteration's normal and uniform draws in two calls.
@@ -140,13 +148,7 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
             prey = elite + p * cf * (rl * (rl * elite - prey))
         fitness = evaluate(prey)
         if memory:
-            if it == 0:
-                fit_old, prey_old = fitness, prey
-            keep = fit_old < fitness
-            if keep.any():
-                prey = np.where(keep[:, :, None], prey_old, prey)
-                fitness = np.where(keep, fit_old, fitness)
-            fit_old, prey_old = fitness, prey
+            prey, fitness = remember(prey, fitness, it)
             # Eddy formation and FADs effect, one branch draw per population.
             extra = rng.random((S, 2 * n + 2))
             use_fads = extra[:, 0] < fads
