@@ -16,9 +16,11 @@ test: setup       ## every test (core without ROS, node over DDS)
 test-core:        ## the core's tests only; needs just numpy, scipy and pytest
 	python3 -m pytest -q test -k core
 
-bench: setup      ## benchmark figures (core and node); installs the optional mealpy
-	.venv/bin/python -m pip install -q mealpy
+bench: setup      ## benchmark figures (core, maps, node); installs the optional mealpy
+	# mealpy pins numpy<=1.26, which would slow everything down; its MPA runs on numpy 2 as it is
+	.venv/bin/python -m pip install -q pandas && .venv/bin/python -m pip install -q --no-deps mealpy opfunu
 	$(ENV) python benchmarks/bench_core.py
+	$(ENV) python benchmarks/bench_maps.py
 	$(ENV) python benchmarks/bench_node.py
 
 bench-node: setup

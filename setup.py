@@ -16,7 +16,7 @@ setup(
         ("share/" + package_name + "/config", glob("config/*.yaml")),
     ],
     install_requires=["setuptools", "numpy", "scipy"],
-    extras_require={"plot": ["matplotlib"], "bench": ["mealpy"]},
+    extras_require={"plot": ["matplotlib"]},
     zip_safe=True,
     maintainer="mpa_planner developers",
     maintainer_email="dev@mpa-planner.invalid",
