@@ -110,10 +110,6 @@ class PathCost:
             diag = float(np.hypot(*(scene.upper - scene.lower)))
             pad = max(3.0 * span / (m - 1), 0.005 * diag, 1e-6)
             self.grid = ObstacleGrid(obs[:, 0] + 1j * obs[:, 1], self._rm, pad=pad)
-            # a dummy obstacle (index K) far away with zero radius, for padded gathers
-            self._ox_ext = np.append(self._ox, 1e150)
-            self._oy_ext = np.append(self._oy, 1e150)
-            self._rm_ext = np.append(self._rm, 0.0)
         self.evaluations = 0
 
     def _build_maps(self, scene: Scene, b) -> None:

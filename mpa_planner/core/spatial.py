@@ -18,8 +18,8 @@ class ObstacleGrid:
 
     ``pad``: how far (beyond a radius) a query point may be and still need
     the obstacle. ``cell``: cell edge length (default ``pad``).
-    Attributes: ``table`` ``(n_cells + 1, cap)`` obstacle indices, padded with
-    ``K`` (a dummy index); the last row is the empty cell for outside points.
+    Attributes (CSR): the obstacles of cell ``c`` are ``members[start[c]:start[c] + count[c]]``;
+    cell ``n_cells`` is the empty one of points outside the grid.
     """
 
     def __init__(self, centres: np.ndarray, radii: np.ndarray, pad: float, cell: float | None = None,
@@ -61,17 +61,11 @@ class ObstacleGrid:
         order = np.argsort(cells, kind="stable")
         cells, owner = cells[order], owner[order]
         counts = np.bincount(cells, minlength=n_cells)
-        cap = max(1, int(counts.max()) if len(counts) else 1)
         starts = np.cumsum(counts) - counts
-        slot = np.arange(len(cells)) - starts[cells]
-        table = np.full((n_cells + 1, cap), len(radii), dtype=np.intp)
-        table[cells, slot] = owner
-        self.table = table
         # CSR form: obstacles of cell c are members[start[c]:start[c] + count[c]]
         self.members = owner.astype(np.intp)
         self.count = np.append(counts, 0).astype(np.intp)             # last: the empty outside cell
         self.start = np.append(starts, len(owner)).astype(np.intp)
-        self.capacity = cap
         self.num_obstacles = len(radii)
 
     def cells_of(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -94,7 +88,3 @@ class ObstacleGrid:
         qid = np.repeat(np.arange(len(cells)), cnt)
         offs = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt)
         return qid, self.members[self.start[cells][qid] + offs]
-
-    def candidates(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Obstacle indices ``(..., cap)`` near each point (padding value ``K``)."""
-        return self.table[self.cells_of(x, y)]
