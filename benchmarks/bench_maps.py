@@ -55,9 +55,9 @@ def main() -> int:
     res = 0.05
     runs = 5
     sc = scenes.get("1c")
-    base = statistics.median([plan(sc, seed=s).wall_time for s in range(runs)])
+    base = statistics.median([plan(sc, seed=s).wall_time for s in range(3 * runs)])
     print(f"## Occupancy grids ({res} m cells), default plan() settings, {runs} runs each\n")
-    print(f"scene 1c (8 circles), same settings: median plan {1000 * base:.1f} ms\n")
+    print(f"scene 1c (8 circles), same settings: median plan {1000 * base:.1f} ms over {3 * runs} runs\n")
     print("| map | cells occupied | circles | grid -> circles ms | grid -> Scene ms | plan ms | plan / 1c | feasible |")
     print("|---|---|---|---|---|---|---|---|")
     for n in (100, 400, 1000):

@@ -129,3 +129,18 @@ def test_random_scenes_between_polygon_bounds(case):
     lo, hi = _polygon_bounds(sc, sides=24)
     assert lo - 1e-9 <= sp.length <= hi + 1e-9
     assert hi - lo < 0.03 * sp.length
+
+
+def test_grid_route_bounds_the_exact_length_and_sees_enclosure():
+    from mpa_planner.core import scenes
+    from mpa_planner.core.seeding import grid_route
+    for name in ("1a", "1b", "4c"):
+        sc = scenes.get(name)
+        route = grid_route(sc)
+        exact = shortest_path(sc).length
+        length = float(np.sum(np.hypot(*np.diff(route, axis=0).T)))
+        # an 8-connected grid route is at most 1/cos(22.5 deg) = 1.0824 longer, plus discretisation
+        assert exact - 1e-9 <= length <= 1.1 * exact
+        assert tuple(route[0]) == sc.start and tuple(route[-1]) == sc.goal
+    ring = [(2 * np.cos(a), 2 * np.sin(a), 0.7) for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)]
+    assert grid_route(Scene((0, 0), (6, 0), ring)) is None

@@ -36,6 +36,7 @@ from .spline import spline_basis
 __all__ = ["PathCost", "CostTerms", "OBJECTIVES"]
 
 OBJECTIVES = ("certified", "paper")
+PAD_FACTOR = 1.0   # grid cell = PAD_FACTOR x the straight chord length (span / (M - 1)), measured best
 _SLACK = 1e-6   # m; the distance filters keep this much extra, so rounding never drops a pair
 
 
@@ -108,7 +109,7 @@ class PathCost:
         if len(obs) > grid_threshold:
             span = abs(complex(*scene.goal) - complex(*scene.start))
             diag = float(np.hypot(*(scene.upper - scene.lower)))
-            pad = max(3.0 * span / (m - 1), 0.005 * diag, 1e-6)
+            pad = max(PAD_FACTOR * span / (m - 1), 0.005 * diag, 1e-6)
             self.grid = ObstacleGrid(obs[:, 0] + 1j * obs[:, 1], self._rm, pad=pad)
         self.evaluations = 0
 
@@ -327,7 +328,10 @@ class PathCost:
             ddy = cy[sub] - self._oy[k]
             lim = self._rm[k] + sub_reach[sub] + _SLACK
             hit = ddx * ddx + ddy * ddy < lim * lim
-            key = np.unique(seg[sub[hit]] * self.num_obstacles + k[hit])
+            key = seg[sub[hit]] * self.num_obstacles + k[hit]
+            split = jj[sub[hit]] > 1                                     # only split chords repeat pairs
+            if split.any():
+                key = np.concatenate([key[~split], np.unique(key[split])])
             segk, k = np.divmod(key, self.num_obstacles)
             i, s_ = np.divmod(segk, m1)
             ok = ~tight[i]
