@@ -16,6 +16,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from .refine import refine_population
 from .shortest_path import shortest_path
+from .spatial import disc_box_cells
 
 __all__ = ["route_points", "route_guess", "grid_route"]
 
@@ -33,16 +34,7 @@ def grid_route(scene, margin: float = 0.0, cells: int = 160) -> np.ndarray | Non
     blocked = np.zeros((ny, nx), dtype=bool)
     if len(obs):
         r = obs[:, 2] + margin
-        i0 = np.clip(np.floor((obs[:, 0] - r - x0) / h).astype(int), 0, nx - 1)
-        i1 = np.clip(np.floor((obs[:, 0] + r - x0) / h).astype(int), 0, nx - 1)
-        j0 = np.clip(np.floor((obs[:, 1] - r - y0) / h).astype(int), 0, ny - 1)
-        j1 = np.clip(np.floor((obs[:, 1] + r - y0) / h).astype(int), 0, ny - 1)
-        cnt_x, cnt_y = i1 - i0 + 1, j1 - j0 + 1
-        per = cnt_x * cnt_y
-        own = np.repeat(np.arange(len(obs)), per)
-        local = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
-        ci = i0[own] + local % cnt_x[own]
-        cj = j0[own] + local // cnt_x[own]
+        own, ci, cj = disc_box_cells(obs[:, 0], obs[:, 1], r, x0, y0, h, nx, ny)
         inside = np.hypot(x0 + (ci + 0.5) * h - obs[own, 0], y0 + (cj + 0.5) * h - obs[own, 1]) < r[own]
         blocked[cj[inside], ci[inside]] = True
 

@@ -10,7 +10,24 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ObstacleGrid"]
+__all__ = ["ObstacleGrid", "disc_box_cells"]
+
+
+def disc_box_cells(x, y, r, x0, y0, cell, nx, ny):
+    """All cells of the bounding squares of discs ``(x, y, r)`` on a grid of ``nx x ny`` cells.
+
+    Returns flat arrays ``(disc index, column, row)``, one entry a (disc, cell) pair; cells
+    outside the grid are clipped to its edge.
+    """
+    i0 = np.clip(np.floor((x - r - x0) / cell).astype(int), 0, nx - 1)
+    i1 = np.clip(np.floor((x + r - x0) / cell).astype(int), 0, nx - 1)
+    j0 = np.clip(np.floor((y - r - y0) / cell).astype(int), 0, ny - 1)
+    j1 = np.clip(np.floor((y + r - y0) / cell).astype(int), 0, ny - 1)
+    cnt_x, cnt_y = i1 - i0 + 1, j1 - j0 + 1
+    per = cnt_x * cnt_y
+    owner = np.repeat(np.arange(len(per)), per)
+    local = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
+    return owner, i0[owner] + local % cnt_x[owner], j0[owner] + local // cnt_x[owner]
 
 
 class ObstacleGrid:
@@ -41,17 +58,8 @@ class ObstacleGrid:
         self.nx = int(np.floor((x1 - x0) / cell)) + 1
         self.ny = int(np.floor((y1 - y0) / cell)) + 1
         n_cells = self.nx * self.ny
-        # Cell ranges of each grown disc's bounding square.
-        ix0 = np.clip(np.floor((centres.real - grow - x0) / cell).astype(int), 0, self.nx - 1)
-        ix1 = np.clip(np.floor((centres.real + grow - x0) / cell).astype(int), 0, self.nx - 1)
-        iy0 = np.clip(np.floor((centres.imag - grow - y0) / cell).astype(int), 0, self.ny - 1)
-        iy1 = np.clip(np.floor((centres.imag + grow - y0) / cell).astype(int), 0, self.ny - 1)
-        cnt_x, cnt_y = ix1 - ix0 + 1, iy1 - iy0 + 1
-        per = cnt_x * cnt_y
-        owner = np.repeat(np.arange(len(radii)), per)
-        local = np.arange(per.sum()) - np.repeat(np.cumsum(per) - per, per)
-        cx = ix0[owner] + local % cnt_x[owner]
-        cy = iy0[owner] + local // cnt_x[owner]
+        # every cell of each grown disc's bounding square
+        owner, cx, cy = disc_box_cells(centres.real, centres.imag, grow, x0, y0, cell, self.nx, self.ny)
         # keep only the cells that the grown disc really meets (not its bounding square's corners)
         gx = np.clip(centres.real[owner], x0 + cx * cell, x0 + (cx + 1) * cell)
         gy = np.clip(centres.imag[owner], y0 + cy * cell, y0 + (cy + 1) * cell)
