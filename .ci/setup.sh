@@ -35,17 +35,18 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
 fi
 
 # Known defect of the wheels: their CMake exports name the wheel builder's Python and
-# numpy include dirs; point them at this interpreter's.
+# numpy include dirs. Point them at this interpreter's, and keep them pointed there when numpy
+# changes later (numpy 1.x: numpy/core/include, 2.x: numpy/_core/include). A file is rewritten
+# only when its text changes, so an unchanged setup does not make CMake reconfigure.
 pyinc=$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
 npinc=$("$VENV/bin/python" -c 'import numpy; print(numpy.get_include())')
 for f in "$VENV"/share/*/cmake/*rosidl_generator_pyExport.cmake; do
   [ -f "$f" ] || continue
-  if grep -q '/opt/python/cp3' "$f"; then
-    sed -i -E \
-      -e "s#/opt/python/cp3[0-9]+-cp3[0-9]+/include/python3\.[0-9]+#${pyinc}#g" \
-      -e "s#/opt/python/cp3[0-9]+-cp3[0-9]+/lib/python3\.[0-9]+/site-packages/numpy/_core/include#${npinc}#g" \
-      "$f"
-  fi
+  sed -E \
+    -e "s#/opt/python/cp3[0-9]+-cp3[0-9]+/include/python3\.[0-9]+#${pyinc}#g" \
+    -e "s#[^;\"]*/site-packages/numpy/_?core/include#${npinc}#g" \
+    "$f" > "$f.new"
+  if cmp -s "$f" "$f.new"; then rm -f "$f.new"; else mv "$f.new" "$f"; fi
 done
 
 export PATH="$VENV/bin:$PATH"
