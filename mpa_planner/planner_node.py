@@ -257,9 +257,7 @@ class PlannerNode(Node):
             obstacles, last_goal, last_path = self._obstacles, self._last_goal, self._last_path
         if not (self.get_parameter("replan_on_obstacles").value and last_goal is not None):
             return
-        obs = np.array([o.as_tuple() for o in obstacles]).reshape(-1, 3)
-        obs[:, 2] += self.margin
-        clearance, _ = polyline_clearance(last_path[:, 0] + 1j * last_path[:, 1], obs)
+        clearance, _ = polyline_clearance(last_path[:, 0] + 1j * last_path[:, 1], self._inflated(obstacles))
         if clearance >= 0.0:
             return                               # the published path still keeps the margin
         self.get_logger().info(f"obstacles changed, last path blocked (clearance {clearance:.3f}): replanning")
@@ -414,8 +412,7 @@ class PlannerNode(Node):
             return response
         with self._lock:
             obstacles = self._obstacles
-        obs = np.array([o.as_tuple() for o in obstacles]).reshape(-1, 3)
-        obs[:, 2] += self.margin
+        obs = self._inflated(obstacles)
         if len(pts) == 0:
             response.is_valid, response.first_invalid_index, response.min_clearance = True, -1, float("inf")
             return response
@@ -426,6 +423,12 @@ class PlannerNode(Node):
         response.first_invalid_index = int(bad[0]) if len(bad) else -1
         response.min_clearance = float(clearance)
         return response
+
+    def _inflated(self, obstacles) -> np.ndarray:
+        """``(K, 3)`` circles with radii grown by the margin, for exact path checks."""
+        obs = np.array([o.as_tuple() for o in obstacles], dtype=float).reshape(-1, 3)
+        obs[:, 2] += self.margin
+        return obs
 
     def stop_planning(self) -> None:
         """Stop the worker: the running plan ends within one iteration and its waiters are answered."""

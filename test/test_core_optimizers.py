@@ -50,7 +50,7 @@ def test_mpa_stays_in_bounds_and_callback_stops():
     res = minimize_mpa(lambda X: -X.sum(1), np.zeros(3), np.ones(3), num_agents=8, max_iterations=100,
                        seed=0, callback=cb)
     assert res.nit == 10 and res.status == 1 and len(seen) == 10
-    assert np.all(res.population >= 0) or True          # FADs may push out; evaluation clips
+    assert np.all((res.x >= 0) & (res.x <= 1))           # the best point found lies in the bounds
     np.testing.assert_allclose(res.x, 1.0)               # maximum at the upper bound, reached by clipping
 
 

@@ -6,7 +6,7 @@ import pytest
 from scipy.sparse.csgraph import dijkstra
 
 from mpa_planner.core import Scene
-from mpa_planner.core.geometry import polyline_clearance, segment_distances
+from mpa_planner.core.geometry import polyline_clearance
 from mpa_planner.core.shortest_path import shortest_path
 
 
@@ -91,7 +91,6 @@ def _polygon_graph_length(start, goal, polys):
     nodes = np.array(nodes)
     n = len(nodes)
     W = np.full((n, n), np.inf)
-    edges = [(p[i], p[(i + 1) % len(p)]) for p in polys for i in range(len(p))]
     for i, j in itertools.combinations(range(n), 2):
         a, b = nodes[i], nodes[j]
         ok = True

@@ -1,6 +1,5 @@
 """Bad input never crashes the node: each is answered with its error code and the last good state stays."""
 import math
-import signal
 
 import pytest
 from ros_harness import Client, NodeProcess, latched_qos, obstacle_array, polyline_clearance, pose, require_ros

@@ -91,7 +91,7 @@ def test_obstacle_dropped_onto_the_path_replans_at_once(ros):
     last = ros.paths[-1]
     st_prev = ros.statuses[-1]
     mid = last.poses[len(last.poses) * 3 // 4].pose.position
-    n, npath = len(ros.statuses), len(ros.paths)
+    npath = len(ros.paths)
     t0 = time.monotonic()
     ros.obs.publish(obstacle_array([(mid.x, mid.y, 0.4)]))
     assert ros.spin_until(lambda: len(ros.paths) > npath, 10)

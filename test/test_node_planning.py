@@ -249,7 +249,7 @@ def test_replan_when_obstacle_blocks_last_path(ros):
     st, path = _goal_and_wait(ros, 8.0, 8.0)
     assert st.success
     mid = path.poses[len(path.poses) // 2].pose.position
-    n_status, n_paths = len(ros.statuses), len(ros.paths)
+    n_paths = len(ros.paths)
     ros.obs_pub.publish(obstacle_array(CIRCLES + [(mid.x, mid.y, 0.3)], [SQUARE]))
     assert ros.spin_until(lambda: len(ros.paths) > n_paths, 10)
     new = [(p.pose.position.x, p.pose.position.y) for p in ros.paths[-1].poses]

@@ -1,13 +1,11 @@
 """Ctrl-C or SIGTERM while planning ends the node within 1 s, without a traceback."""
 import signal
-import time
 
 import pytest
 from ros_harness import Client, NodeProcess, pose, require_ros
 
 require_ros()
 
-from geometry_msgs.msg import PoseStamped  # noqa: E402
 from mpa_planner_msgs.action import ComputePath  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 
@@ -20,7 +18,7 @@ def test_signal_while_planning(sig):
         action = ActionClient(c.node, ComputePath, "compute_path")
         assert action.wait_for_server(timeout_sec=20), node.output
         feedback = []
-        fut = action.send_goal_async(ComputePath.Goal(goal=pose(4.0, 6.0)), feedback_callback=feedback.append)
+        action.send_goal_async(ComputePath.Goal(goal=pose(4.0, 6.0)), feedback_callback=feedback.append)
         assert c.spin_until(lambda: len(feedback) > 2, 10)  # it is planning now
         elapsed = node.stop(sig)
     finally:
