@@ -89,17 +89,26 @@ def random_obstacle_scene(k, rng):
 
 def section_scaling(args):
     print("## Scaling with the number of obstacles (preset=paper, small random circles)\n")
+    print("Each round plans once on every K (seed = round), so drifts of the machine's speed")
+    print("hit all K alike; one warm-up plan each first.\n")
     print("| obstacles K | median ms | x K=4 | feasible | runs |")
     print("|---|---|---|---|---|")
     rng = np.random.default_rng(0)
-    base = None
-    for k in (4, 40, 400, 4000):
-        sc = random_obstacle_scene(k, rng)
-        feas = []
-        ts = timed(lambda i: feas.append(plan(sc, preset="paper", seed=i).feasible), args.scaling_runs)
-        med = np.median(ts)
-        base = base or med
-        print(f"| {k} | {1000 * med:.1f} | {med / base:.2f} | {np.mean(feas) * 100:.0f}% | {args.scaling_runs} |")
+    ks = (4, 40, 400, 4000)
+    sc = {k: random_obstacle_scene(k, rng) for k in ks}
+    for k in ks:
+        plan(sc[k], preset="paper", seed=10 ** 6)
+    ts = {k: [] for k in ks}
+    feas = {k: [] for k in ks}
+    for i in range(args.scaling_runs):
+        for k in ks:
+            t0 = time.perf_counter()
+            feas[k].append(plan(sc[k], preset="paper", seed=i).feasible)
+            ts[k].append(time.perf_counter() - t0)
+    base = np.median(ts[4])
+    for k in ks:
+        med = np.median(ts[k])
+        print(f"| {k} | {1000 * med:.1f} | {med / base:.2f} | {np.mean(feas[k]) * 100:.0f}% | {args.scaling_runs} |")
     print()
 
 
@@ -127,7 +136,7 @@ def main():
     ap.add_argument("--only", choices=["speed", "mealpy", "scaling", "quality"])
     ap.add_argument("--runs", type=int, default=20)
     ap.add_argument("--mealpy-runs", type=int, default=3)
-    ap.add_argument("--scaling-runs", type=int, default=5)
+    ap.add_argument("--scaling-runs", type=int, default=9)
     ap.add_argument("--seeds", type=int, default=30)
     args = ap.parse_args()
     print(f"machine: {os.cpu_count()} cores, numpy {np.__version__}, python {sys.version.split()[0]}\n")

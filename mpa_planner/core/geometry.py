@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 __all__ = [
     "spline_extent",
@@ -43,12 +44,36 @@ def segment_distances(a: np.ndarray, b: np.ndarray, o: np.ndarray):
     return np.abs(w - tau * e), tau
 
 
+def candidate_obstacles(points: np.ndarray, reach: float, obstacles: np.ndarray, dense_below: int = 64):
+    """Indices of the circles ``(K, 3)`` that can come within ``max(U, 0)`` of a curve lying within
+    ``reach`` of the points ``(S,)`` complex (each on the curve), or None for all of them.
+
+    ``U`` is an upper bound of the curve's clearance from the points (nearest centre
+    by a k-d tree, minus its radius), so the kept circles hold the minimum and
+    every circle the curve enters. A circle can come within ``c`` of the curve only
+    with its centre within ``c + r_max + reach`` of a point. Below ``dense_below``
+    circles all are kept.
+    """
+    obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    pts = np.asarray(points).ravel()
+    if len(obs) <= dense_below or not len(pts):
+        return None
+    xy = np.column_stack([pts.real, pts.imag])
+    tree = cKDTree(obs[:, :2])
+    d, i = tree.query(xy)
+    upper = float(np.min(d - obs[i, 2]))
+    lists = tree.query_ball_point(xy, max(upper, 0.0) + float(obs[:, 2].max()) + float(reach))
+    return np.unique(np.fromiter((j for lst in lists for j in lst), dtype=np.intp))
+
+
 def polyline_clearance(points: np.ndarray, obstacles: np.ndarray, chunk: int = 1 << 20):
     """Exact clearance of the polyline through ``points`` ``(S,)`` complex to circles ``(K, 3)``.
 
-    Returns ``(clearance, first_bad_segment)``: the minimum over segments and
-    obstacles of ``dist - r`` (``inf`` without obstacles) and the array of
-    per-segment clearances ``(S - 1,)``.
+    Returns ``(clearance, per_segment)``: the minimum over segments and
+    obstacles of ``dist - r`` (``inf`` without obstacles) and the per-segment
+    clearances ``(S - 1,)``, exact where negative or the minimum (above about
+    64 circles only the circles that can matter are checked, see
+    :func:`candidate_obstacles`; elsewhere a segment's value may be larger).
     """
     pts = np.asarray(points)
     obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
@@ -58,6 +83,11 @@ def polyline_clearance(points: np.ndarray, obstacles: np.ndarray, chunk: int = 1
     per_seg = np.full(nseg, np.inf)
     if not len(obs):
         return np.inf, per_seg
+    if nseg > 1:
+        seg = np.abs(b - a)
+        near = candidate_obstacles(pts, 0.5 * float(seg.max()), obs)  # a segment is within half of it of an end
+        if near is not None:
+            obs = obs[near]
     centres = obs[:, 0] + 1j * obs[:, 1]
     step = max(1, chunk // max(nseg, 1))
     for k0 in range(0, len(obs), step):
@@ -127,20 +157,25 @@ def spline_clearance(coef: np.ndarray, breaks: np.ndarray, obstacles: np.ndarray
     obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
     if not len(obs):
         return Clearance(np.inf, np.inf, 0.0, -1)
-    centres = obs[:, 0] + 1j * obs[:, 1]
-    radii = obs[:, 2]
     npieces = coef.shape[1]
     widths = np.diff(breaks)
     frac = np.linspace(0.0, 1.0, initial + 1)
     piece = np.repeat(np.arange(npieces), initial)
     a = (frac[:-1][None, :] * widths[:, None]).ravel()
     b = (frac[1:][None, :] * widths[:, None]).ravel()
-    # First pass: every interval against every obstacle, pruned by a cheap disc test.
     za, aa = _eval(coef, piece, a)
     zb, ab = _eval(coef, piece, b)
     dev = (b - a) ** 2 / 8.0 * np.maximum(aa, ab)
     mid = 0.5 * (za + zb)
     reach = 0.5 * np.abs(zb - za) + dev                      # curve within this of mid
+    # Many circles: only those that can hold the minimum (the ends lie on the curve,
+    # every curve point within reach of an end + half its chord).
+    near = candidate_obstacles(np.concatenate([za, zb]), float(np.max(reach + 0.5 * np.abs(zb - za))), obs)
+    index = np.arange(len(obs)) if near is None else near
+    obs = obs[index]
+    centres = obs[:, 0] + 1j * obs[:, 1]
+    radii = obs[:, 2]
+    # First pass: every interval against every (remaining) obstacle, pruned by a cheap disc test.
     dmid = np.abs(mid[:, None] - centres[None, :]) - radii[None, :]
     upper0 = float(np.min(np.minimum(np.abs(za[:, None] - centres[None, :]),
                                      np.abs(zb[:, None] - centres[None, :])) - radii[None, :]))
@@ -161,7 +196,7 @@ def spline_clearance(coef: np.ndarray, breaks: np.ndarray, obstacles: np.ndarray
         if ub[j] < best_upper:
             best_upper = float(ub[j])
             best_t = float(breaks[piece[j]] + u[j])
-            best_k = int(k[j])
+            best_k = int(index[k[j]])
         lower = float(lb.min())
         if best_upper - lower <= tol:
             break

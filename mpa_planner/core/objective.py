@@ -4,27 +4,35 @@ A population ``X`` has shape ``(n, 2N)``: row ``i`` holds the middle points
 of agent ``i`` as ``[x1, y1, ..., xN, yN]``. Both objectives share the
 paper's form ``cost = L (1 + rho V)``, ``L`` the length of the ``M``-point
 polyline and ``cost = inf`` when a middle point lies inside an (inflated)
-obstacle; they differ in the violation ``V = sum_ij max(1 - d_ij / r_j, 0)``:
+obstacle; they differ in the violation ``V``:
 
-- ``"paper"``: ``d_ij`` is the distance from interpolation point ``i`` to
-  centre ``j`` (Eqs 9-11). Only the samples are checked.
-- ``"certified"``: ``d_ij`` is a lower bound of the distance from the
-  *continuous* spline piece between samples ``i`` and ``i + 1`` to centre ``j``:
-  the exact distance to the chord minus the chord's proven deviation bound
-  ``h^2 / 8 * max|c''|``. So ``V == 0`` proves that the whole curve, and the
-  ``M``-point polyline as well, keeps the margin from every obstacle.
+- ``"paper"``: ``V = sum_ij max(1 - d_ij / r_j, 0)``, ``d_ij`` the distance
+  from interpolation point ``i`` to centre ``j`` (Eqs 9-11). Only the samples
+  are checked.
+- ``"certified"``: ``V = sum_ij max(((r_j + e)^2 + l_i^2 - d_ij^2) / r_j^2, 0)``
+  plus the excursion of the curve out of the bounds. ``e`` is the agent's
+  proven deviation bound of the curve from its chords, ``h^2 / 8 * max|c''|``,
+  and ``l_i`` half the longer chord at sample ``i``. ``V == 0`` proves that the
+  whole continuous curve (and the ``M``-point polyline) keeps the margin from
+  every obstacle: a chord whose two ends are at ``d^2 >= R^2 + (chord / 2)^2``
+  from a centre stays at ``>= R`` from it, and the curve is within ``e`` of
+  the chord. The bound is exact for a chord whose closest point to the centre
+  is its middle, which is how an optimal polyline wraps a circle, so it costs
+  next to nothing in length. Near a miss it grows like ``2 * depth / r``
+  (the paper's ``v`` grows like ``depth / r``); deep inside it tends to 1.
+  The curve leaving the bounds (the paper bounds only the middle points)
+  adds ``excursion / (0.01 * diagonal)`` per sample.
 
-  The certified objective also keeps the whole curve inside the workspace
-  bounds (the paper bounds only the middle points): a chord whose reach disc
-  leaves the box adds ``excursion / (0.01 * diagonal)`` to ``V``.
-
-Radii are inflated by ``margin`` in both. Cost is evaluated for the whole
-population with a few array operations: obstacles near each sample are
-found with a dense filter (a matrix product) or, above ``grid_threshold``
-obstacles, with an :class:`~mpa_planner.core.spatial.ObstacleGrid`.
+Radii are inflated by ``margin`` in both. The whole population is evaluated
+with two matrix products and a few array operations: one product maps the
+middle points to samples, half chords and knot curvatures; a second one
+gives every (obstacle, sample, agent) term at once. Above ``grid_threshold``
+obstacles an :class:`~mpa_planner.core.spatial.ObstacleGrid` supplies the
+pairs near each sample instead, with the same values.
 """
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,8 +44,12 @@ from .spline import spline_basis
 __all__ = ["PathCost", "CostTerms", "OBJECTIVES"]
 
 OBJECTIVES = ("certified", "paper")
-PAD_FACTOR = 1.0   # grid cell = PAD_FACTOR x the straight chord length (span / (M - 1)), measured best
-_SLACK = 1e-6   # m; the distance filters keep this much extra, so rounding never drops a pair
+PAD_FACTOR = 1.0   # finest grid cell = PAD_FACTOR x the straight chord length (span / (M - 1)), measured best
+LEVEL_RATIO = 2.0  # pad ratio of consecutive grids in the hierarchy, measured best
+PAD_FLOOR = 0.005  # finest pad at least this fraction of the bounds diagonal
+CELL_RATIO = 1.0   # grid cell edge / pad
+_SLACK = 1e-9      # m added to the certified radii, so rounding never breaks "V == 0 => clear"
+_CHUNK = 1 << 20   # elements per temporary array on the grid's dense fallback
 
 
 @dataclass
@@ -55,7 +67,8 @@ class PathCost:
 
     Attributes: ``lower``, ``upper`` ``(2N,)`` bounds of the decision vector,
     ``basis`` (:class:`~mpa_planner.core.spline.SplineBasis`), ``evaluations``
-    (agents evaluated so far).
+    (agents evaluated so far). Not safe to call from two threads at once
+    (``evaluations``); make one per thread.
     """
 
     def __init__(self, scene: Scene, num_middle_points: int = 4, num_interpolation_points: int = 100,
@@ -71,6 +84,7 @@ class PathCost:
             raise InvalidValueError("margin", margin, "must be finite and >= 0")
         self.scene = scene
         self.objective = objective
+        self.certified = objective == "certified"
         self.penalty = penalty
         self.margin = margin
         try:
@@ -85,78 +99,147 @@ class PathCost:
         self.dim = 2 * n
         self.lower = np.tile(scene.lower, n)
         self.upper = np.tile(scene.upper, n)
+        # Work in coordinates centred on the bounds, so squared distances keep their digits.
+        self._centre = 0.5 * (scene.lower + scene.upper)
         self._build_maps(scene, b)
         obs = scene.obstacle_array
         self.num_obstacles = len(obs)
-        self._ox, self._oy = obs[:, 0].copy(), obs[:, 1].copy()
+        self._ox = obs[:, 0] - self._centre[0]
+        self._oy = obs[:, 1] - self._centre[1]
         self._rm = obs[:, 2] + margin
-        self._inv_rm = 1.0 / self._rm if len(obs) else np.zeros(0)
-        # [-2ox, -2oy, |o|^2 - r^2, 1, -2r] @ [qx; qy; 1; |q|^2 - reach^2; reach]
-        #   = |q - o|^2 - (r + reach)^2, negative where the pair may violate
-        rs = self._rm + _SLACK
-        self._rs2 = rs ** 2
-        rows = [np.column_stack([-2.0 * obs[:, 0], -2.0 * obs[:, 1], obs[:, 0] ** 2 + obs[:, 1] ** 2 - rs ** 2,
-                                 np.ones(len(obs)), -2.0 * rs])]
-        if objective == "certified":
-            # the bounds as four half-planes: value = distance of the reach disc inside the
-            # box edge, negative (an excursion) where the curve may leave the box
-            (x0, x1), (y0, y1) = scene.bounds
-            rows.append(np.array([[1.0, 0.0, -x0, 0.0, -1.0], [-1.0, 0.0, x1, 0.0, -1.0],
-                                  [0.0, 1.0, -y0, 0.0, -1.0], [0.0, -1.0, y1, 0.0, -1.0]]))
-        self._O_aug = np.vstack(rows)
-        self._n_rows = len(self._O_aug)
+        self._r = self._rm + _SLACK if self.certified else self._rm     # radii the terms use
+        self._r_min = float(self._r.min()) if len(obs) else 0.0
+        self._r_max = float(self._r.max()) if len(obs) else 0.0
+        self._oz = self._ox + 1j * self._oy
+        self._build_pair_rows(scene)
         self.grid: ObstacleGrid | None = None
         if len(obs) > grid_threshold:
             span = abs(complex(*scene.goal) - complex(*scene.start))
             diag = float(np.hypot(*(scene.upper - scene.lower)))
-            pad = max(PAD_FACTOR * span / (m - 1), 0.005 * diag, 1e-6)
-            self.grid = ObstacleGrid(obs[:, 0] + 1j * obs[:, 1], self._rm, pad=pad)
+            pad = max(PAD_FACTOR * span / (m - 1), PAD_FLOOR * diag, 1e-6)
+            self.grid = ObstacleGrid(self._ox + 1j * self._oy, self._r, pad=pad, cell=CELL_RATIO * pad)
+            self._grids = [self.grid]
+            # pads of the grid hierarchy, up to one that spans the whole scene and its obstacles
+            extent = diag + 2.0 * float(np.max(self._r)) + float(np.max(np.abs(np.r_[self._ox, self._oy])))
+            levels = 1 + max(0, int(np.ceil(np.log(extent / pad) / np.log(LEVEL_RATIO))))
+            self._pads = pad * LEVEL_RATIO ** np.arange(levels)
         self.evaluations = 0
+        self._local = threading.local()
 
     def _build_maps(self, scene: Scene, b) -> None:
-        """Column blocks of the linear map ``A = [X, 1] @ W`` (rows: agents, columns: quantities).
+        """Row blocks of the affine map ``A = W @ [X.T; 1]`` ``(R, n)`` (rows: quantities, columns: agents).
 
-        Blocks: chords dx, dy ``(M-1)`` each; (certified) c'' at the knots
-        ``(N+2)`` each; then the query block of ``Q = q + N`` columns each: x, y,
-        1, ``|.|^2 - reach^2`` and ``reach`` of the query points (chord midpoints,
-        or samples for the paper objective) followed by the N middle points
-        (reach 0). The last two are filled after the product. The last row of
-        ``W`` holds the start and goal terms.
+        ``A`` starts with the query block of the second product, ``Q = M + N``
+        rows each (the samples, then the middle points): ``|q|^2`` (certified:
+        minus ``e^2 + l^2``), 1, (certified) ``e``, x and y (centred). Of these
+        only x and y are linear in ``X``; the rest are filled in. Then come the
+        half chords dx, dy ``(M + 1)`` each, with a zero row at both ends, and
+        (certified) c'' at the knots times ``h^2 / 8`` ``(N + 2)`` each and the
+        scaled excursions of the inner Bezier control points of every piece out
+        of the four box edges ``(4 * 2 (N + 1))``. The last column of ``W``
+        holds the start, goal and constant terms.
         """
         n, m = b.num_middle_points, b.num_samples
         s, g = np.array(scene.start), np.array(scene.goal)
         vals = b.values                                                   # (M, N+2)
-        chords = np.diff(vals, axis=0)                                    # (M-1, N+2)
-        query = 0.5 * (vals[:-1] + vals[1:]) if self.objective == "certified" else vals
-        qmap = np.vstack([query, np.eye(n + 2)[1:-1]])                    # (Q, N+2)
+        half = np.zeros((m + 1, n + 2))
+        half[1:-1] = 0.5 * np.diff(vals, axis=0)
+        qmap = np.vstack([vals, np.eye(n + 2)[1:-1]])                    # (Q, N+2)
         nq = qmap.shape[0]
-        blocks = [("dx", chords, 0), ("dy", chords, 1)]
-        if self.objective == "certified":
-            blocks += [("c2x", b.second_at_knots, 0), ("c2y", b.second_at_knots, 1)]
-        blocks += [("qx", qmap, 0), ("qy", qmap, 1)]
-        cols, self._cols, pos = [], {}, 0
-        for name, blk, comp in blocks:
-            w = np.zeros((2 * n + 1, blk.shape[0]))
-            w[comp:2 * n:2, :] = blk[:, 1:-1].T
-            w[-1, :] = blk[:, 0] * s[comp] + blk[:, -1] * g[comp]
-            cols.append(w)
-            self._cols[name] = pos
-            pos += blk.shape[0]
-        for name, value in (("ones", 1.0), ("qq", 0.0), ("reach", 0.0)):
-            w = np.zeros((2 * n + 1, nq))
-            w[-1, :] = value
-            cols.append(w)
-            self._cols[name] = pos
-            pos += nq
-        self._W = np.ascontiguousarray(np.hstack(cols))                   # (2N+1, R)
-        self._width = pos
-        self._nq_points = query.shape[0]
+        hh = (1.0 / (m - 1)) ** 2 / 8.0 * (1.0 + 1e-9)
+        x0, x1, y0, y1 = (v - self._centre[i // 2] for i, v in enumerate(np.ravel(scene.bounds)))
+        self._box = (x0, x1, y0, y1)
+        self._inv_bscale = 1.0 / (0.01 * float(np.hypot(x1 - x0, y1 - y0)))
+        ctrl = self._inner_control_points(b)                             # (2 (N+1), N+2)
+        blocks = [("qx", qmap, 0, 1.0, 0.0), ("qy", qmap, 1, 1.0, 0.0), ("hx", half, 0, 1.0, None),
+                  ("hy", half, 1, 1.0, None)]
+        if self.certified:
+            blocks += [("c2x", b.second_at_knots, 0, hh, None), ("c2y", b.second_at_knots, 1, hh, None)]
+            sc = self._inv_bscale
+            blocks += [("bx0", ctrl, 0, -sc, -sc * x0), ("bx1", ctrl, 0, sc, sc * x1),
+                       ("by0", ctrl, 1, -sc, -sc * y0), ("by1", ctrl, 1, sc, sc * y1)]
+        self._lin0 = (3 if self.certified else 2) * nq                    # first linear row of A
+        rows, self._rows, pos = [], {}, self._lin0
+        self._rows["qq"], self._rows["one"] = slice(0, nq), slice(nq, 2 * nq)
+        if self.certified:
+            self._rows["dev"] = slice(2 * nq, 3 * nq)
+        for name, blk, comp, scale, shift in blocks:
+            w = np.zeros((blk.shape[0], 2 * n + 1))
+            w[:, comp:2 * n:2] = blk[:, 1:-1]
+            w[:, -1] = blk[:, 0] * s[comp] + blk[:, -1] * g[comp]
+            if shift is not None:                                         # a point map: rows sum to 1
+                w[:, -1] -= self._centre[comp]
+            w *= scale
+            if shift:
+                w[:, -1] -= shift
+            rows.append(w)
+            self._rows[name] = slice(pos, pos + w.shape[0])
+            pos += w.shape[0]
+        self._W = np.ascontiguousarray(np.vstack(rows))                   # (R - lin0, 2N+1)
+        self._R = pos                                                     # rows of A
+        self._z0 = self._rows["bx0"].start if self.certified else pos     # first row summed at the end
+        self._sq_end = self._rows["c2y" if self.certified else "hy"].stop   # rows squared at once
         self._nq = nq
-        c = self._cols
-        self._gather_cols = np.array([c["qx"], c["qy"], c["dx"], c["dy"]], dtype=np.intp)
-        self._hh = (1.0 / (m - 1)) ** 2 / 8.0 * (1.0 + 1e-9)
-        (self._bx0, self._bx1), (self._by0, self._by1) = scene.bounds
-        self._inv_bscale = 1.0 / (0.01 * float(np.hypot(self._bx1 - self._bx0, self._by1 - self._by0)))
+        self._n_in = 5 if self.certified else 4                           # query rows per point
+        # the filled-in rows [1 | e] as one column: 1 for "one", 0 for the middle points' e
+        self._fill = np.zeros(((2 if self.certified else 1) * nq, 1))
+        self._fill[:nq] = 1.0
+
+    @staticmethod
+    def _inner_control_points(b) -> np.ndarray:
+        """Maps ``(2 P, N+2)`` from the knots to the inner Bezier control points of the ``P`` pieces.
+
+        A piece ``a0 + a1 s + a2 s^2 + a3 s^3`` (``s`` in [0, 1]) has control points
+        ``a0``, ``a0 + a1/3``, ``a0 + 2 a1/3 + a2/3``, ``a0 + a1 + a2 + a3`` and lies in
+        their convex hull; the outer two are knots, inside the bounds already.
+        """
+        c = b.coefficients                                                # (4, P, K), highest power first
+        w = np.diff(b.knots_t)[:, None]
+        a3, a2, a1, a0 = c[0] * w ** 3, c[1] * w ** 2, c[2] * w, c[3]
+        return np.vstack([a0 + a1 / 3.0, a0 + 2.0 * a1 / 3.0 + a2 / 3.0])
+
+    def _build_pair_rows(self, scene: Scene) -> None:
+        """Rows of the second product, one per obstacle, and the weights that sum its terms.
+
+        Certified: ``[-1, (r^2 - |o|^2), 2r, 2ox, 2oy] / r^2`` applied to
+        ``[|q|^2 - e^2 - l^2, 1, e, qx, qy]`` gives ``((r + e)^2 + l^2 - |q - o|^2) / r^2``,
+        positive where the term violates; at a middle point (``e = l = 0``)
+        positive where it lies inside. Paper: ``[1, |o|^2, -2ox, -2oy] / r^2``
+        applied to ``[|q|^2, 1, qx, qy]`` gives ``|q - o|^2 / r^2``.
+        ``_sum`` ``(3, rows)`` sums the tail ``[box excursions | terms | 1]`` of the
+        buffer (see :class:`_Workspace`): row 0 gives V, row 1 the middle points'
+        terms (> 0 where one is inside), row 2 ``1 + rho V``. Certified terms are
+        ``max(value, 0)``; paper terms ``min(d / r, 1)``, whose ``1 - term`` is
+        summed as ``count - sum`` (exact 0 when every term is 1, else within
+        ``count * eps``).
+        """
+        ox, oy, r = self._ox, self._oy, self._r
+        r2 = r * r
+        oo = ox * ox + oy * oy
+        if self.certified:
+            rows = np.column_stack([-np.ones_like(r), r2 - oo, 2 * r, 2 * ox, 2 * oy])
+        else:
+            rows = np.column_stack([np.ones_like(r), oo, -2 * ox, -2 * oy])
+        self._O = np.ascontiguousarray(rows / r2[:, None])
+        m, nq, k = self.num_samples, self._nq, self.num_obstacles
+        nb = self._R - self._z0                                           # box rows ahead of P
+        terms = np.zeros((k, nq))
+        terms[:, :m] = 1.0
+        knots = np.zeros((k, nq))
+        knots[:, m:] = 1.0
+        self._sum = np.zeros((3, nb + k * nq + 1))
+        if self.certified:                                                # terms max(value, 0)
+            self._sum[0, :nb] = 1.0
+            self._sum[0, nb:-1] = terms.ravel()
+            self._sum[1, nb:-1] = knots.ravel()
+        else:                                                             # terms min(d / r, 1): sum 1 - term
+            self._sum[0, nb:-1] = -terms.ravel()
+            self._sum[0, -1] = k * m
+            self._sum[1, nb:-1] = -knots.ravel()
+            self._sum[1, -1] = k * (nq - m)
+        self._sum[2] = self.penalty * self._sum[0]
+        self._sum[2, -1] += 1.0
+        self._twos = np.full(m + 1, 2.0)
 
     # ------------------------------------------------------------------ public
     def __call__(self, X: np.ndarray) -> np.ndarray:
@@ -177,198 +260,186 @@ class PathCost:
             X = X[None, :]
         n = X.shape[0]
         self.evaluations += n
-        c = self._cols
-        m1 = self.num_samples - 1
-        Xa = np.empty((n, self.dim + 1))
-        Xa[:, :-1] = X
-        Xa[:, -1] = 1.0
-        A = Xa @ self._W                                                  # (n, R)
-        dx, dy = A[:, c["dx"]:c["dx"] + m1], A[:, c["dy"]:c["dy"] + m1]  # (n, M-1)
-        sq = dx * dx
-        sq += dy * dy
-        seglen = np.sqrt(sq)
-        length = seglen.sum(axis=1)
-        if self.num_obstacles == 0 and self.objective == "paper":
+        w = self._workspace(n)
+        w.xa[:-1] = X.T
+        np.matmul(self._W, w.xa, out=w.lin)                              # A's linear rows
+        np.square(w.sq_src, out=w.sq)                                     # squares of x, y, dx, dy (, c'')
+        np.add(w.s_hx, w.s_hy, out=w.e)                                   # (M+1, n) (half chord)^2
+        np.sqrt(w.e, out=w.es)
+        length = self._twos @ w.es
+        if self.num_obstacles == 0 and not self.certified:
             zero = np.zeros(n)
             return CostTerms(length, zero, zero.astype(bool), length.copy())
-        nq, q = self._nq, self._nq_points
-        qx, qy = A[:, c["qx"]:c["qx"] + nq], A[:, c["qy"]:c["qy"] + nq]  # (n, Q)
-        qq = A[:, c["qq"]:c["qq"] + nq]
-        np.multiply(qx, qx, out=qq)
-        qq += qy * qy
-        if self.objective == "certified":
-            # Proven chord deviation bound per agent: h^2/8 * max_t |c''(t)|; c'' is
-            # piecewise linear in t, so its norm peaks at a knot.
-            npk = self.num_middle_points + 2
-            c2x, c2y = A[:, c["c2x"]:c["c2x"] + npk], A[:, c["c2y"]:c["c2y"] + npk]
-            c2 = c2x * c2x
-            c2 += c2y * c2y
-            dev = np.sqrt(c2.max(axis=1))
-            dev *= self._hh
-            dev += 1e-12                                                  # (n,)
-            reach = 0.5 * np.sqrt(sq.max(axis=1)) + dev                  # curve within reach of a midpoint
-        else:
-            dev = reach = None
-        bounds_v = None
-        if self.grid is not None:
-            ii, ss, kk, inside = self._grid_candidates(A, qx, qy, seglen, dev)
-        else:
-            if reach is not None:
-                # per chord: the curve between two samples lies within half the chord
-                # plus the deviation bound of the chord's midpoint
-                r_seg = A[:, c["reach"]:c["reach"] + q]
-                np.multiply(seglen, 0.5, out=r_seg)
-                r_seg += dev[:, None]
-                qq[:, :q] -= r_seg * r_seg
-            qaug = A[:, c["qx"]:c["reach"] + nq].reshape(n, 5, nq)
-            prod = np.matmul(self._O_aug, qaug)                           # (n, K [+ 4], Q)
-            flat = np.flatnonzero(prod[:, :, :q] < 0.0)
-            ik, ss = np.divmod(flat, q)
-            ii, kk = np.divmod(ik, self._n_rows)
-            # a middle point inside an inflated obstacle (within the 1e-6 m slack)
-            knots = prod[:, :self.num_obstacles, q:] < 0.0
-            inside = knots.any(axis=(1, 2)) if knots.any() else np.zeros(n, dtype=bool)
-            if dev is not None and len(kk) and kk.max() >= self.num_obstacles:
-                out = kk >= self.num_obstacles                           # the bounds half-planes
-                excursion = -prod.ravel().take(ik[out] * nq + ss[out])
-                bounds_v = np.bincount(ii[out], weights=excursion, minlength=n) * self._inv_bscale
-                keep = ~out
-                ii, ss, kk, ik = ii[keep], ss[keep], kk[keep], ik[keep]
-            if dev is None and len(ii):
-                # paper objective: the product already holds d^2 - (r + slack)^2
-                d = np.sqrt(np.maximum(prod.ravel().take(ik * nq + ss) + self._rs2[kk], 0.0))
-                v = 1.0 - d * self._inv_rm[kk]
-                np.maximum(v, 0.0, out=v)
-                violation = np.bincount(ii, weights=v, minlength=n)
-                cost = length * (1.0 + self.penalty * violation)
-                if inside.any():
-                    cost[inside] = np.inf
-                return CostTerms(length, violation, inside, cost)
-        if len(ii):
-            g = A.ravel().take((ii * self._width + ss)[:, None] + self._gather_cols)
-            wx = self._ox[kk] - g[:, 0]                                   # centre - query point
-            wy = self._oy[kk] - g[:, 1]
-            if dev is not None:
-                # closest point of the chord  mid + u e,  |u| <= 1/2
-                ex, ey = g[:, 2], g[:, 3]
-                ee = ex * ex + ey * ey
-                ee[ee == 0] = 1.0
-                u = (wx * ex + wy * ey) / ee
-                u = np.minimum(np.maximum(u, -0.5), 0.5)
-                wx -= u * ex
-                wy -= u * ey
-                d = np.sqrt(wx * wx + wy * wy) - dev[ii]
-            else:
-                d = np.sqrt(wx * wx + wy * wy)
-            v = 1.0 - d * self._inv_rm[kk]
-            np.maximum(v, 0.0, out=v)
-            violation = np.bincount(ii, weights=v, minlength=n)
-        else:
-            violation = np.zeros(n)
-        if dev is not None:
+        np.add(w.s_qx, w.s_qy, out=w.qq)
+        if self.certified:
+            # deviation bound of the curve from its chords: h^2/8 max|c''|; c'' is
+            # piecewise linear in t, so its norm peaks at a knot
+            np.add(w.s_c2x, w.s_c2y, out=w.c2)
+            dev = np.sqrt(np.maximum.reduce(w.c2, axis=0))                 # (n,)
+            np.maximum(w.e_lo, w.e_hi, out=w.ll)                          # (M, n) (longer half chord)^2
             if self.grid is not None:
-                violation = violation + self._bounds_violation(qx[:, :q], qy[:, :q], 0.5 * seglen + dev[:, None])
-            elif bounds_v is not None:
-                violation = violation + bounds_v
-        cost = length * (1.0 + self.penalty * violation)
+                return self._grid_terms(w.A, w.ll, dev, length, np.maximum(w.box, 0.0).sum(axis=0))
+            np.subtract(w.qq_m, w.ll, out=w.qq_m)
+            w.qq_m -= dev * dev
+            w.dev_m[...] = dev
+        elif self.grid is not None:
+            return self._grid_terms(w.A, None, None, length, None)
+        np.matmul(self._O, w.aq, out=w.P)                                 # (K, Q n)
+        if self.certified:
+            np.maximum(w.Z, 0.0, out=w.Z)                                 # box excursions and terms
+        else:
+            np.clip(w.P, 0.0, 1.0, out=w.P)                               # (d / r)^2, rounding kept >= 0
+            np.sqrt(w.P, out=w.P)                                         # min(d / r, 1)
+        s = self._sum @ w.Z                                               # (3, n): V, inside, 1 + rho V
+        cost = s[2] * length
+        inside = s[1] > 0.0
+        cost[inside] = np.inf
+        return CostTerms(length, s[0], inside, cost)
+
+    def _workspace(self, n: int) -> "_Workspace":
+        """This thread's buffers for ``n`` agents (a few sizes kept)."""
+        spaces = getattr(self._local, "spaces", None)
+        if spaces is None:
+            spaces = self._local.spaces = {}
+        w = spaces.get(n)
+        if w is None:
+            if len(spaces) >= 4:
+                spaces.pop(next(iter(spaces)))
+            w = spaces[n] = _Workspace(self, n)
+        return w
+
+    # ----------------------------------------------------------------- private
+    def _finish(self, length, violation, inside) -> CostTerms:
+        cost = violation * self.penalty
+        cost += 1.0
+        cost *= length
         if inside.any():
             cost[inside] = np.inf
         return CostTerms(length, violation, inside, cost)
 
-    # ----------------------------------------------------------------- private
-    def _bounds_violation(self, mx, my, r):
-        """``(n,)`` excursion of the chords' reach discs (centres ``(n, q)``, radii ``r`` ``(n, q)``)
-        outside the bounds, scaled (0 when inside)."""
-        out = (np.maximum(self._bx0 - (mx - r), 0.0) + np.maximum((mx + r) - self._bx1, 0.0)
-               + np.maximum(self._by0 - (my - r), 0.0) + np.maximum((my + r) - self._by1, 0.0))
-        return out.sum(axis=1) * self._inv_bscale
+    def _grid_terms(self, A, ll, dev, length, bounds_v) -> CostTerms:
+        """The same terms from the grid index. ``A`` as in :meth:`terms`; certified:
+        ``ll`` ``(M, n)`` squared longer half chord, ``dev`` ``(n,)``, ``bounds_v`` ``(n,)``."""
+        m, n = self.num_samples, A.shape[1]
+        x, y = A[self._rows["qx"]].ravel(), A[self._rows["qy"]].ravel()  # centred; index = point * n + agent
+        ms = m * n                                                        # samples first, then middle points
+        reach = np.zeros(len(x))
+        if self.certified:
+            # a sample's term can be > 0 only within r + reach of a centre:
+            # sqrt((r + e)^2 + l^2) - r, largest for the smallest radius
+            rs = self._r_min + dev
+            t = reach[:ms].reshape(m, n)
+            np.add(ll, rs * rs, out=t)
+            np.sqrt(t, out=t)
+            t -= self._r_min
+        z = np.empty(len(reach), dtype=complex)
+        z.real, z.imag = x, y
+        pid, k, d2 = self._near(z, reach)
+        r = self._r[k]
+        r2 = r * r
+        knot = pid >= ms
+        inside = np.zeros(n, dtype=bool)
+        inside[pid[knot & (d2 < r2)] % n] = True                         # middle point strictly within r
+        s = np.flatnonzero(~knot)
+        pid, k, d2, r, r2 = pid.take(s), k.take(s), d2.take(s), r.take(s), r2.take(s)
+        a = pid % n
+        if self.certified:
+            R = r + dev.take(a)
+            v = R * R
+            v += ll.ravel().take(pid)
+            v -= d2
+            v /= r2
+        else:
+            v = 1.0 - np.sqrt(d2) / r
+        np.maximum(v, 0.0, out=v)
+        violation = np.bincount(a, weights=v, minlength=n) + (0.0 if bounds_v is None else bounds_v)
+        return self._finish(length, violation, inside)
 
-    def _grid_candidates(self, A, qx, qy, seglen, dev):
-        """Candidates from the grid index; ``qx``, ``qy`` ``(n, Q)`` (query points, then middle points).
+    def _level(self, k: int) -> ObstacleGrid:
+        """Grid ``k`` of the hierarchy: pad and cell ``LEVEL_RATIO^k`` times level 0's, built on first use."""
+        while len(self._grids) <= k:
+            pad = self.grid.pad * LEVEL_RATIO ** len(self._grids)
+            self._grids.append(ObstacleGrid(self._ox + 1j * self._oy, self._r, pad=pad, cell=CELL_RATIO * pad))
+        return self._grids[k]
 
-        A chord longer than the grid's pad allows is split into sub-chords, each
-        looked up by its own midpoint; pairs found twice are merged.
+    def _near(self, z, reach):
+        """Pairs ``(point, obstacle, |p - o|^2)`` for flat points ``z`` ``(P,)`` complex, each pair once:
+        all with ``|p - o| < r + reach``, and some more (the filter uses the largest ``r``).
+
+        A point looks in its own cell of the finest grid whose pad covers its
+        reach (grids of growing pads, :data:`LEVEL_RATIO` apart); a point whose
+        reach exceeds every pad (the last one spans the whole scene) is checked
+        against every obstacle.
         """
-        q = self._nq_points
-        grid = self.grid
-        px, py = qx[:, q:], qy[:, q:]                                    # middle points (n, N)
-        inside = self._lookup(px, py, None)[3]
-        qx, qy = qx[:, :q], qy[:, :q]
-        n = qx.shape[0]
-        if dev is None:                                                   # sample points
-            ii, ss, kk, _ = self._lookup(qx, qy, None)
-            return ii, ss, kk, inside
-        c = self._cols
-        m1 = q
-        half = 0.5 * seglen                                              # (n, q)
-        room = grid.pad - dev                                            # (n,)
-        tight = room < 0.25 * grid.pad                                   # absurd curvature: check all
-        room = np.maximum(room, 0.25 * grid.pad)
-        pieces = np.maximum(np.ceil(half / room[:, None]), 1.0).astype(np.intp)
-        pieces[tight] = 1
-        parts = []
-        if np.all(pieces == 1):
-            i, s_, k, _ = self._lookup(qx, qy, half + dev[:, None])
-            ok = ~tight[i]
-            parts.append((i[ok], s_[ok], k[ok]))
+        if not len(reach) or reach.max() <= self.grid.pad:
+            found = [self.grid.pairs(z.real, z.imag)]
         else:
-            counts = pieces.ravel()
-            seg = np.repeat(np.arange(n * m1), counts)
-            local = np.arange(seg.size) - np.repeat(np.cumsum(counts) - counts, counts)
-            jj = counts[seg]
-            frac = (local + 0.5) / jj - 0.5                               # sub-chord centres along the chord
-            si, ss_ = np.divmod(seg, m1)
-            ex = A[si, c["dx"] + ss_]
-            ey = A[si, c["dy"] + ss_]
-            cx = qx[si, ss_] + frac * ex
-            cy = qy[si, ss_] + frac * ey
-            sub_reach = half[si, ss_] / jj + dev[si]
-            sub, k = grid.pairs(cx, cy)
-            ddx = cx[sub] - self._ox[k]
-            ddy = cy[sub] - self._oy[k]
-            lim = self._rm[k] + sub_reach[sub] + _SLACK
-            hit = ddx * ddx + ddy * ddy < lim * lim
-            key = seg[sub[hit]] * self.num_obstacles + k[hit]
-            split = jj[sub[hit]] > 1                                     # only split chords repeat pairs
-            if split.any():
-                key = np.concatenate([key[~split], np.unique(key[split])])
-            segk, k = np.divmod(key, self.num_obstacles)
-            i, s_ = np.divmod(segk, m1)
-            ok = ~tight[i]
-            parts.append((i[ok], s_[ok], k[ok]))
-        if tight.any():                                                  # dense, for those agents only
-            rows = np.nonzero(tight)[0]
-            dx_ = qx[rows][:, :, None] - self._ox
-            dy_ = qy[rows][:, :, None] - self._oy
-            lim = self._rm + (half[rows] + dev[rows, None] + _SLACK)[:, :, None]
-            i, s_, k = np.nonzero(dx_ * dx_ + dy_ * dy_ < lim * lim)
-            parts.append((rows[i], s_, k))
-        if len(parts) == 1:
-            ii, ss, kk = parts[0]
-        else:
-            ii, ss, kk = (np.concatenate(p) for p in zip(*parts))
-        return ii, ss, kk, inside
+            level = np.searchsorted(self._pads, reach)                   # first pad >= reach
+            top = int(level.max())
+            found = []
+            order = np.argsort(level, kind="stable")
+            bounds = np.searchsorted(level[order], np.arange(top + 2))
+            for k in range(top + 1):
+                sel = order[bounds[k]:bounds[k + 1]]
+                if not len(sel):
+                    continue
+                if k < len(self._pads):
+                    zs = z.take(sel)
+                    pid, kk = self._level(k).pairs(zs.real, zs.imag)
+                    found.append((sel[pid], kk))
+                else:                                                    # beyond every pad: all obstacles
+                    K = self.num_obstacles
+                    for chunk in np.array_split(sel, max(1, len(sel) * K // _CHUNK + 1)):
+                        found.append((np.repeat(chunk, K), np.tile(np.arange(K), len(chunk))))
+        pid, k = found[0] if len(found) == 1 else (np.concatenate(f) for f in zip(*found))
+        w = z.take(pid)
+        w -= self._oz.take(k)
+        d2 = w.real * w.real
+        d2 += w.imag * w.imag
+        lim = self._r_max + reach                                         # one bound a point, for every radius
+        lim *= lim
+        hit = np.flatnonzero(d2 < lim.take(pid))
+        return pid.take(hit), k.take(hit), d2.take(hit)
 
-    def _lookup(self, qx, qy, reach):
-        """Grid candidates of points ``(n, q)`` within ``reach`` ``(n, q)`` (None: 0) of an inflated circle.
 
-        Returns ``(agent, index, obstacle, inside)``; ``inside`` ``(n,)`` is True
-        where a point lies strictly inside a circle (computed with ``reach=None``).
-        """
-        n, q = qx.shape
-        fx, fy = qx.ravel(), qy.ravel()
-        pid, k = self.grid.pairs(fx, fy)
-        ddx = fx[pid] - self._ox[k]
-        ddy = fy[pid] - self._oy[k]
-        d2 = ddx * ddx + ddy * ddy
-        r = self._rm[k]
-        inside = None
-        if reach is None:
-            inside = np.zeros(n, dtype=bool)
-            inside[pid[d2 < r * r] // q] = True
-            lim = r + _SLACK
-        else:
-            lim = r + reach.ravel()[pid] + _SLACK
-        hit = d2 < lim * lim
-        ii, ss = np.divmod(pid[hit], q)
-        return ii, ss, k[hit], inside
+class _Workspace:
+    """Buffers of :meth:`PathCost.terms` for ``n`` agents, with their fixed views.
+
+    One buffer holds ``A`` ``(R, n)`` followed by the second product's terms
+    ``(K Q, n)`` and a row of ones; its tail from the box rows on, ``Z``, is
+    summed by one product at the end. The constant rows (the ones, and
+    ``e`` = 0 at the middle points) persist between calls; the rest is
+    overwritten by each call.
+    """
+
+    def __init__(self, cost: PathCost, n: int):
+        rows, nq, m, lin0, R = cost._rows, cost._nq, cost.num_samples, cost._lin0, cost._R
+        k = cost.num_obstacles
+        self.xa = np.empty((cost.dim + 1, n))
+        self.xa[-1] = 1.0
+        self.buf = np.empty((R + k * nq + 1, n))
+        self.A = A = self.buf[:R]
+        A[nq:lin0] = cost._fill
+        self.buf[-1] = 1.0
+        self.lin = A[lin0:]
+        self.sq_src = A[lin0:cost._sq_end]
+        self.sq = np.empty(self.sq_src.shape)
+
+        def sq(name):
+            return self.sq[rows[name].start - lin0:rows[name].stop - lin0]
+
+        self.s_qx, self.s_qy, self.s_hx, self.s_hy = sq("qx"), sq("qy"), sq("hx"), sq("hy")
+        self.e = np.empty((m + 1, n))
+        self.es = np.empty((m + 1, n))
+        self.e_lo, self.e_hi = self.e[:-1], self.e[1:]
+        self.qq = A[rows["qq"]]
+        self.qq_m = self.qq[:m]
+        if cost.certified:
+            self.s_c2x, self.s_c2y = sq("c2x"), sq("c2y")
+            self.c2 = np.empty(self.s_c2x.shape)
+            self.ll = np.empty((m, n))
+            self.dev_m = A[rows["dev"].start:rows["dev"].start + m]
+            self.box = A[rows["bx0"].start:]
+        self.aq = A[:cost._n_in * nq].reshape(cost._n_in, nq * n)
+        self.P = self.buf[R:R + k * nq].reshape(k, nq * n)
+        self.Z = self.buf[cost._z0:]

@@ -35,8 +35,8 @@ class ObstacleGrid:
 
     ``pad``: how far (beyond a radius) a query point may be and still need
     the obstacle. ``cell``: cell edge length (default ``pad``).
-    Attributes (CSR): the obstacles of cell ``c`` are ``members[start[c]:start[c] + count[c]]``;
-    cell ``n_cells`` is the empty one of points outside the grid.
+    Attributes (CSR): the obstacles of table cell ``c`` are ``members[start[c]:start[c] + count[c]]``;
+    the table has an empty border one cell wide, where points outside the grid land.
     """
 
     def __init__(self, centres: np.ndarray, radii: np.ndarray, pad: float, cell: float | None = None,
@@ -65,25 +65,33 @@ class ObstacleGrid:
         gy = np.clip(centres.imag[owner], y0 + cy * cell, y0 + (cy + 1) * cell)
         meets = np.hypot(gx - centres.real[owner], gy - centres.imag[owner]) <= grow[owner] * (1 + 1e-12)
         owner, cx, cy = owner[meets], cx[meets], cy[meets]
-        cells = cy * self.nx + cx
+        # the table has an empty border one cell wide, where points outside the grid land
+        self._width = self.nx + 2
+        n_table = self._width * (self.ny + 2)
+        cells = (cy + 1) * self._width + (cx + 1)
         order = np.argsort(cells, kind="stable")
         cells, owner = cells[order], owner[order]
-        counts = np.bincount(cells, minlength=n_cells)
-        starts = np.cumsum(counts) - counts
+        counts = np.bincount(cells, minlength=n_table)
         # CSR form: obstacles of cell c are members[start[c]:start[c] + count[c]]
         self.members = owner.astype(np.intp)
-        self.count = np.append(counts, 0).astype(np.intp)             # last: the empty outside cell
-        self.start = np.append(starts, len(owner)).astype(np.intp)
+        self.count = counts.astype(np.intp)
+        self.start = (np.cumsum(counts) - counts).astype(np.intp)
         self.num_obstacles = len(radii)
+        self._ox = x0 - cell                                           # origin of the bordered table
+        self._oy = y0 - cell
 
     def cells_of(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Cell index of each point (``n_cells`` for points outside the grid, or not finite)."""
-        fx = np.floor((x - self.x0) * self.inv_cell)
-        fy = np.floor((y - self.y0) * self.inv_cell)
-        outside = ~((fx >= 0) & (fx < self.nx) & (fy >= 0) & (fy < self.ny))
-        idx = fy * self.nx + fx
-        idx[outside] = self.nx * self.ny
-        return idx.astype(np.intp)
+        """Table cell of each point; points outside the grid (or not finite) get an empty border cell."""
+        u = (x - self._ox) * self.inv_cell
+        np.fmax(u, 0.0, out=u)                                         # fmax also maps NaN to 0
+        np.fmin(u, self.nx + 1.0, out=u)
+        v = (y - self._oy) * self.inv_cell
+        np.fmax(v, 0.0, out=v)
+        np.fmin(v, self.ny + 1.0, out=v)
+        np.floor(v, out=v)
+        v *= self._width
+        v += np.floor(u, out=u)
+        return v.astype(np.intp)
 
     def pairs(self, x: np.ndarray, y: np.ndarray):
         """All (point, obstacle) pairs that share a cell: flat arrays ``(query_index, obstacle)``.
@@ -92,7 +100,8 @@ class ObstacleGrid:
         """
         cells = self.cells_of(x, y)
         cnt = self.count[cells]
-        total = int(cnt.sum())
+        ends = np.cumsum(cnt)
+        total = int(ends[-1]) if len(ends) else 0
+        base = self.start[cells] - (ends - cnt)                        # member index = base + pair index
         qid = np.repeat(np.arange(len(cells)), cnt)
-        offs = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        return qid, self.members[self.start[cells][qid] + offs]
+        return qid, self.members[np.repeat(base, cnt) + np.arange(total)]

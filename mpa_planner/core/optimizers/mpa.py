@@ -18,6 +18,13 @@ drops the memory and FADs steps (the seed paper's description).
 
 ``num_populations`` > 1 advances several independent populations together
 (each with its own elite) in the same array operations.
+
+Every phase's move is affine in the prey and the elite,
+``prey' = a * elite + b * prey`` (elementwise), with ``a`` and ``b`` made of
+that iteration's random draws only. So the draws, the Lévy steps, ``a``,
+``b`` and the FADs jumps and eddy permutations are computed for a block of
+iterations at once (:func:`move_coefficients`), and an iteration costs about
+fifteen small array operations besides its two evaluations.
 """
 from __future__ import annotations
 
@@ -29,7 +36,9 @@ from scipy.optimize import OptimizeResult
 
 from .common import check_common, initial_population
 
-__all__ = ["minimize_mpa", "levy_steps"]
+__all__ = ["minimize_mpa", "levy_steps", "move_coefficients"]
+
+_BLOCK_ELEMENTS = 1 << 16    # numbers per pre-drawn array (512 kB)
 
 
 def _mantegna_sigma(beta: float) -> float:
@@ -43,6 +52,52 @@ def levy_steps(rng: np.random.Generator, shape, beta: float = 1.5) -> np.ndarray
     u = rng.standard_normal(shape) * _mantegna_sigma(beta)
     v = rng.standard_normal(shape)
     return u / np.abs(v) ** (1.0 / beta)
+
+
+def _phases(T: int) -> np.ndarray:
+    """The reference's phase (1, 2 or 3) of each iteration ``0 .. T-1``."""
+    it = np.arange(T)
+    ph = np.full(T, 3)
+    ph[it < T / 3.0] = 1
+    ph[(it > T / 3.0) & (it < 2.0 * T / 3.0)] = 2
+    return ph
+
+
+def move_coefficients(phase: int, p: float, cf, r, rb, rl, half: int):
+    """``(a, b)`` ``(..., n, d)`` with ``prey' = a * elite + b * prey`` for one phase (paper Eqs 4-6).
+
+    ``r``, ``rb``, ``rl``: uniform, Brownian and Lévy draws ``(..., k, d)`` for the
+    agents that use them (the agent axis second last): phase 1 all ``n`` agents
+    use ``r`` and ``rb``; phase 2 the first ``half`` use ``r`` and ``rl`` and the
+    rest ``rb``; phase 3 all use ``rl``. ``cf`` broadcasts against them. The
+    reference's steps:
+
+    - phase 1: ``prey + p r (rb (elite - rb prey))``
+    - phase 2, first half: ``prey + p r (rl (elite - rl prey))``;
+      second half: ``elite + p cf (rb (rb elite - prey))``
+    - phase 3: ``elite + p cf (rl (rl elite - prey))``
+    """
+    if phase == 1:
+        a = p * r * rb
+        return a, 1.0 - a * rb
+    if phase == 3:
+        b = -p * cf * rl
+        return 1.0 - b * rl, b
+    a1 = p * r * rl
+    b2 = -p * cf * rb
+    a = np.concatenate([a1, 1.0 - b2 * rb], axis=-2)
+    b = np.concatenate([1.0 - a1 * rl, b2], axis=-2)
+    return a, b
+
+
+def _blocks(T: int, per_iteration: int):
+    """Runs ``(i0, i1, phase)`` of iterations of one phase, at most ``_BLOCK_ELEMENTS / per_iteration`` long."""
+    size = max(1, _BLOCK_ELEMENTS // max(per_iteration, 1))
+    ph = _phases(T)
+    edges = np.concatenate([[0], np.flatnonzero(np.diff(ph)) + 1, [T]])
+    for a, b in zip(edges[:-1].tolist(), edges[1:].tolist()):
+        for i0 in range(a, b, size):
+            yield i0, min(i0 + size, b), int(ph[a])
 
 
 def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_agents: int = 25,
@@ -75,23 +130,23 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
     memory = variant == "original"
     prey = initial_population(init, S * n, lower, upper, rng).reshape(S, n, d)
     span = upper - lower
-    second_half = ((np.arange(n) + 1) > n / 2.0)[None, :, None]      # reference's i > n/2
-    sigma_u = _mantegna_sigma(levy_beta)
+    sigma = levy_scale * _mantegna_sigma(levy_beta)
     inv_beta = 1.0 / levy_beta
+    half = n // 2                                                    # reference: agent i (1-based) > n/2
     top_fit = np.full(S, np.inf)
     top_pos = prey[:, 0, :].copy()
+    elite = top_pos[:, None, :]                                      # (S, 1, d) view
     history = np.empty(T)
-    nfev = 0
     rows = np.arange(S)
+    offsets = (rows * n)[:, None]                                    # flat index of each population's agent 0
 
     def evaluate(P):
-        nonlocal nfev
+        """Clip ``P`` (in place), evaluate it, update the top predators; fitness ``(S, n)``."""
         np.maximum(P, lower, out=P)
         np.minimum(P, upper, out=P)
         f = np.asarray(fun(P.reshape(S * n, d)), dtype=float).reshape(S, n)
-        nfev += S * n
         if S == 1:
-            j = int(f[0].argmin())
+            j = f[0].argmin()
             if f[0, j] < top_fit[0]:
                 top_fit[0] = f[0, j]
                 top_pos[0] = P[0, j]
@@ -104,70 +159,76 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
             top_pos[better] = P[rows[better], j[better]]
         return f
 
+    status, message, it, done = 0, "maximum number of iterations reached", 0, 0
     fit_old = prey_old = None
-
-    def remember(prey, fitness, it):
-        """Marine memory: an agent keeps its previous position where the new one is worse
-        (the reference resets the memory at the first iteration)."""
-        nonlocal fit_old, prey_old
-        if it == 0:
-            fit_old, prey_old = fitness, prey
-        keep = fit_old < fitness
-        if keep.any():
-            prey = np.where(keep[:, :, None], prey_old, prey)
-            fitness = np.where(keep, fit_old, fitness)
-        fit_old, prey_old = fitness, prey
-        return prey, fitness
-
-    shape = (S, n, d)
-    sel = rows[:, None]
-    phase1_end, phase2_end = T / 3.0, 2.0 * T / 3.0
-    status, message, it = 0, "maximum number of iterations reached", 0
-    for it in range(T):
-        fitness = evaluate(prey)
+    stop = False
+    for i0, i1, phase in _blocks(T, S * n * d):
+        L = i1 - i0
+        its = np.arange(i0, i1, dtype=float)
+        cf_it = (1.0 - its / T) ** (2.0 * its / T)                    # (L,)
+        cf = cf_it[:, None, None, None]
+        # only the draws a phase uses: R and R_B in phase 1; R and R_L for the first
+        # half, R_B for the second in phase 2; R_L in phase 3
+        nl = 0 if phase == 1 else (half if phase == 2 else n)          # agents with Levy steps
+        r = rng.random((L, S, n if phase == 1 else half, d)) if phase < 3 else None
+        rb = rng.standard_normal((L, S, n - nl, d)) if phase < 3 else None
+        rl = None
+        if nl:
+            normal = rng.standard_normal((2, L, S, nl, d))
+            rl = normal[0]
+            rl *= sigma
+            rl /= np.abs(normal[1]) ** inv_beta
+        a, b = move_coefficients(phase, p, cf, r, rb, rl, half)
         if memory:
-            prey, fitness = remember(prey, fitness, it)
-        elite = top_pos[:, None, :]
-        cf = (1.0 - it / T) ** (2.0 * it / T)
-        # All of this iteration's normal and uniform draws in two calls.
-        uniform = rng.random((3,) + shape)
-        r = uniform[0]
-        if it < phase1_end:                                           # phase 1: Brownian exploration
-            rb = rng.standard_normal(shape)
-            prey = prey + p * r * (rb * (elite - rb * prey))
-        elif phase1_end < it < phase2_end:                            # phase 2: half Lévy, half Brownian
-            normal = rng.standard_normal((3,) + shape)
-            rb = normal[0]
-            rl = levy_scale * sigma_u * normal[1] / np.abs(normal[2]) ** inv_beta
-            first = prey + p * r * (rl * (elite - rl * prey))
-            second = elite + p * cf * (rb * (rb * elite - prey))
-            prey = np.where(second_half, second, first)
-        else:                                                         # phase 3: Lévy exploitation
-            normal = rng.standard_normal((2,) + shape)
-            rl = levy_scale * sigma_u * normal[0] / np.abs(normal[1]) ** inv_beta
-            prey = elite + p * cf * (rl * (rl * elite - prey))
-        fitness = evaluate(prey)
-        if memory:
-            prey, fitness = remember(prey, fitness, it)
-            # Eddy formation and FADs effect, one branch draw per population.
-            extra = rng.random((S, 2 * n + 2))
-            use_fads = extra[:, 0] < fads
-            if use_fads.all():
-                prey = prey + cf * ((lower + uniform[2] * span) * (uniform[1] < fads))
-            else:
-                rr = extra[:, 1, None, None]
-                perm1 = np.argsort(extra[:, 2:2 + n], axis=1)
-                perm2 = np.argsort(extra[:, 2 + n:], axis=1)
-                swirl = (fads * (1.0 - rr) + rr) * (prey[sel, perm1] - prey[sel, perm2])
-                if use_fads.any():
-                    jump = cf * ((lower + uniform[2] * span) * (uniform[1] < fads))
-                    swirl = np.where(use_fads[:, None, None], jump, swirl)
-                prey = prey + swirl
-        best = int(np.argmin(top_fit)) if S > 1 else 0
-        history[it] = top_fit[best]
-        if callback is not None and callback(it, float(top_fit[best]), top_pos[best].copy()):
-            status, message = 1, "stopped by callback"
+            # FADs, per iteration and population: a jump (probability FADs) or an eddy,
+            # prey + c (prey[perm1] - prey[perm2]); c = 0 where the population jumps
+            extra = rng.random((L, S, 2 + 2 * n))
+            jumps = extra[:, :, 0] < fads                                  # (L, S)
+            coef = np.where(jumps, 0.0, fads * (1.0 - extra[:, :, 1]) + extra[:, :, 1])
+            coef = np.repeat(coef, n, axis=1)[:, :, None]                  # (L, S n, 1)
+            perm = np.argsort(extra[:, :, 2:].reshape(L, S, 2, n), axis=-1) + offsets[None, :, None]
+            pairs = perm.transpose(0, 2, 1, 3).reshape(L, 2 * S * n)     # [perm1 | perm2] flat, per iteration
+            jl, js = np.nonzero(jumps)
+            u = rng.random((2, len(jl), n, d))
+            jump_v = cf_it[jl][:, None, None] * ((lower + u[1] * span) * (u[0] < fads))
+            jump_at = {}
+            for k, (l_, s_) in enumerate(zip(jl.tolist(), js.tolist())):
+                jump_at.setdefault(l_, []).append((s_, k))
+        for j in range(L):
+            it = i0 + j
+            fitness = evaluate(prey)
+            if memory:
+                if it == 0:
+                    fit_old, prey_old = fitness, prey
+                keep = fit_old < fitness
+                prey = np.where(keep[:, :, None], prey_old, prey)
+                fit_old = fitness = np.minimum(fit_old, fitness)
+                prey_old = prey
+            prey = b[j] * prey
+            prey += a[j] * elite
+            fitness = evaluate(prey)
+            if memory:
+                keep = fit_old < fitness
+                prey = np.where(keep[:, :, None], prey_old, prey)
+                fit_old = np.minimum(fit_old, fitness)
+                prey_old = prey
+                flat = prey.reshape(S * n, d)
+                both = flat.take(pairs[j], axis=0)                         # (2 S n, d)
+                swirl = both[:S * n] - both[S * n:]
+                swirl *= coef[j]
+                prey = (flat + swirl).reshape(S, n, d)
+                if j in jump_at:
+                    for s_, k in jump_at[j]:
+                        prey[s_] += jump_v[k]
+            done = it + 1
+            best = int(np.argmin(top_fit)) if S > 1 else 0
+            history[it] = top_fit[best]
+            if callback is not None and callback(it, float(top_fit[best]), top_pos[best].copy()):
+                status, message, stop = 1, "stopped by callback", True
+                break
+        if stop:
             break
+    nfev = 2 * S * n * done
     nit = it + 1
     best = int(np.argmin(top_fit))
     return OptimizeResult(
