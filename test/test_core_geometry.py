@@ -70,6 +70,29 @@ def test_polyline_clearance_closed_form():
     assert clr == pytest.approx(0.5)
 
 
+@pytest.mark.parametrize("case", range(4))
+def test_clearances_with_many_circles_match_brute_force(case):
+    # above 64 circles the clearances check only the circles a k-d tree finds near the path
+    rng = np.random.default_rng(40 + case)
+    obstacles = np.column_stack([rng.uniform(-6, 6, (400, 2)), rng.uniform(0.02, 0.6 if case % 2 else 0.1, 400)])
+    knots = rng.uniform(-4, 4, (6, 2))
+    basis = SplineBasis(4, 100)
+    clr = spline_clearance(piece_coefficients(basis, knots[:, 0] + 1j * knots[:, 1]), basis.knots_t, obstacles)
+    dense = _dense_clearance(knots, obstacles, samples=100001)
+    assert clr.lower <= dense + 1e-12 and dense - clr.lower < 1e-5
+    # polyline: the minimum and the sign of every segment as a check of all 400 circles
+    pts = CubicSpline(np.linspace(0, 1, 6), knots, bc_type="not-a-knot")(np.linspace(0, 1, 60))
+    z = pts[:, 0] + 1j * pts[:, 1]
+    a, b = z[:-1, None], z[1:, None]
+    e, w = b - a, obstacles[:, 0] + 1j * obstacles[:, 1] - a
+    tau = np.clip((w.real * e.real + w.imag * e.imag) / np.abs(e) ** 2, 0, 1)
+    brute = np.min(np.abs(w - tau * e) - obstacles[:, 2], axis=1)
+    got, per_seg = polyline_clearance(z, obstacles)
+    assert got == pytest.approx(brute.min(), abs=1e-12)
+    np.testing.assert_array_equal(per_seg < 0, brute < 0)
+    assert np.all(per_seg >= brute - 1e-12)
+
+
 def _brute_enclosing(points):
     best = None
     pts = np.asarray(points, float)

@@ -79,6 +79,48 @@ def test_certified_zero_violation_proves_clearance():
         assert ev.path_clearance >= 0.05
 
 
+def test_certified_violation_hand_computed_on_a_straight_line():
+    # Equally spaced knots on y = 0: the spline is the line, c'' = 0, so the deviation bound is 0
+    # and every sample's half chord is l = 2 / (M - 1). Term per sample:
+    # ((r + slack)^2 + l^2 - d^2) / (r + slack)^2, kept where positive (module docstring).
+    M, r, slack = 40, 0.5, 1e-9
+    sc = Scene((0, 0), (4, 0), [(2.0, 0.45, r)])
+    ev = evaluate(sc, LINE, num_interpolation_points=M, objective="certified")
+    x = np.linspace(0, 4, M)
+    half = 2.0 / (M - 1)
+    R = r + slack
+    v = (R * R + half * half - ((x - 2.0) ** 2 + 0.45 ** 2)) / (R * R)
+    assert np.sum(v > 0) > 0
+    assert ev.violation == pytest.approx(np.sum(np.maximum(v, 0)), rel=1e-9)
+    assert ev.cost == pytest.approx(4.0 * (1 + 100.0 * ev.violation), rel=1e-12)
+
+
+def test_certified_counts_the_curve_leaving_the_bounds():
+    # knots inside the box, curve overshooting it: the paper's objective does not see it,
+    # the certified one charges the excursion of the pieces' inner Bezier control points
+    sc = Scene((0, 0), (4, 0), [], bounds=((-1, 5), (-1.05, 1.05)))
+    mid = [(1.0, 1.0), (2.0, -1.0), (3.0, 1.0), (3.5, -1.0)]
+    cert = evaluate(sc, mid, objective="certified")
+    paper = evaluate(sc, mid, objective="paper")
+    assert paper.violation == 0.0 and not cert.inside_bounds and not cert.feasible
+    assert cert.violation > 0.0
+    inside = evaluate(sc, [(0.8, 0.1), (1.6, -0.1), (2.4, 0.1), (3.2, -0.1)], objective="certified")
+    assert inside.violation == 0.0 and inside.inside_bounds and inside.feasible
+
+
+def test_certified_zero_violation_proves_the_curve_is_in_the_bounds():
+    rng = np.random.default_rng(8)
+    sc = Scene((0, 0), (3, 3), [], bounds=((-1, 4), (-1, 4)))
+    cost = PathCost(sc, 4, 100, objective="certified")
+    X = rng.uniform(-1, 4, (3000, 8))
+    t = cost.terms(X)
+    ok = np.nonzero(t.violation == 0)[0]
+    bad = np.nonzero(t.violation > 0)[0]
+    assert len(ok) > 20 and len(bad) > 20
+    for i in ok[:30]:
+        assert evaluate(sc, X[i].reshape(4, 2)).inside_bounds
+
+
 def test_no_obstacles_gives_straight_line():
     sc = Scene((-3, 1), (6, -4), [])
     res = plan(sc, seed=0)
@@ -87,9 +129,10 @@ def test_no_obstacles_gives_straight_line():
 
 
 @pytest.mark.parametrize("objective", ["paper", "certified"])
-def test_grid_index_gives_same_costs_as_dense(objective):
+@pytest.mark.parametrize("radii", [(0.05, 0.4), (0.01, 2.0)])
+def test_grid_index_gives_same_costs_as_dense(objective, radii):
     rng = np.random.default_rng(11)
-    obs = np.column_stack([rng.uniform(-9, 9, (300, 2)), rng.uniform(0.05, 0.4, 300)])
+    obs = np.column_stack([rng.uniform(-9, 9, (300, 2)), rng.uniform(*radii, 300)])
     keep = (np.hypot(obs[:, 0], obs[:, 1]) > obs[:, 2] + 0.1) & (np.hypot(obs[:, 0] - 7, obs[:, 1] - 7) > obs[:, 2] + 0.1)
     sc = Scene((0, 0), (7, 7), [tuple(o) for o in obs[keep]])
     dense = PathCost(sc, 4, 100, objective=objective, grid_threshold=10 ** 9)

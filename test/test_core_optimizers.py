@@ -97,3 +97,135 @@ def test_plan_callback_preempts():
     res = plan(scenes.get("1a"), seed=0, callback=lambda it, f, x: calls.append(it) or it >= 4)
     assert res.status == "stopped" and not res.success
     assert calls == [0, 1, 2, 3, 4]
+
+
+# --- faithfulness to the reference MPA ------------------------------------------------------
+
+def test_move_coefficients_match_the_reference_steps():
+    from mpa_planner.core.optimizers.mpa import move_coefficients
+    rng = np.random.default_rng(3)
+    n, d, half, p, cf = 7, 3, 3, 0.5, 0.37
+    prey, elite = rng.normal(size=(n, d)), rng.normal(size=(1, d))
+    r, rb, rl = rng.random((n, d)), rng.normal(size=(n, d)), rng.normal(size=(n, d))
+    ref = {1: prey + p * r * (rb * (elite - rb * prey)),
+           3: elite + p * cf * (rl * (rl * elite - prey)),
+           2: np.vstack([(prey + p * r * (rl * (elite - rl * prey)))[:half],
+                         (elite + p * cf * (rb * (rb * elite - prey)))[half:]])}
+    args = {1: (r, rb, None), 2: (r[:half], rb[half:], rl[:half]), 3: (None, None, rl)}
+    for phase in (1, 2, 3):
+        a, b = move_coefficients(phase, p, cf, *args[phase], half)
+        np.testing.assert_allclose(a * elite + b * prey, ref[phase], rtol=1e-12, atol=1e-12)
+
+
+class _RecordingGenerator(np.random.Generator):
+    """A Generator that keeps a copy of every array it hands out, in order."""
+
+    def __init__(self, seed):
+        super().__init__(np.random.PCG64(seed))
+        self.log = []
+
+    def random(self, *args, **kwargs):
+        out = super().random(*args, **kwargs)
+        self.log.append(np.array(out, copy=True))
+        return out
+
+    def standard_normal(self, *args, **kwargs):
+        out = super().standard_normal(*args, **kwargs)
+        self.log.append(np.array(out, copy=True))
+        return out
+
+
+def _reference_mpa(fun, lb, ub, n, T, draws):
+    """The authors' MPA.m transcribed loop by loop (agent by agent, dimension by dimension),
+    fed the random numbers the vectorised version drew, in the order it drew them."""
+    d, P, FADs, half = len(lb), 0.5, 0.2, n // 2
+    sigma = 0.05 * (math.gamma(2.5) * math.sin(math.pi * 0.75) / (math.gamma(1.25) * 1.5 * 2 ** 0.25)) ** (1 / 1.5)
+    prey = draws.pop(0)[:, :] * (ub - lb) + lb                          # initial_population("uniform")
+    top_fit, top_pos = np.inf, prey[0].copy()
+    fit_old = prey_old = None
+    history = []
+
+    def evaluate():
+        nonlocal top_fit, top_pos
+        fit = np.empty(n)
+        for i in range(n):
+            prey[i] = np.minimum(np.maximum(prey[i], lb), ub)
+            fit[i] = fun(prey[i][None, :])[0]
+            if fit[i] < top_fit:
+                top_fit, top_pos = fit[i], prey[i].copy()
+        return fit
+
+    def memory(fit):
+        nonlocal fit_old, prey_old
+        for i in range(n):
+            if fit_old[i] < fit[i]:
+                prey[i], fit[i] = prey_old[i], fit_old[i]
+        fit_old, prey_old = fit.copy(), prey.copy()
+
+    blocks = []                                                        # (first iteration, phase) of each run
+    for it in range(T):
+        ph = 1 if it < T / 3 else (2 if T / 3 < it < 2 * T / 3 else 3)
+        if not blocks or blocks[-1][1] != ph:
+            blocks.append((it, ph))
+    blocks.append((T, 0))
+    for (i0, ph), (i1, _) in zip(blocks[:-1], blocks[1:]):
+        R = RB = RL = None
+        if ph == 1:
+            R, RB = draws.pop(0)[:, 0], draws.pop(0)[:, 0]
+        elif ph == 2:
+            R, RB, nrm = draws.pop(0)[:, 0], draws.pop(0)[:, 0], draws.pop(0)[:, :, 0]
+            RL = sigma * nrm[0] / np.abs(nrm[1]) ** (1 / 1.5)
+        else:
+            nrm = draws.pop(0)[:, :, 0]
+            RL = sigma * nrm[0] / np.abs(nrm[1]) ** (1 / 1.5)
+        extra = draws.pop(0)[:, 0]                                      # (L, 2 + 2n)
+        jumps = extra[:, 0] < FADs
+        u = draws.pop(0)                                               # (2, jumps, n, d)
+        jump_no = 0
+        for it in range(i0, i1):
+            j = it - i0
+            fit = evaluate()
+            if it == 0:
+                fit_old, prey_old = fit.copy(), prey.copy()
+            memory(fit)
+            elite = top_pos.copy()
+            CF = (1 - it / T) ** (2 * it / T)
+            for i in range(n):
+                for k in range(d):
+                    if ph == 1:
+                        step = RB[j, i, k] * (elite[k] - RB[j, i, k] * prey[i, k])
+                        prey[i, k] = prey[i, k] + P * R[j, i, k] * step
+                    elif ph == 2 and i >= half:                        # MATLAB's i > n/2 (1-based)
+                        rb = RB[j, i - half, k]
+                        step = rb * (rb * elite[k] - prey[i, k])
+                        prey[i, k] = elite[k] + P * CF * step
+                    elif ph == 2:
+                        step = RL[j, i, k] * (elite[k] - RL[j, i, k] * prey[i, k])
+                        prey[i, k] = prey[i, k] + P * R[j, i, k] * step
+                    else:
+                        step = RL[j, i, k] * (RL[j, i, k] * elite[k] - prey[i, k])
+                        prey[i, k] = elite[k] + P * CF * step
+            fit = evaluate()
+            memory(fit)
+            if jumps[j]:                                                # FADs effect
+                U = u[0, jump_no] < FADs
+                prey[:] = prey + CF * ((lb + u[1, jump_no] * (ub - lb)) * U)
+                jump_no += 1
+            else:                                                       # eddy formation
+                r = extra[j, 1]
+                p1, p2 = np.argsort(extra[j, 2:2 + n]), np.argsort(extra[j, 2 + n:])
+                prey[:] = prey + (FADs * (1 - r) + r) * (prey[p1] - prey[p2])
+            history.append(top_fit)
+    return top_fit, top_pos, np.array(history)
+
+
+def test_mpa_equals_the_reference_loop_on_the_same_draws():
+    lb, ub = np.array([-4.0, -1.0, 0.0]), np.array([5.0, 3.0, 2.0])
+    fun = lambda X: np.sum((X - [1.0, 2.5, 0.3]) ** 2, axis=1) + np.sin(3 * X[:, 0])  # noqa: E731
+    n, T = 6, 12                                                       # T/3 and 2T/3 whole: phase 3 there
+    rng = _RecordingGenerator(11)
+    res = minimize_mpa(fun, lb, ub, num_agents=n, max_iterations=T, seed=rng)
+    fit, pos, hist = _reference_mpa(fun, lb, ub, n, T, list(rng.log))
+    np.testing.assert_allclose(res.history, hist, rtol=1e-12, atol=1e-12)
+    assert res.fun == pytest.approx(fit, rel=1e-12, abs=1e-12)
+    np.testing.assert_allclose(res.x, pos, rtol=1e-12, atol=1e-12)
