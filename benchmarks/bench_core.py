@@ -34,16 +34,26 @@ def timed(fn, runs):
 
 def section_speed(args):
     print("## Plan time, scene 1a (25 agents x 500 iterations = 25,000 evaluations)\n")
+    print("Rounds: each plans once with every configuration (seed = round), so the machine's")
+    print("speed drifts hit all alike; one warm-up plan each first.\n")
     print("| configuration | median ms | min ms | runs |")
     print("|---|---|---|---|")
     sc = scenes.get("1a")
-    plan(sc, preset="paper", seed=0)                            # warm caches
-    for label, kw in [("preset=paper, objective=certified", dict(preset="paper")),
-                      ("preset=paper, objective=paper", dict(preset="paper", objective="paper")),
-                      ("preset=paper, algorithm=pso", dict(preset="paper", algorithm="pso")),
-                      ("defaults (plan(scene))", dict())]:
-        ts = timed(lambda i: plan(sc, seed=i, **kw), args.runs)
-        print(f"| {label} | {1000 * np.median(ts):.1f} | {1000 * ts.min():.1f} | {args.runs} |")
+    configs = [("preset=paper, objective=certified", dict(preset="paper")),
+               ("preset=paper, objective=paper", dict(preset="paper", objective="paper")),
+               ("preset=paper, algorithm=pso", dict(preset="paper", algorithm="pso")),
+               ("defaults (plan(scene))", dict())]
+    for _, kw in configs:
+        plan(sc, seed=10 ** 6, **kw)
+    ts = {label: [] for label, _ in configs}
+    for i in range(args.runs):
+        for label, kw in configs:
+            t0 = time.perf_counter()
+            plan(sc, seed=i, **kw)
+            ts[label].append(time.perf_counter() - t0)
+    for label, _ in configs:
+        t = np.array(ts[label])
+        print(f"| {label} | {1000 * np.median(t):.1f} | {1000 * t.min():.1f} | {args.runs} |")
     print()
 
 
@@ -66,13 +76,17 @@ def section_mealpy(args):
         model = MPA.OriginalMPA(epoch=500, pop_size=25)
         return model.solve(problem, seed=i)
 
-    t_ours = timed(lambda i: plan(sc, preset="paper", seed=i), args.runs)
-    t_mealpy = timed(run_mealpy, args.mealpy_runs)
+    plan(sc, preset="paper", seed=10 ** 6)                     # warm-up
+    t_ours, t_mealpy = [], []
+    per_round = max(1, args.runs // args.mealpy_runs)
+    for i in range(args.mealpy_runs):                          # interleaved, against speed drifts
+        t_mealpy.extend(timed(lambda _: run_mealpy(i), 1))
+        t_ours.extend(timed(lambda j: plan(sc, preset="paper", seed=i * per_round + j), per_round))
     best = run_mealpy(0).target.fitness
     print("| implementation | median s | runs |")
     print("|---|---|---|")
-    print(f"| mpa_planner, preset=paper | {np.median(t_ours):.4f} | {args.runs} |")
-    print(f"| mealpy OriginalMPA, epoch=500, pop_size=25 | {np.median(t_mealpy):.3f} | {args.mealpy_runs} |")
+    print(f"| mpa_planner, preset=paper | {np.median(t_ours):.4f} | {len(t_ours)} |")
+    print(f"| mealpy OriginalMPA, epoch=500, pop_size=25 | {np.median(t_mealpy):.3f} | {len(t_mealpy)} |")
     print(f"\nratio: {np.median(t_mealpy) / np.median(t_ours):.1f}x (mealpy best cost seed 0: {best:.5f})\n")
 
 
@@ -135,7 +149,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", choices=["speed", "mealpy", "scaling", "quality"])
     ap.add_argument("--runs", type=int, default=20)
-    ap.add_argument("--mealpy-runs", type=int, default=3)
+    ap.add_argument("--mealpy-runs", type=int, default=5)
     ap.add_argument("--scaling-runs", type=int, default=9)
     ap.add_argument("--seeds", type=int, default=30)
     args = ap.parse_args()

@@ -298,6 +298,10 @@ class PathCost:
 
     def _workspace(self, n: int) -> "_Workspace":
         """This thread's buffers for ``n`` agents (a few sizes kept)."""
+        try:
+            return self._local.spaces[n]
+        except (AttributeError, KeyError):
+            pass
         spaces = getattr(self._local, "spaces", None)
         if spaces is None:
             spaces = self._local.spaces = {}

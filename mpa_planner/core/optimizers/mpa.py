@@ -39,6 +39,7 @@ from .common import check_common, initial_population
 __all__ = ["minimize_mpa", "levy_steps", "move_coefficients"]
 
 _BLOCK_ELEMENTS = 1 << 16    # numbers per pre-drawn array (512 kB)
+_EDDY_MATMUL_MAX = 64        # eddies as one (n x n) product per population up to this many agents
 
 
 def _mantegna_sigma(beta: float) -> float:
@@ -139,18 +140,21 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
     history = np.empty(T)
     rows = np.arange(S)
     offsets = (rows * n)[:, None]                                    # flat index of each population's agent 0
+    by_matmul = n <= _EDDY_MATMUL_MAX
 
     def evaluate(P):
         """Clip ``P`` (in place), evaluate it, update the top predators; fitness ``(S, n)``."""
         np.maximum(P, lower, out=P)
         np.minimum(P, upper, out=P)
-        f = np.asarray(fun(P.reshape(S * n, d)), dtype=float).reshape(S, n)
+        f = np.asarray(fun(P.reshape(S * n, d)), dtype=float)
         if S == 1:
-            j = f[0].argmin()
-            if f[0, j] < top_fit[0]:
-                top_fit[0] = f[0, j]
+            j = int(f.argmin())
+            fj = f.item(j)
+            if fj < top_fit[0]:
+                top_fit[0] = fj
                 top_pos[0] = P[0, j]
-            return f
+            return f.reshape(1, n)
+        f = f.reshape(S, n)
         j = np.argmin(f, axis=1)
         fj = f[rows, j]
         better = fj < top_fit
@@ -162,7 +166,7 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
     status, message, it, done = 0, "maximum number of iterations reached", 0, 0
     fit_old = prey_old = None
     stop = False
-    for i0, i1, phase in _blocks(T, S * n * d):
+    for i0, i1, phase in _blocks(T, S * n * (max(d, n) if memory and by_matmul else d)):
         L = i1 - i0
         its = np.arange(i0, i1, dtype=float)
         cf_it = (1.0 - its / T) ** (2.0 * its / T)                    # (L,)
@@ -185,9 +189,19 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
             extra = rng.random((L, S, 2 + 2 * n))
             jumps = extra[:, :, 0] < fads                                  # (L, S)
             coef = np.where(jumps, 0.0, fads * (1.0 - extra[:, :, 1]) + extra[:, :, 1])
-            coef = np.repeat(coef, n, axis=1)[:, :, None]                  # (L, S n, 1)
-            perm = np.argsort(extra[:, :, 2:].reshape(L, S, 2, n), axis=-1) + offsets[None, :, None]
-            pairs = perm.transpose(0, 2, 1, 3).reshape(L, 2 * S * n)     # [perm1 | perm2] flat, per iteration
+            perm = np.argsort(extra[:, :, 2:].reshape(L, S, 2, n), axis=-1)  # (L, S, 2, n)
+            if by_matmul:
+                # G = I + c (E[perm1] - E[perm2]) with E[p] @ prey = prey[p]: an eddy is one product
+                G = np.zeros((L, S, n, n))
+                flat_g = G.reshape(-1)
+                base = np.arange(L * S * n) * n
+                c_rep = np.repeat(coef.ravel(), n)
+                flat_g[base + perm[:, :, 0].ravel()] = c_rep
+                flat_g[base + perm[:, :, 1].ravel()] -= c_rep
+                flat_g[base + np.tile(np.arange(n), L * S)] += 1.0
+            else:
+                c_rows = np.repeat(coef, n, axis=1)[:, :, None]              # (L, S n, 1)
+                pairs = (perm + offsets[None, :, None]).transpose(0, 2, 1, 3).reshape(L, 2 * S * n)
             jl, js = np.nonzero(jumps)
             u = rng.random((2, len(jl), n, d))
             jump_v = cf_it[jl][:, None, None] * ((lower + u[1] * span) * (u[0] < fads))
@@ -212,11 +226,14 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
                 prey = np.where(keep[:, :, None], prey_old, prey)
                 fit_old = np.minimum(fit_old, fitness)
                 prey_old = prey
-                flat = prey.reshape(S * n, d)
-                both = flat.take(pairs[j], axis=0)                         # (2 S n, d)
-                swirl = both[:S * n] - both[S * n:]
-                swirl *= coef[j]
-                prey = (flat + swirl).reshape(S, n, d)
+                if by_matmul:
+                    prey = G[j] @ prey
+                else:
+                    flat = prey.reshape(S * n, d)
+                    both = flat.take(pairs[j], axis=0)                     # [perm1 | perm2] rows
+                    swirl = both[:S * n] - both[S * n:]
+                    swirl *= c_rows[j]
+                    prey = (flat + swirl).reshape(S, n, d)
                 if j in jump_at:
                     for s_, k in jump_at[j]:
                         prey[s_] += jump_v[k]
