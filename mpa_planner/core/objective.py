@@ -11,23 +11,29 @@ obstacle; they differ in the violation ``V``:
   are checked.
 - ``"certified"``: ``V = sum_ij max(((r_j + e)^2 + l_i^2 - d_ij^2) / r_j^2, 0)``
   plus the excursion of the curve out of the bounds. ``e`` is the agent's
-  proven deviation bound of the curve from its chords, ``h^2 / 8 * max|c''|``,
-  and ``l_i`` half the longer chord at sample ``i``. ``V == 0`` proves that the
-  whole continuous curve (and the ``M``-point polyline) keeps the margin from
-  every obstacle: a chord whose two ends are at ``d^2 >= R^2 + (chord / 2)^2``
-  from a centre stays at ``>= R`` from it, and the curve is within ``e`` of
-  the chord. The bound is exact for a chord whose closest point to the centre
-  is its middle, which is how an optimal polyline wraps a circle, so it costs
-  next to nothing in length. Near a miss it grows like ``2 * depth / r``
-  (the paper's ``v`` grows like ``depth / r``); deep inside it tends to 1.
-  The curve leaving the bounds (the paper bounds only the middle points)
-  adds ``excursion / (0.01 * diagonal)`` per sample.
+  proven deviation bound of the curve from its chords, ``h^2 / 8 * max|c''|``
+  (``h = 1 / (M - 1)``, ``c''`` the second derivative in the spline
+  parameter), and ``l_i`` half the longer chord at sample ``i``. ``V == 0``
+  proves that the whole continuous curve (and the ``M``-point polyline) keeps
+  the margin from every obstacle: a chord whose two ends are at
+  ``d^2 >= R^2 + (chord / 2)^2`` from a centre stays at ``>= R`` from it, and
+  the curve is within ``e`` of the chord. The bound is exact for a chord whose
+  closest point to the centre is its middle, which is how an optimal polyline
+  wraps a circle, so it costs next to nothing in length. Near a miss a term
+  grows like ``2 * depth / r`` (the paper's ``v`` like ``depth / r``); deep
+  inside it tends to 1. The bounds term (the paper bounds only the middle
+  points) adds, for the two inner Bezier control points of every cubic
+  piece, their excursion beyond each box edge over ``0.01 * diagonal``: a
+  piece lies in the convex hull of its control points, so 0 proves the curve
+  inside the bounds.
 
-Radii are inflated by ``margin`` in both. The whole population is evaluated
-with two matrix products and a few array operations: one product maps the
-middle points to samples, half chords and knot curvatures; a second one
-gives every (obstacle, sample, agent) term at once. Above ``grid_threshold``
-obstacles an :class:`~mpa_planner.core.spatial.ObstacleGrid` supplies the
+Radii are inflated by ``margin`` in both (certified: also by ``1e-9`` m, so
+rounding never breaks the proof). The whole population is evaluated with two
+matrix products and a few array operations on persistent per-thread buffers:
+one product maps the middle points to samples, half chords, knot curvatures
+and control points; a second one gives every (obstacle, sample, agent) term
+at once, and a third sums them. Above ``grid_threshold`` obstacles a
+hierarchy of :class:`~mpa_planner.core.spatial.ObstacleGrid` supplies the
 pairs near each sample instead, with the same values.
 """
 from __future__ import annotations
@@ -127,17 +133,20 @@ class PathCost:
         self._local = threading.local()
 
     def _build_maps(self, scene: Scene, b) -> None:
-        """Row blocks of the affine map ``A = W @ [X.T; 1]`` ``(R, n)`` (rows: quantities, columns: agents).
+        """Row layout of the buffer ``A`` ``(R, n)`` (rows: quantities, columns: agents).
 
-        ``A`` starts with the query block of the second product, ``Q = M + N``
-        rows each (the samples, then the middle points): ``|q|^2`` (certified:
-        minus ``e^2 + l^2``), 1, (certified) ``e``, x and y (centred). Of these
-        only x and y are linear in ``X``; the rest are filled in. Then come the
-        half chords dx, dy ``(M + 1)`` each, with a zero row at both ends, and
-        (certified) c'' at the knots times ``h^2 / 8`` ``(N + 2)`` each and the
-        scaled excursions of the inner Bezier control points of every piece out
-        of the four box edges ``(4 * 2 (N + 1))``. The last column of ``W``
-        holds the start, goal and constant terms.
+        Five blocks of ``B = Q + (M + 1) [+ (N + 2)]`` rows each: ``QQ`` (filled:
+        ``|q|^2`` of the ``Q = M + N`` query points — samples, then middle points —,
+        certified minus ``e^2 + l^2``; then the squared half chords; then (certified)
+        ``|c''|^2 (h^2/8)^2`` at the knots), ``ONE`` (1 for the queries), (certified)
+        ``DEV`` (``e`` for the samples, 0 for the middle points), ``X`` and ``Y``
+        (centred x and y of the queries, the half chords with a zero row at both
+        ends, c'' times ``h^2/8``). The first ``Q`` rows of the blocks, one block
+        apart, are the second product's inputs; squaring ``X`` and ``Y`` and adding
+        them fills ``QQ`` in one operation. Then (certified) the scaled excursions
+        of the pieces' inner Bezier control points out of the four box edges
+        ``(4 * 2 (N + 1))``. ``X``, ``Y`` and the box rows are ``W @ [X.T; 1]``; the
+        last column of ``W`` holds the start, goal and constant terms.
         """
         n, m = b.num_middle_points, b.num_samples
         s, g = np.array(scene.start), np.array(scene.goal)
@@ -151,39 +160,48 @@ class PathCost:
         self._box = (x0, x1, y0, y1)
         self._inv_bscale = 1.0 / (0.01 * float(np.hypot(x1 - x0, y1 - y0)))
         ctrl = self._inner_control_points(b)                             # (2 (N+1), N+2)
-        blocks = [("qx", qmap, 0, 1.0, 0.0), ("qy", qmap, 1, 1.0, 0.0), ("hx", half, 0, 1.0, None),
-                  ("hy", half, 1, 1.0, None)]
+        parts = [(qmap, 1.0, True), (half, 1.0, False)]                   # (map, scale, a point map)
         if self.certified:
-            blocks += [("c2x", b.second_at_knots, 0, hh, None), ("c2y", b.second_at_knots, 1, hh, None)]
-            sc = self._inv_bscale
-            blocks += [("bx0", ctrl, 0, -sc, -sc * x0), ("bx1", ctrl, 0, sc, sc * x1),
-                       ("by0", ctrl, 1, -sc, -sc * y0), ("by1", ctrl, 1, sc, sc * y1)]
-        self._lin0 = (3 if self.certified else 2) * nq                    # first linear row of A
-        rows, self._rows, pos = [], {}, self._lin0
-        self._rows["qq"], self._rows["one"] = slice(0, nq), slice(nq, 2 * nq)
+            parts.append((b.second_at_knots, hh, False))
+        B = sum(p[0].shape[0] for p in parts)                             # rows of a block
+        nb = 5 if self.certified else 4
+        x_block = (nb - 2) * B
+        self._B, self._nq, self._n_in = B, nq, nb
+        self._lin0 = x_block                                              # first row of W @ [X.T; 1]
+        r = {"qq": slice(0, nq), "e": slice(nq, nq + m + 1), "one": slice(B, B + nq)}
         if self.certified:
-            self._rows["dev"] = slice(2 * nq, 3 * nq)
-        for name, blk, comp, scale, shift in blocks:
+            r["c2"] = slice(nq + m + 1, B)
+            r["dev"] = slice(2 * B, 2 * B + nq)
+
+        def rows_of(blk, comp, scale, point):
             w = np.zeros((blk.shape[0], 2 * n + 1))
             w[:, comp:2 * n:2] = blk[:, 1:-1]
             w[:, -1] = blk[:, 0] * s[comp] + blk[:, -1] * g[comp]
-            if shift is not None:                                         # a point map: rows sum to 1
+            if point:                                                     # rows sum to 1: centre them
                 w[:, -1] -= self._centre[comp]
-            w *= scale
-            if shift:
-                w[:, -1] -= shift
-            rows.append(w)
-            self._rows[name] = slice(pos, pos + w.shape[0])
-            pos += w.shape[0]
-        self._W = np.ascontiguousarray(np.vstack(rows))                   # (R - lin0, 2N+1)
+            return w * scale
+
+        W = [rows_of(blk, comp, scale, point) for comp in (0, 1) for blk, scale, point in parts]
+        for comp, name in ((0, "x"), (1, "y")):
+            base = x_block + comp * B
+            r["q" + name] = slice(base, base + nq)
+            r["h" + name] = slice(base + nq, base + nq + m + 1)
+            if self.certified:
+                r["c2" + name] = slice(base + nq + m + 1, base + B)
+        pos = x_block + 2 * B
+        if self.certified:
+            sc = self._inv_bscale
+            for name, comp, sign, edge in (("bx0", 0, -1, x0), ("bx1", 0, 1, x1),
+                                           ("by0", 1, -1, y0), ("by1", 1, 1, y1)):
+                w = rows_of(ctrl, comp, sign * sc, True)
+                w[:, -1] -= sign * sc * edge                             # sc * (edge - c) or sc * (c - edge)
+                W.append(w)
+                r[name] = slice(pos, pos + len(ctrl))
+                pos += len(ctrl)
+        self._rows = r
+        self._W = np.ascontiguousarray(np.vstack(W))                      # (R - lin0, 2N+1)
         self._R = pos                                                     # rows of A
-        self._z0 = self._rows["bx0"].start if self.certified else pos     # first row summed at the end
-        self._sq_end = self._rows["c2y" if self.certified else "hy"].stop   # rows squared at once
-        self._nq = nq
-        self._n_in = 5 if self.certified else 4                           # query rows per point
-        # the filled-in rows [1 | e] as one column: 1 for "one", 0 for the middle points' e
-        self._fill = np.zeros(((2 if self.certified else 1) * nq, 1))
-        self._fill[:nq] = 1.0
+        self._z0 = r["bx0"].start if self.certified else pos              # first row summed at the end
 
     @staticmethod
     def _inner_control_points(b) -> np.ndarray:
@@ -262,19 +280,17 @@ class PathCost:
         self.evaluations += n
         w = self._workspace(n)
         w.xa[:-1] = X.T
-        np.matmul(self._W, w.xa, out=w.lin)                              # A's linear rows
-        np.square(w.sq_src, out=w.sq)                                     # squares of x, y, dx, dy (, c'')
-        np.add(w.s_hx, w.s_hy, out=w.e)                                   # (M+1, n) (half chord)^2
+        np.matmul(self._W, w.xa, out=w.lin)                              # X, Y (and box) blocks
+        np.square(w.xy, out=w.sq)
+        np.add(w.sq_x, w.sq_y, out=w.QQ)                                  # |q|^2, (half chord)^2 (, |c''|^2)
         np.sqrt(w.e, out=w.es)
         length = self._twos @ w.es
         if self.num_obstacles == 0 and not self.certified:
             zero = np.zeros(n)
             return CostTerms(length, zero, zero.astype(bool), length.copy())
-        np.add(w.s_qx, w.s_qy, out=w.qq)
         if self.certified:
             # deviation bound of the curve from its chords: h^2/8 max|c''|; c'' is
             # piecewise linear in t, so its norm peaks at a knot
-            np.add(w.s_c2x, w.s_c2y, out=w.c2)
             dev = np.sqrt(np.maximum.reduce(w.c2, axis=0))                 # (n,)
             np.maximum(w.e_lo, w.e_hi, out=w.ll)                          # (M, n) (longer half chord)^2
             if self.grid is not None:
@@ -409,41 +425,39 @@ class PathCost:
 class _Workspace:
     """Buffers of :meth:`PathCost.terms` for ``n`` agents, with their fixed views.
 
-    One buffer holds ``A`` ``(R, n)`` followed by the second product's terms
-    ``(K Q, n)`` and a row of ones; its tail from the box rows on, ``Z``, is
-    summed by one product at the end. The constant rows (the ones, and
-    ``e`` = 0 at the middle points) persist between calls; the rest is
-    overwritten by each call.
+    One buffer holds ``A`` ``(R, n)`` (layout: :meth:`PathCost._build_maps`)
+    followed by the second product's terms ``(K Q, n)`` and a row of ones; its
+    tail from the box rows on, ``Z``, is summed by one product at the end. The
+    constant rows (the ones, and ``e`` = 0 at the middle points) persist between
+    calls; the rest is overwritten by each call.
     """
 
     def __init__(self, cost: PathCost, n: int):
-        rows, nq, m, lin0, R = cost._rows, cost._nq, cost.num_samples, cost._lin0, cost._R
+        rows, nq, m, B, R = cost._rows, cost._nq, cost.num_samples, cost._B, cost._R
         k = cost.num_obstacles
         self.xa = np.empty((cost.dim + 1, n))
         self.xa[-1] = 1.0
-        self.buf = np.empty((R + k * nq + 1, n))
+        self.buf = np.zeros((R + k * nq + 1, n))
         self.A = A = self.buf[:R]
-        A[nq:lin0] = cost._fill
+        A[rows["one"]] = 1.0
         self.buf[-1] = 1.0
-        self.lin = A[lin0:]
-        self.sq_src = A[lin0:cost._sq_end]
-        self.sq = np.empty(self.sq_src.shape)
-
-        def sq(name):
-            return self.sq[rows[name].start - lin0:rows[name].stop - lin0]
-
-        self.s_qx, self.s_qy, self.s_hx, self.s_hy = sq("qx"), sq("qy"), sq("hx"), sq("hy")
-        self.e = np.empty((m + 1, n))
-        self.es = np.empty((m + 1, n))
+        x0 = cost._lin0
+        self.lin = A[x0:]
+        self.xy = A[x0:x0 + 2 * B]                                        # the X and Y blocks
+        self.sq = np.empty(self.xy.shape)
+        self.sq_x, self.sq_y = self.sq[:B], self.sq[B:]
+        self.QQ = A[:B]
+        self.e = A[rows["e"]]
+        self.es = np.empty(self.e.shape)
         self.e_lo, self.e_hi = self.e[:-1], self.e[1:]
-        self.qq = A[rows["qq"]]
-        self.qq_m = self.qq[:m]
+        self.qq_m = A[:m]
         if cost.certified:
-            self.s_c2x, self.s_c2y = sq("c2x"), sq("c2y")
-            self.c2 = np.empty(self.s_c2x.shape)
+            self.c2 = A[rows["c2"]]
             self.ll = np.empty((m, n))
             self.dev_m = A[rows["dev"].start:rows["dev"].start + m]
             self.box = A[rows["bx0"].start:]
-        self.aq = A[:cost._n_in * nq].reshape(cost._n_in, nq * n)
+        # the second product's inputs: the first Q rows of the first n_in blocks, B rows apart
+        self.aq = A[:cost._n_in * B].reshape(cost._n_in, B, n)[:, :nq].reshape(cost._n_in, nq * n)
+        assert np.shares_memory(self.aq, A)
         self.P = self.buf[R:R + k * nq].reshape(k, nq * n)
         self.Z = self.buf[cost._z0:]

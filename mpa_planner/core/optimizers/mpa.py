@@ -143,7 +143,7 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
     by_matmul = n <= _EDDY_MATMUL_MAX
 
     def evaluate(P):
-        """Clip ``P`` (in place), evaluate it, update the top predators; fitness ``(S, n)``."""
+        """Clip ``P`` (in place), evaluate it, update the top predators; fitness ``(S, n, 1)``."""
         np.maximum(P, lower, out=P)
         np.minimum(P, upper, out=P)
         f = np.asarray(fun(P.reshape(S * n, d)), dtype=float)
@@ -153,7 +153,7 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
             if fj < top_fit[0]:
                 top_fit[0] = fj
                 top_pos[0] = P[0, j]
-            return f.reshape(1, n)
+            return f.reshape(1, n, 1)
         f = f.reshape(S, n)
         j = np.argmin(f, axis=1)
         fj = f[rows, j]
@@ -161,7 +161,7 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
         if better.any():
             top_fit[better] = fj[better]
             top_pos[better] = P[rows[better], j[better]]
-        return f
+        return f[:, :, None]
 
     status, message, it, done = 0, "maximum number of iterations reached", 0, 0
     fit_old = prey_old = None
@@ -208,26 +208,26 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
             jump_at = {}
             for k, (l_, s_) in enumerate(zip(jl.tolist(), js.tolist())):
                 jump_at.setdefault(l_, []).append((s_, k))
+        a_, b_ = list(a), list(b)                                          # per-iteration views
+        G_ = list(G) if memory and by_matmul else None
         for j in range(L):
             it = i0 + j
             fitness = evaluate(prey)
             if memory:
                 if it == 0:
                     fit_old, prey_old = fitness, prey
-                keep = fit_old < fitness
-                prey = np.where(keep[:, :, None], prey_old, prey)
-                fit_old = fitness = np.minimum(fit_old, fitness)
+                prey = np.where(fit_old < fitness, prey_old, prey)
+                fit_old = np.minimum(fit_old, fitness)
                 prey_old = prey
-            prey = b[j] * prey
-            prey += a[j] * elite
+            prey = b_[j] * prey
+            prey += a_[j] * elite
             fitness = evaluate(prey)
             if memory:
-                keep = fit_old < fitness
-                prey = np.where(keep[:, :, None], prey_old, prey)
+                prey = np.where(fit_old < fitness, prey_old, prey)
                 fit_old = np.minimum(fit_old, fitness)
                 prey_old = prey
                 if by_matmul:
-                    prey = G[j] @ prey
+                    prey = G_[j] @ prey
                 else:
                     flat = prey.reshape(S * n, d)
                     both = flat.take(pairs[j], axis=0)                     # [perm1 | perm2] rows
