@@ -117,7 +117,7 @@ class PathCost:
         self._r_min = float(self._r.min()) if len(obs) else 0.0
         self._r_max = float(self._r.max()) if len(obs) else 0.0
         self._oz = self._ox + 1j * self._oy
-        self._build_pair_rows(scene)
+        self._build_pair_rows(scene, dense=len(obs) <= grid_threshold)
         self.grid: ObstacleGrid | None = None
         if len(obs) > grid_threshold:
             span = abs(complex(*scene.goal) - complex(*scene.start))
@@ -216,7 +216,7 @@ class PathCost:
         a3, a2, a1, a0 = c[0] * w ** 3, c[1] * w ** 2, c[2] * w, c[3]
         return np.vstack([a0 + a1 / 3.0, a0 + 2.0 * a1 / 3.0 + a2 / 3.0])
 
-    def _build_pair_rows(self, scene: Scene) -> None:
+    def _build_pair_rows(self, scene: Scene, dense: bool) -> None:
         """Rows of the second product, one per obstacle, and the weights that sum its terms.
 
         Certified: ``[-1, (r^2 - |o|^2), 2r, 2ox, 2oy] / r^2`` applied to
@@ -229,7 +229,7 @@ class PathCost:
         terms (> 0 where one is inside), row 2 ``1 + rho V``. Certified terms are
         ``max(value, 0)``; paper terms ``min(d / r, 1)``, whose ``1 - term`` is
         summed as ``count - sum`` (exact 0 when every term is 1, else within
-        ``count * eps``).
+        ``count * eps``). ``dense=False`` (the grid path): no dense terms.
         """
         ox, oy, r = self._ox, self._oy, self._r
         r2 = r * r
@@ -239,7 +239,7 @@ class PathCost:
         else:
             rows = np.column_stack([np.ones_like(r), oo, -2 * ox, -2 * oy])
         self._O = np.ascontiguousarray(rows / r2[:, None])
-        m, nq, k = self.num_samples, self._nq, self.num_obstacles
+        m, nq, k = self.num_samples, self._nq, self.num_obstacles if dense else 0
         nb = self._R - self._z0                                           # box rows ahead of P
         terms = np.zeros((k, nq))
         terms[:, :m] = 1.0
@@ -434,7 +434,7 @@ class _Workspace:
 
     def __init__(self, cost: PathCost, n: int):
         rows, nq, m, B, R = cost._rows, cost._nq, cost.num_samples, cost._B, cost._R
-        k = cost.num_obstacles
+        k = cost.num_obstacles if cost.grid is None else 0                # the grid path has no dense terms
         self.xa = np.empty((cost.dim + 1, n))
         self.xa[-1] = 1.0
         self.buf = np.zeros((R + k * nq + 1, n))
