@@ -219,10 +219,11 @@ def _reference_mpa(fun, lb, ub, n, T, draws):
     return top_fit, top_pos, np.array(history)
 
 
-def test_mpa_equals_the_reference_loop_on_the_same_draws():
+@pytest.mark.parametrize("n", [6, 70])                                # eddies by one product / by indexing
+def test_mpa_equals_the_reference_loop_on_the_same_draws(n):
     lb, ub = np.array([-4.0, -1.0, 0.0]), np.array([5.0, 3.0, 2.0])
     fun = lambda X: np.sum((X - [1.0, 2.5, 0.3]) ** 2, axis=1) + np.sin(3 * X[:, 0])  # noqa: E731
-    n, T = 6, 12                                                       # T/3 and 2T/3 whole: phase 3 there
+    T = 12                                                             # T/3 and 2T/3 whole: phase 3 there
     rng = _RecordingGenerator(11)
     res = minimize_mpa(fun, lb, ub, num_agents=n, max_iterations=T, seed=rng)
     fit, pos, hist = _reference_mpa(fun, lb, ub, n, T, list(rng.log))

@@ -23,8 +23,10 @@ Every phase's move is affine in the prey and the elite,
 ``prey' = a * elite + b * prey`` (elementwise), with ``a`` and ``b`` made of
 that iteration's random draws only. So the draws, the Lévy steps, ``a``,
 ``b`` and the FADs jumps and eddy permutations are computed for a block of
-iterations at once (:func:`move_coefficients`), and an iteration costs about
-fifteen small array operations besides its two evaluations.
+iterations at once (:func:`move_coefficients`); an eddy is one product with
+``I + c (E[perm1] - E[perm2])`` per population (up to 64 agents; beyond, two
+row gathers). An iteration then costs about fifteen small array operations
+besides its two evaluations.
 """
 from __future__ import annotations
 
