@@ -107,7 +107,10 @@ def _build_result(scene, cost: PathCost, x, *, history, evaluations, iterations,
     # checked exactly and, if it cut a corner, the certified M-point one is used.
     m = basis.num_samples
     t = np.linspace(0.0, 1.0, (m - 1) * path_density + 1)
-    dense = basis.evaluate(knots, t)
+    piece = np.clip(np.searchsorted(basis.knots_t, t, side="right") - 1, 0, basis.num_pieces - 1)
+    u = t - basis.knots_t[piece]
+    c3, c2, c1, c0 = coef[:, piece]                                   # the pieces, by Horner's rule
+    dense = ((c3 * u + c2) * u + c1) * u + c0
     path_clr, _ = polyline_clearance(dense, obs)
     if feasible and path_clr < cost.margin:
         coarse = cost.samples(np.asarray(x, float)[None, :])[0]
