@@ -9,11 +9,12 @@ obstacle; they differ in the violation ``V``:
 - ``"paper"``: ``V = sum_ij max(1 - d_ij / r_j, 0)``, ``d_ij`` the distance
   from interpolation point ``i`` to centre ``j`` (Eqs 9-11). Only the samples
   are checked.
-- ``"certified"``: ``V = sum_ij max(((r_j + e)^2 + l_i^2 - d_ij^2) / r_j^2, 0)``
+- ``"certified"``: ``V = sum_ij max((r_j^2 + 2 r_j e' + l_i^2 - d_ij^2) / r_j^2, 0)``
   plus the excursion of the curve out of the bounds. ``e`` is the agent's
   proven deviation bound of the curve from its chords, ``h^2 / 8 * max|c''|``
   (``h = 1 / (M - 1)``, ``c''`` the second derivative in the spline
-  parameter), and ``l_i`` half the longer chord at sample ``i``. ``V == 0``
+  parameter), ``e' = e + e^2 / (2 r_min)`` (so ``r^2 + 2 r e' >= (r + e)^2``
+  for every radius) and ``l_i`` half the longer chord at sample ``i``. ``V == 0``
   proves that the whole continuous curve (and the ``M``-point polyline) keeps
   the margin from every obstacle: a chord whose two ends are at
   ``d^2 >= R^2 + (chord / 2)^2`` from a centre stays at ``>= R`` from it, and
@@ -115,6 +116,7 @@ class PathCost:
         self._rm = obs[:, 2] + margin
         self._r = self._rm + _SLACK if self.certified else self._rm     # radii the terms use
         self._r_min = float(self._r.min()) if len(obs) else 0.0
+        self._half_inv_r_min = 0.5 / self._r_min if len(obs) else 0.0
         self._r_max = float(self._r.max()) if len(obs) else 0.0
         self._oz = self._ox + 1j * self._oy
         self._build_pair_rows(scene, dense=len(obs) <= grid_threshold)
@@ -137,9 +139,9 @@ class PathCost:
 
         Five blocks of ``B = Q + (M + 1) [+ (N + 2)]`` rows each: ``QQ`` (filled:
         ``|q|^2`` of the ``Q = M + N`` query points — samples, then middle points —,
-        certified minus ``e^2 + l^2``; then the squared half chords; then (certified)
+        certified minus ``l^2``; then the squared half chords; then (certified)
         ``|c''|^2 (h^2/8)^2`` at the knots), ``ONE`` (1 for the queries), (certified)
-        ``DEV`` (``e`` for the samples, 0 for the middle points), ``X`` and ``Y``
+        ``DEV`` (``e'`` for the samples, 0 for the middle points), ``X`` and ``Y``
         (centred x and y of the queries, the half chords with a zero row at both
         ends, c'' times ``h^2/8``). The first ``Q`` rows of the blocks, one block
         apart, are the second product's inputs; squaring ``X`` and ``Y`` and adding
@@ -220,8 +222,8 @@ class PathCost:
         """Rows of the second product, one per obstacle, and the weights that sum its terms.
 
         Certified: ``[-1, (r^2 - |o|^2), 2r, 2ox, 2oy] / r^2`` applied to
-        ``[|q|^2 - e^2 - l^2, 1, e, qx, qy]`` gives ``((r + e)^2 + l^2 - |q - o|^2) / r^2``,
-        positive where the term violates; at a middle point (``e = l = 0``)
+        ``[|q|^2 - l^2, 1, e', qx, qy]`` gives ``(r^2 + 2 r e' + l^2 - |q - o|^2) / r^2``,
+        positive where the term violates; at a middle point (``e' = l = 0``)
         positive where it lies inside. Paper: ``[1, |o|^2, -2ox, -2oy] / r^2``
         applied to ``[|q|^2, 1, qx, qy]`` gives ``|q - o|^2 / r^2``.
         ``_sum`` ``(3, rows)`` sums the tail ``[box excursions | terms | 1]`` of the
@@ -292,11 +294,12 @@ class PathCost:
             # deviation bound of the curve from its chords: h^2/8 max|c''|; c'' is
             # piecewise linear in t, so its norm peaks at a knot
             dev = np.sqrt(np.maximum.reduce(w.c2, axis=0))                 # (n,)
+            # (r + e)^2 <= r^2 + 2 r e' for every r >= r_min, with e' = e + e^2 / (2 r_min)
+            dev += dev * dev * self._half_inv_r_min
             np.maximum(w.e_lo, w.e_hi, out=w.ll)                          # (M, n) (longer half chord)^2
             if self.grid is not None:
                 return self._grid_terms(w.A, w.ll, dev, length, np.maximum(w.box, 0.0).sum(axis=0))
             np.subtract(w.qq_m, w.ll, out=w.qq_m)
-            w.qq_m -= dev * dev
             w.dev_m[...] = dev
         elif self.grid is not None:
             return self._grid_terms(w.A, None, None, length, None)
@@ -346,12 +349,12 @@ class PathCost:
         reach = np.zeros(len(x))
         if self.certified:
             # a sample's term can be > 0 only within r + reach of a centre:
-            # sqrt((r + e)^2 + l^2) - r, largest for the smallest radius
-            rs = self._r_min + dev
+            # sqrt(r^2 + 2 r e' + l^2) - r, largest for the smallest radius
+            rm = self._r_min
             t = reach[:ms].reshape(m, n)
-            np.add(ll, rs * rs, out=t)
+            np.add(ll, rm * rm + 2.0 * rm * dev, out=t)
             np.sqrt(t, out=t)
-            t -= self._r_min
+            t -= rm
         z = np.empty(len(reach), dtype=complex)
         z.real, z.imag = x, y
         pid, k, d2 = self._near(z, reach)
@@ -364,8 +367,9 @@ class PathCost:
         pid, k, d2, r, r2 = pid.take(s), k.take(s), d2.take(s), r.take(s), r2.take(s)
         a = pid % n
         if self.certified:
-            R = r + dev.take(a)
-            v = R * R
+            v = r * dev.take(a)
+            v *= 2.0
+            v += r2
             v += ll.ravel().take(pid)
             v -= d2
             v /= r2
