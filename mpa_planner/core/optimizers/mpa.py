@@ -66,13 +66,14 @@ def _phases(T: int) -> np.ndarray:
     return ph
 
 
-def move_coefficients(phase: int, p: float, cf, r, rb, rl, half: int):
+def move_coefficients(phase: int, p: float, cf, r, rb, rl, half: int, overwrite: bool = False):
     """``(a, b)`` ``(..., n, d)`` with ``prey' = a * elite + b * prey`` for one phase (paper Eqs 4-6).
 
     ``r``, ``rb``, ``rl``: uniform, Brownian and Lévy draws ``(..., k, d)`` for the
     agents that use them (the agent axis second last): phase 1 all ``n`` agents
     use ``r`` and ``rb``; phase 2 the first ``half`` use ``r`` and ``rl`` and the
-    rest ``rb``; phase 3 all use ``rl``. ``cf`` broadcasts against them. The
+    rest ``rb``; phase 3 all use ``rl``. ``cf`` broadcasts against them;
+    ``overwrite``: the draws' arrays may be reused for the result. The
     reference's steps:
 
     - phase 1: ``prey + p r (rb (elite - rb prey))``
@@ -80,16 +81,29 @@ def move_coefficients(phase: int, p: float, cf, r, rb, rl, half: int):
       second half: ``elite + p cf (rb (rb elite - prey))``
     - phase 3: ``elite + p cf (rl (rl elite - prey))``
     """
-    if phase == 1:
-        a = p * r * rb
-        return a, 1.0 - a * rb
-    if phase == 3:
-        b = -p * cf * rl
-        return 1.0 - b * rl, b
-    a1 = p * r * rl
-    b2 = -p * cf * rb
-    a = np.concatenate([a1, 1.0 - b2 * rb], axis=-2)
-    b = np.concatenate([1.0 - a1 * rl, b2], axis=-2)
+    if phase == 1:                                                    # a = p r rb, b = 1 - p r rb^2
+        a = np.multiply(r, p, out=r if overwrite else None)
+        a *= rb
+        b = np.multiply(a, rb, out=rb if overwrite else None)
+        np.subtract(1.0, b, out=b)
+        return a, b
+    pc = p * np.asarray(cf)
+    if phase == 3:                                                    # a = 1 + p cf rl^2, b = -p cf rl
+        a = np.multiply(rl, rl)
+        a *= pc
+        a += 1.0
+        return a, np.multiply(rl, -pc, out=rl if overwrite else None)
+    shape = r.shape[:-2] + (r.shape[-2] + rb.shape[-2], r.shape[-1])
+    a, b = np.empty(shape), np.empty(shape)
+    a1, b1, a2, b2 = a[..., :half, :], b[..., :half, :], a[..., half:, :], b[..., half:, :]
+    np.multiply(r, p, out=a1)                                         # first half as phase 1 with rl
+    a1 *= rl
+    np.multiply(a1, rl, out=b1)
+    np.subtract(1.0, b1, out=b1)
+    np.multiply(rb, -pc, out=b2)                                      # second half as phase 3 with rb
+    np.multiply(rb, rb, out=a2)
+    a2 *= pc
+    a2 += 1.0
     return a, b
 
 
@@ -148,10 +162,12 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
         """Clip ``P`` (in place), evaluate it, update the top predators; fitness ``(S, n, 1)``."""
         np.maximum(P, lower, out=P)
         np.minimum(P, upper, out=P)
-        f = np.asarray(fun(P.reshape(S * n, d)), dtype=float)
+        f = fun(P.reshape(S * n, d))
+        if type(f) is not np.ndarray or f.dtype != np.float64:
+            f = np.asarray(f, dtype=float)
         if S == 1:
-            j = int(f.argmin())
-            fj = f.item(j)
+            j = f.argmin()
+            fj = f[j]
             if fj < top_fit[0]:
                 top_fit[0] = fj
                 top_pos[0] = P[0, j]
@@ -166,6 +182,7 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
         return f[:, :, None]
 
     status, message, it, done = 0, "maximum number of iterations reached", 0, 0
+    g_buf = None                                                     # eddy matrices, reused by the blocks
     fit_old = prey_old = None
     stop = False
     for i0, i1, phase in _blocks(T, S * n * (max(d, n) if memory and by_matmul else d)):
@@ -184,7 +201,7 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
             rl = normal[0]
             rl *= sigma
             rl /= np.abs(normal[1]) ** inv_beta
-        a, b = move_coefficients(phase, p, cf, r, rb, rl, half)
+        a, b = move_coefficients(phase, p, cf, r, rb, rl, half, overwrite=True)
         if memory:
             # FADs, per iteration and population: a jump (probability FADs) or an eddy,
             # prey + c (prey[perm1] - prey[perm2]); c = 0 where the population jumps
@@ -194,7 +211,10 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
             perm = np.argsort(extra[:, :, 2:].reshape(L, S, 2, n), axis=-1)  # (L, S, 2, n)
             if by_matmul:
                 # G = I + c (E[perm1] - E[perm2]) with E[p] @ prey = prey[p]: an eddy is one product
-                G = np.zeros((L, S, n, n))
+                if g_buf is None or len(g_buf) < L:
+                    g_buf = np.empty((L, S, n, n))
+                G = g_buf[:L]
+                G.fill(0.0)
                 flat_g = G.reshape(-1)
                 base = np.arange(L * S * n) * n
                 c_rep = np.repeat(coef.ravel(), n)
