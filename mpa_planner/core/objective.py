@@ -159,8 +159,7 @@ class PathCost:
         nq = qmap.shape[0]
         hh = (1.0 / (m - 1)) ** 2 / 8.0 * (1.0 + 1e-9)
         x0, x1, y0, y1 = (v - self._centre[i // 2] for i, v in enumerate(np.ravel(scene.bounds)))
-        self._box = (x0, x1, y0, y1)
-        self._inv_bscale = 1.0 / (0.01 * float(np.hypot(x1 - x0, y1 - y0)))
+        inv_bscale = 1.0 / (0.01 * float(np.hypot(x1 - x0, y1 - y0)))    # excursions per 1 % of the diagonal
         ctrl = self._inner_control_points(b)                             # (2 (N+1), N+2)
         parts = [(qmap, 1.0, True), (half, 1.0, False)]                   # (map, scale, a point map)
         if self.certified:
@@ -192,7 +191,7 @@ class PathCost:
                 r["c2" + name] = slice(base + nq + m + 1, base + B)
         pos = x_block + 2 * B
         if self.certified:
-            sc = self._inv_bscale
+            sc = inv_bscale
             for name, comp, sign, edge in (("bx0", 0, -1, x0), ("bx1", 0, 1, x1),
                                            ("by0", 1, -1, y0), ("by1", 1, 1, y1)):
                 w = rows_of(ctrl, comp, sign * sc, True)
@@ -215,7 +214,7 @@ class PathCost:
         """
         c = b.coefficients                                                # (4, P, K), highest power first
         w = np.diff(b.knots_t)[:, None]
-        a3, a2, a1, a0 = c[0] * w ** 3, c[1] * w ** 2, c[2] * w, c[3]
+        a2, a1, a0 = c[1] * w ** 2, c[2] * w, c[3]                       # (a3 is not needed)
         return np.vstack([a0 + a1 / 3.0, a0 + 2.0 * a1 / 3.0 + a2 / 3.0])
 
     def _build_pair_rows(self, scene: Scene, dense: bool) -> None:

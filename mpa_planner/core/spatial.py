@@ -57,7 +57,6 @@ class ObstacleGrid:
         self.inv_cell = 1.0 / cell
         self.nx = int(np.floor((x1 - x0) / cell)) + 1
         self.ny = int(np.floor((y1 - y0) / cell)) + 1
-        n_cells = self.nx * self.ny
         # every cell of each grown disc's bounding square
         owner, cx, cy = disc_box_cells(centres.real, centres.imag, grow, x0, y0, cell, self.nx, self.ny)
         # keep only the cells that the grown disc really meets (not its bounding square's corners)
@@ -77,15 +76,15 @@ class ObstacleGrid:
         self.count = counts.astype(np.intp)
         self.start = (np.cumsum(counts) - counts).astype(np.intp)
         self.num_obstacles = len(radii)
-        self._ox = x0 - cell                                           # origin of the bordered table
-        self._oy = y0 - cell
+        self._tx0 = x0 - cell                                          # origin of the bordered table
+        self._ty0 = y0 - cell
 
     def cells_of(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Table cell of each point; points outside the grid (or not finite) get an empty border cell."""
-        u = (x - self._ox) * self.inv_cell
+        u = (x - self._tx0) * self.inv_cell
         np.fmax(u, 0.0, out=u)                                         # fmax also maps NaN to 0
         np.fmin(u, self.nx + 1.0, out=u)
-        v = (y - self._oy) * self.inv_cell
+        v = (y - self._ty0) * self.inv_cell
         np.fmax(v, 0.0, out=v)
         np.fmin(v, self.ny + 1.0, out=v)
         np.floor(v, out=v)
