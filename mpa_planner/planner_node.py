@@ -7,6 +7,7 @@ planning thread; the latest wins. See README.md for topics, parameters and QoS.
 from __future__ import annotations
 
 import math
+import queue
 import signal
 import threading
 
@@ -117,7 +118,9 @@ class PlannerNode(Node):
         self._action = ActionServer(self, ComputePath, "compute_path", self._execute_action,
                                     goal_callback=lambda _goal: GoalResponse.ACCEPT,
                                     cancel_callback=lambda _handle: CancelResponse.ACCEPT,
-                                    callback_group=slow)
+                                    callback_group=slow,
+                                    # a fast plan sends its feedback in bursts: keep them all
+                                    feedback_pub_qos_profile=QoSProfile(depth=100))
         self._worker = PlannerWorker(self._on_plan_done)
         self.get_logger().info(
             f"ready: frame '{self.frame_id}', scene '{self.get_parameter('scene').value}', "
@@ -379,21 +382,27 @@ class PlannerNode(Node):
             result.path, result.status = self._immediate(e)
             goal_handle.abort()
             return result
-        latest = {}
-        req.feedback = lambda it, cost, x: latest.update(it=it, cost=cost, x=x)
+        updates = queue.SimpleQueue()                 # every feedback_every-th iteration, in order
+        req.feedback = lambda it, cost, x: updates.put((it, cost, np.array(x, dtype=float)))
         kw = req.plan_kwargs
         lengths = PathCost(req.scene, kw["num_middle_points"], kw["num_interpolation_points"])
+
+        def publish_updates():
+            while True:
+                try:
+                    it, cost, x = updates.get_nowait()
+                except queue.Empty:
+                    return
+                length = float(lengths.terms(x[None, :]).length[0])
+                goal_handle.publish_feedback(ComputePath.Feedback(
+                    iteration=int(it), best_cost=float(cost), best_length=length))
+
         self._worker.submit(req)
-        sent = -1
-        while not req.done.wait(0.02):
+        while not req.done.wait(0.005):
             if goal_handle.is_cancel_requested or not rclpy.ok(context=self.context):
                 req.cancel.set()
-            fb = dict(latest)
-            if fb and fb["it"] != sent:
-                sent = fb["it"]
-                length = float(lengths.terms(np.asarray(fb["x"])[None, :]).length[0])
-                goal_handle.publish_feedback(ComputePath.Feedback(
-                    iteration=int(fb["it"]), best_cost=float(fb["cost"]), best_length=length))
+            publish_updates()
+        publish_updates()                             # the last ones before the result
         result.path, result.status = req.path, req.status
         if req.outcome == Outcome.SUCCESS:
             goal_handle.succeed()

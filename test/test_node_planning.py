@@ -167,7 +167,7 @@ def test_action_feedback_and_result(ros):
     assert len(result.path.poses) > 10
     assert len(feedback) >= 3
     its = [f.iteration for f in feedback]
-    assert its == sorted(its)
+    assert its == list(range(0, its[-1] + 1, 10))              # every feedback_every-th iteration, none lost
     finite = [f for f in feedback if math.isfinite(f.best_cost)]
     assert finite and all(f.best_length >= math.dist((0, 0), (8, 8)) - 1e-9 for f in finite)
 
