@@ -225,9 +225,9 @@ class PathCost:
         positive where the term violates; at a middle point (``e' = l = 0``)
         positive where it lies inside. Paper: ``[1, |o|^2, -2ox, -2oy] / r^2``
         applied to ``[|q|^2, 1, qx, qy]`` gives ``|q - o|^2 / r^2``.
-        ``_sum`` ``(3, rows)`` sums the tail ``[box excursions | terms | 1]`` of the
+        ``_sum`` ``(2, rows)`` sums the tail ``[box excursions | terms | 1]`` of the
         buffer (see :class:`_Workspace`): row 0 gives V, row 1 the middle points'
-        terms (> 0 where one is inside), row 2 ``1 + rho V``. Certified terms are
+        terms (> 0 where one is inside). Certified terms are
         ``max(value, 0)``; paper terms ``min(d / r, 1)``, whose ``1 - term`` is
         summed as ``count - sum`` (exact 0 when every term is 1, else within
         ``count * eps``). ``dense=False`` (the grid path): no dense terms.
@@ -246,7 +246,7 @@ class PathCost:
         terms[:, :m] = 1.0
         knots = np.zeros((k, nq))
         knots[:, m:] = 1.0
-        self._sum = np.zeros((3, nb + k * nq + 1))
+        self._sum = np.zeros((2, nb + k * nq + 1))
         if self.certified:                                                # terms max(value, 0)
             self._sum[0, :nb] = 1.0
             self._sum[0, nb:-1] = terms.ravel()
@@ -256,8 +256,6 @@ class PathCost:
             self._sum[0, -1] = k * m
             self._sum[1, nb:-1] = -knots.ravel()
             self._sum[1, -1] = k * (nq - m)
-        self._sum[2] = self.penalty * self._sum[0]
-        self._sum[2, -1] += 1.0
         self._twos = np.full(m + 1, 2.0)
 
     # ------------------------------------------------------------------ public
@@ -292,9 +290,11 @@ class PathCost:
         if self.certified:
             # deviation bound of the curve from its chords: h^2/8 max|c''|; c'' is
             # piecewise linear in t, so its norm peaks at a knot
-            dev = np.sqrt(np.maximum.reduce(w.c2, axis=0))                 # (n,)
+            e2 = np.maximum.reduce(w.c2, axis=0)                           # (n,) e^2
+            dev = np.sqrt(e2)
             # (r + e)^2 <= r^2 + 2 r e' for every r >= r_min, with e' = e + e^2 / (2 r_min)
-            dev += dev * dev * self._half_inv_r_min
+            e2 *= self._half_inv_r_min
+            dev += e2
             np.maximum(w.e_lo, w.e_hi, out=w.ll)                          # (M, n) (longer half chord)^2
             if self.grid is not None:
                 return self._grid_terms(w.A, w.ll, dev, length, np.maximum(w.box, 0.0).sum(axis=0))
@@ -308,11 +308,8 @@ class PathCost:
         else:
             np.clip(w.P, 0.0, 1.0, out=w.P)                               # (d / r)^2, rounding kept >= 0
             np.sqrt(w.P, out=w.P)                                         # min(d / r, 1)
-        s = self._sum @ w.Z                                               # (3, n): V, inside, 1 + rho V
-        cost = s[2] * length
-        inside = s[1] > 0.0
-        cost[inside] = np.inf
-        return CostTerms(length, s[0], inside, cost)
+        s = self._sum @ w.Z                                               # (2, n): V, inside
+        return self._finish(length, s[0], s[1] > 0.0)
 
     def _workspace(self, n: int) -> "_Workspace":
         """This thread's buffers for ``n`` agents (a few sizes kept)."""
@@ -332,11 +329,11 @@ class PathCost:
 
     # ----------------------------------------------------------------- private
     def _finish(self, length, violation, inside) -> CostTerms:
+        """``L (1 + rho V)``, infinite where a middle point is inside (Eq. 13)."""
         cost = violation * self.penalty
         cost += 1.0
         cost *= length
-        if inside.any():
-            cost[inside] = np.inf
+        cost[inside] = np.inf
         return CostTerms(length, violation, inside, cost)
 
     def _grid_terms(self, A, ll, dev, length, bounds_v) -> CostTerms:
