@@ -62,13 +62,16 @@ class ObstacleGrid:
         # keep only the cells that the grown disc really meets (not its bounding square's corners)
         gx = np.clip(centres.real[owner], x0 + cx * cell, x0 + (cx + 1) * cell)
         gy = np.clip(centres.imag[owner], y0 + cy * cell, y0 + (cy + 1) * cell)
-        meets = np.hypot(gx - centres.real[owner], gy - centres.imag[owner]) <= grow[owner] * (1 + 1e-12)
+        gx -= centres.real[owner]
+        gy -= centres.imag[owner]
+        lim = grow[owner] * (1 + 1e-12)
+        meets = gx * gx + gy * gy <= lim * lim
         owner, cx, cy = owner[meets], cx[meets], cy[meets]
         # the table has an empty border one cell wide, where points outside the grid land
         self._width = self.nx + 2
         n_table = self._width * (self.ny + 2)
         cells = (cy + 1) * self._width + (cx + 1)
-        order = np.argsort(cells, kind="stable")
+        order = np.argsort(cells)                                      # the order within a cell does not matter
         cells, owner = cells[order], owner[order]
         counts = np.bincount(cells, minlength=n_table)
         # CSR form: obstacles of cell c are members[start[c]:start[c] + count[c]]
