@@ -125,7 +125,7 @@ class PathCost:
             span = abs(complex(*scene.goal) - complex(*scene.start))
             diag = float(np.hypot(*(scene.upper - scene.lower)))
             pad = max(PAD_FACTOR * span / (m - 1), PAD_FLOOR * diag, 1e-6)
-            self.grid = ObstacleGrid(self._ox + 1j * self._oy, self._r, pad=pad, cell=CELL_RATIO * pad)
+            self.grid = ObstacleGrid(self._oz, self._r, pad=pad, cell=CELL_RATIO * pad)
             self._grids = [self.grid]
             # pads of the grid hierarchy, up to one that spans the whole scene and its obstacles
             extent = diag + 2.0 * float(np.max(self._r)) + float(np.max(np.abs(np.r_[self._ox, self._oy])))
@@ -338,7 +338,7 @@ class PathCost:
 
     def _grid_terms(self, A, ll, dev, length, bounds_v) -> CostTerms:
         """The same terms from the grid index. ``A`` as in :meth:`terms`; certified:
-        ``ll`` ``(M, n)`` squared longer half chord, ``dev`` ``(n,)``, ``bounds_v`` ``(n,)``."""
+        ``ll`` ``(M, n)`` squared longer half chord, ``dev`` ``(n,)`` e', ``bounds_v`` ``(n,)``."""
         m, n = self.num_samples, A.shape[1]
         x, y = A[self._rows["qx"]].ravel(), A[self._rows["qy"]].ravel()  # centred; index = point * n + agent
         ms = m * n                                                        # samples first, then middle points
@@ -379,7 +379,7 @@ class PathCost:
         """Grid ``k`` of the hierarchy: pad and cell ``LEVEL_RATIO^k`` times level 0's, built on first use."""
         while len(self._grids) <= k:
             pad = self.grid.pad * LEVEL_RATIO ** len(self._grids)
-            self._grids.append(ObstacleGrid(self._ox + 1j * self._oy, self._r, pad=pad, cell=CELL_RATIO * pad))
+            self._grids.append(ObstacleGrid(self._oz, self._r, pad=pad, cell=CELL_RATIO * pad))
         return self._grids[k]
 
     def _near(self, z, reach):
