@@ -66,17 +66,11 @@ class PlannerWorker:
 
     def submit(self, req: PlanRequest) -> None:
         """Queue ``req``; the running and any queued request are preempted."""
-        dropped = None
         with self._cv:
             if self._stopping:
                 raise RuntimeError("worker is stopped")
-            if self._running is not None:
-                self._running.preempted.set()
-            dropped, self._pending = self._pending, req
-            self._cv.notify()
-        if dropped is not None:
-            dropped.preempted.set()
-            self._finish(dropped, Outcome.PREEMPTED)
+            dropped = self._replace_pending(req, "preempted")
+        self._drop(dropped, "preempted", Outcome.PREEMPTED)
 
     def busy(self) -> bool:
         with self._cv:
@@ -86,14 +80,25 @@ class PlannerWorker:
         """Stop the thread: the running plan ends within one iteration; queued requests are canceled."""
         with self._cv:
             self._stopping = True
-            if self._running is not None:
-                self._running.cancel.set()
-            dropped, self._pending = self._pending, None
-            self._cv.notify()
-        if dropped is not None:
-            dropped.cancel.set()
-            self._finish(dropped, Outcome.CANCELED)
+            dropped = self._replace_pending(None, "cancel")
+        self._drop(dropped, "cancel", Outcome.CANCELED)
         self._thread.join(timeout)
+
+    def _replace_pending(self, req: PlanRequest | None, flag: str) -> PlanRequest | None:
+        """With the lock held: set the running request's ``flag`` event (``preempted`` or
+        ``cancel``), queue ``req`` in place of the pending one and wake the thread; returns the
+        pending request it dropped."""
+        if self._running is not None:
+            getattr(self._running, flag).set()
+        dropped, self._pending = self._pending, req
+        self._cv.notify()
+        return dropped
+
+    def _drop(self, req: PlanRequest | None, flag: str, outcome: str) -> None:
+        """Answer a request that never ran (outside the lock)."""
+        if req is not None:
+            getattr(req, flag).set()
+            self._finish(req, outcome)
 
     # ----------------------------------------------------------------- thread
     def _loop(self) -> None:

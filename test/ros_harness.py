@@ -92,6 +92,17 @@ class Client:
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
 
+    def listen_to_planner(self):
+        """Record ``plan_status`` in ``statuses`` and the latched ``plan`` in ``paths``; ``goal``
+        publishes goal_pose."""
+        from geometry_msgs.msg import PoseStamped
+        from mpa_planner_msgs.msg import PlannerStatus
+        from nav_msgs.msg import Path
+        self.statuses, self.paths = [], []
+        self.node.create_subscription(PlannerStatus, "plan_status", self.statuses.append, 10)
+        self.node.create_subscription(Path, "plan", self.paths.append, latched_qos())
+        self.goal = self.node.create_publisher(PoseStamped, "goal_pose", 10)
+
     def spin_until(self, predicate, timeout=10.0) -> bool:
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:

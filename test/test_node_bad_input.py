@@ -10,7 +10,6 @@ from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped  # noqa: E4
 from mpa_planner_msgs.action import ComputePath  # noqa: E402
 from mpa_planner_msgs.msg import ObstacleArray, PlannerStatus  # noqa: E402
 from mpa_planner_msgs.srv import PlanPath  # noqa: E402
-from nav_msgs.msg import Path  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 
 GOOD = [(2.0, 2.0, 0.8), (4.0, 5.0, 0.6)]
@@ -21,10 +20,7 @@ P = PlannerStatus
 def ros():
     node = NodeProcess({"scene": "", "max_obstacles": 4, "robot_radius": 0.2, "bounds": [-5.0, 10.0, -5.0, 10.0]})
     c = Client("mpa_bad_input_client")
-    c.statuses, c.paths = [], []
-    c.node.create_subscription(PlannerStatus, "plan_status", c.statuses.append, 10)
-    c.node.create_subscription(Path, "plan", c.paths.append, latched_qos())
-    c.goal = c.node.create_publisher(PoseStamped, "goal_pose", 10)
+    c.listen_to_planner()
     c.start = c.node.create_publisher(PoseStamped, "start_pose", 10)
     c.initial = c.node.create_publisher(PoseWithCovarianceStamped, "initialpose", 10)
     c.obs = c.node.create_publisher(ObstacleArray, "obstacles", latched_qos())

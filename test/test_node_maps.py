@@ -40,10 +40,7 @@ def ros():
     node = NodeProcess({"scene": "", "use_robot_pose": True, "robot_pose_topic": "robot_pose",
                         "robot_pose_type": "pose_stamped", "robot_radius": MARGIN, "max_map_cells": 20000})
     c = Client("mpa_maps_client")
-    c.statuses, c.paths = [], []
-    c.node.create_subscription(PlannerStatus, "plan_status", c.statuses.append, 10)
-    c.node.create_subscription(Path, "plan", c.paths.append, latched_qos())
-    c.goal = c.node.create_publisher(PoseStamped, "goal_pose", 10)
+    c.listen_to_planner()
     c.robot = c.node.create_publisher(PoseStamped, "robot_pose", 10)
     c.map = c.node.create_publisher(OccupancyGrid, "map", latched_qos())
     c.obs = c.node.create_publisher(ObstacleArray, "obstacles", latched_qos())
