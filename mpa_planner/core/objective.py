@@ -113,13 +113,15 @@ class PathCost:
         self.num_obstacles = len(obs)
         self._ox = obs[:, 0] - self._centre[0]
         self._oy = obs[:, 1] - self._centre[1]
-        self._rm = obs[:, 2] + margin
-        self._r = self._rm + _SLACK if self.certified else self._rm     # radii the terms use
+        # radii the terms use: inflated by the margin (certified: and the slack)
+        self._r = obs[:, 2] + margin
+        if self.certified:
+            self._r += _SLACK
         self._r_min = float(self._r.min()) if len(obs) else 0.0
         self._half_inv_r_min = 0.5 / self._r_min if len(obs) else 0.0
         self._r_max = float(self._r.max()) if len(obs) else 0.0
         self._oz = self._ox + 1j * self._oy
-        self._build_pair_rows(scene, dense=len(obs) <= grid_threshold)
+        self._build_pair_rows(dense=len(obs) <= grid_threshold)
         self.grid: ObstacleGrid | None = None
         if len(obs) > grid_threshold:
             span = abs(complex(*scene.goal) - complex(*scene.start))
@@ -128,7 +130,7 @@ class PathCost:
             self.grid = ObstacleGrid(self._oz, self._r, pad=pad, cell=CELL_RATIO * pad)
             self._grids = [self.grid]
             # pads of the grid hierarchy, up to one that spans the whole scene and its obstacles
-            extent = diag + 2.0 * float(np.max(self._r)) + float(np.max(np.abs(np.r_[self._ox, self._oy])))
+            extent = diag + 2.0 * self._r_max + float(np.max(np.abs(np.r_[self._ox, self._oy])))
             levels = 1 + max(0, int(np.ceil(np.log(extent / pad) / np.log(LEVEL_RATIO))))
             self._pads = pad * LEVEL_RATIO ** np.arange(levels)
         self.evaluations = 0
@@ -217,7 +219,7 @@ class PathCost:
         a2, a1, a0 = c[1] * w ** 2, c[2] * w, c[3]                       # (a3 is not needed)
         return np.vstack([a0 + a1 / 3.0, a0 + 2.0 * a1 / 3.0 + a2 / 3.0])
 
-    def _build_pair_rows(self, scene: Scene, dense: bool) -> None:
+    def _build_pair_rows(self, dense: bool) -> None:
         """Rows of the second product, one per obstacle, and the weights that sum its terms.
 
         Certified: ``[-1, (r^2 - |o|^2), 2r, 2ox, 2oy] / r^2`` applied to
@@ -313,10 +315,6 @@ class PathCost:
 
     def _workspace(self, n: int) -> "_Workspace":
         """This thread's buffers for ``n`` agents (a few sizes kept)."""
-        try:
-            return self._local.spaces[n]
-        except (AttributeError, KeyError):
-            pass
         spaces = getattr(self._local, "spaces", None)
         if spaces is None:
             spaces = self._local.spaces = {}
