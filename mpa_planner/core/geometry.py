@@ -26,6 +26,7 @@ __all__ = [
     "Clearance",
     "spline_clearance",
     "piece_coefficients",
+    "segment_box_distances",
 ]
 
 
@@ -44,56 +45,137 @@ def segment_distances(a: np.ndarray, b: np.ndarray, o: np.ndarray):
     return np.abs(w - tau * e), tau
 
 
-def candidate_obstacles(points: np.ndarray, reach: float, obstacles: np.ndarray, dense_below: int = 64):
-    """Indices of the circles ``(K, 3)`` that can come within ``max(U, 0)`` of a curve lying within
+class _Circles:
+    """Circles ``(K, 3)`` as a kind of obstacle: signed distances of points and segments."""
+
+    def __init__(self, obs: np.ndarray):
+        self.obs = obs
+        self.centres = obs[:, 0] + 1j * obs[:, 1]
+        self.outer = self.inner = obs[:, 2]              # every point within / a point of the edge within
+
+    def take(self, index):
+        return _Circles(self.obs[index])
+
+    def point(self, z, k):
+        return np.abs(z - self.centres[k]) - self.obs[k, 2]
+
+    def segment(self, a, b, k):
+        d, _ = segment_distances(a, b, self.centres[k])
+        return d - self.obs[k, 2]
+
+
+class _Squares(_Circles):
+    """Axis-aligned squares ``(K, 3)`` (cx, cy, half side): exact signed distances."""
+
+    def __init__(self, sq: np.ndarray):
+        self.obs = sq
+        self.centres = sq[:, 0] + 1j * sq[:, 1]
+        self.outer = np.sqrt(2.0) * sq[:, 2]
+        self.inner = sq[:, 2]
+
+    def take(self, index):
+        return _Squares(self.obs[index])
+
+    def point(self, z, k):
+        return _box_signed(z - self.centres[k], self.obs[k, 2])
+
+    def segment(self, a, b, k):
+        return segment_box_distances(a - self.centres[k], b - self.centres[k], self.obs[k, 2])
+
+
+def _box_signed(w, h):
+    """Signed distance of points ``w`` (complex, relative to a square's centre) to squares of half side ``h``."""
+    dx = np.abs(w.real) - h
+    dy = np.abs(w.imag) - h
+    out = np.hypot(np.maximum(dx, 0.0), np.maximum(dy, 0.0))
+    return np.where((dx < 0) & (dy < 0), np.maximum(dx, dy), out)
+
+
+def segment_box_distances(a, b, h):
+    """Exact signed distance from segments ``[a, b]`` (complex, relative to the square's centre) to
+    axis-aligned squares of half side ``h`` (broadcast): the distance when apart, minus the
+    largest depth reached inside when the segment enters the square.
+    """
+    a, b, h = np.broadcast_arrays(np.asarray(a, complex), np.asarray(b, complex), np.asarray(h, float))
+    e = b - a
+    da, db = _box_signed(a, h), _box_signed(b, h)
+    best = np.minimum(da, db)
+    for corner in (1 + 1j, 1 - 1j, -1 + 1j, -1 - 1j):
+        d, _ = segment_distances(a, b, corner * h)
+        best = np.minimum(best, d)
+    ax, ay, ex, ey = a.real, a.imag, e.real, e.imag
+    overlap = ((np.minimum(ax, ax + ex) <= h) & (np.maximum(ax, ax + ex) >= -h)
+               & (np.minimum(ay, ay + ey) <= h) & (np.maximum(ay, ay + ey) >= -h)
+               & (np.abs(ex * ay - ey * ax) <= h * (np.abs(ex) + np.abs(ey))))
+    meets = overlap | (da <= 0) | (db <= 0)
+    if not meets.any():
+        return best
+    # depth min(h - |x|, h - |y|) is concave and piecewise linear along the segment: its largest
+    # value is at an end or where x = 0, y = 0 or |x| = |y|
+    depth = np.maximum(-da, -db)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for num, den in ((-ax, ex), (-ay, ey), (ay - ax, ex - ey), (-(ax + ay), ex + ey)):
+            t = np.clip(np.where(den != 0, num / np.where(den != 0, den, 1.0), 0.0), 0.0, 1.0)
+            x, y = ax + t * ex, ay + t * ey
+            depth = np.maximum(depth, np.minimum(h - np.abs(x), h - np.abs(y)))
+    return np.where(meets, -np.maximum(depth, 0.0), best)
+
+
+def _kinds(obstacles, squares):
+    obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    sq = np.zeros((0, 3)) if squares is None else np.asarray(squares, dtype=float).reshape(-1, 3)
+    return [k for k in (_Circles(obs), _Squares(sq)) if len(k.obs)]
+
+
+def candidate_obstacles(points: np.ndarray, reach: float, obstacles: np.ndarray, dense_below: int = 64,
+                        kind=None):
+    """Indices of the obstacles ``(K, 3)`` that can come within ``max(U, 0)`` of a curve lying within
     ``reach`` of the points ``(S,)`` complex (each on the curve), or None for all of them.
 
     ``U`` is an upper bound of the curve's clearance from the points (nearest centre
-    by a k-d tree, minus its radius), so the kept circles hold the minimum and
-    every circle the curve enters. A circle can come within ``c`` of the curve only
-    with its centre within ``c + r_max + reach`` of a point. Below ``dense_below``
-    circles all are kept.
+    by a k-d tree, minus the obstacle's inner radius), so the kept obstacles hold the
+    minimum and every obstacle the curve enters. An obstacle can come within ``c`` of
+    the curve only with its centre within ``c + outer_max + reach`` of a point. Below
+    ``dense_below`` obstacles all are kept. ``kind``: circles (default) or squares.
     """
-    obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
+    kind = kind or _Circles(np.asarray(obstacles, dtype=float).reshape(-1, 3))
     pts = np.asarray(points).ravel()
-    if len(obs) <= dense_below or not len(pts):
+    if len(kind.obs) <= dense_below or not len(pts):
         return None
     xy = np.column_stack([pts.real, pts.imag])
-    tree = cKDTree(obs[:, :2])
+    tree = cKDTree(kind.obs[:, :2])
     d, i = tree.query(xy)
-    upper = float(np.min(d - obs[i, 2]))
-    lists = tree.query_ball_point(xy, max(upper, 0.0) + float(obs[:, 2].max()) + float(reach))
+    upper = float(np.min(d - kind.inner[i]))
+    lists = tree.query_ball_point(xy, max(upper, 0.0) + float(kind.outer.max()) + float(reach))
     return np.unique(np.fromiter((j for lst in lists for j in lst), dtype=np.intp))
 
 
-def polyline_clearance(points: np.ndarray, obstacles: np.ndarray, chunk: int = 1 << 20):
-    """Exact clearance of the polyline through ``points`` ``(S,)`` complex to circles ``(K, 3)``.
+def polyline_clearance(points: np.ndarray, obstacles: np.ndarray, chunk: int = 1 << 20, squares=None):
+    """Exact clearance of the polyline through ``points`` ``(S,)`` complex to circles ``(K, 3)``
+    (and squares ``(Q, 3)`` (cx, cy, half side), if given).
 
     Returns ``(clearance, per_segment)``: the minimum over segments and
-    obstacles of ``dist - r`` (``inf`` without obstacles) and the per-segment
+    obstacles of the signed distance (``inf`` without obstacles) and the per-segment
     clearances ``(S - 1,)``, exact where negative or the minimum (above about
-    64 circles only the circles that can matter are checked, see
+    64 obstacles only those that can matter are checked, see
     :func:`candidate_obstacles`; elsewhere a segment's value may be larger).
     """
     pts = np.asarray(points)
-    obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
     nseg = max(len(pts) - 1, 1)
     a = pts[:-1] if len(pts) > 1 else pts
     b = pts[1:] if len(pts) > 1 else pts
     per_seg = np.full(nseg, np.inf)
-    if not len(obs):
-        return np.inf, per_seg
-    if nseg > 1:
-        seg = np.abs(b - a)
-        near = candidate_obstacles(pts, 0.5 * float(seg.max()), obs)  # a segment is within half of it of an end
-        if near is not None:
-            obs = obs[near]
-    centres = obs[:, 0] + 1j * obs[:, 1]
-    step = max(1, chunk // max(nseg, 1))
-    for k0 in range(0, len(obs), step):
-        c = centres[k0:k0 + step]
-        d, _ = segment_distances(a[:, None], b[:, None], c[None, :])
-        per_seg = np.minimum(per_seg, np.min(d - obs[k0:k0 + step, 2][None, :], axis=1))
+    for kind in _kinds(obstacles, squares):
+        if nseg > 1:
+            seg = np.abs(b - a)
+            near = candidate_obstacles(pts, 0.5 * float(seg.max()), None, kind=kind)  # within half a segment of an end
+            if near is not None:
+                kind = kind.take(near)
+        step = max(1, chunk // max(nseg, 1))
+        for k0 in range(0, len(kind.obs), step):
+            k = np.arange(k0, min(k0 + step, len(kind.obs)))
+            d = kind.segment(a[:, None], b[:, None], k[None, :])
+            per_seg = np.minimum(per_seg, np.min(d, axis=1))
     return float(per_seg.min()), per_seg
 
 
@@ -148,15 +230,27 @@ def _eval(coef, piece, u):
 
 
 def spline_clearance(coef: np.ndarray, breaks: np.ndarray, obstacles: np.ndarray,
-                     tol: float = 1e-9, initial: int = 32, max_iter: int = 80) -> Clearance:
-    """Certified clearance of a piecewise-cubic path to circles.
+                     tol: float = 1e-9, initial: int = 32, max_iter: int = 80, squares=None) -> Clearance:
+    """Certified clearance of a piecewise-cubic path to circles ``(K, 3)`` and squares ``(Q, 3)``.
 
     ``coef`` ``(4, P)`` complex power-basis coefficients per piece in the local
-    variable ``u = t - breaks[p]``; ``breaks`` ``(P + 1,)``; ``obstacles`` ``(K, 3)``.
+    variable ``u = t - breaks[p]``; ``breaks`` ``(P + 1,)``. ``Clearance.obstacle``
+    indexes the circles, then the squares (``K + q``).
     """
-    obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
-    if not len(obs):
-        return Clearance(np.inf, np.inf, 0.0, -1)
+    best = Clearance(np.inf, np.inf, 0.0, -1)
+    offset = 0
+    for kind in _kinds(obstacles, squares):
+        c = _kind_clearance(coef, breaks, kind, tol, initial, max_iter)
+        if c.upper < best.upper:
+            best = Clearance(min(c.lower, best.lower), c.upper, c.t, c.obstacle + offset)
+        else:
+            best = Clearance(min(c.lower, best.lower), best.upper, best.t, best.obstacle)
+        offset = len(np.asarray(obstacles).reshape(-1, 3))
+    return best
+
+
+def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
+    """Branch and bound of :func:`spline_clearance` against one kind of obstacle."""
     npieces = coef.shape[1]
     widths = np.diff(breaks)
     frac = np.linspace(0.0, 1.0, initial + 1)
@@ -168,17 +262,17 @@ def spline_clearance(coef: np.ndarray, breaks: np.ndarray, obstacles: np.ndarray
     dev = (b - a) ** 2 / 8.0 * np.maximum(aa, ab)
     mid = 0.5 * (za + zb)
     reach = 0.5 * np.abs(zb - za) + dev                      # curve within this of mid
-    # Many circles: only those that can hold the minimum (the ends lie on the curve,
+    # Many obstacles: only those that can hold the minimum (the ends lie on the curve,
     # every curve point within reach of an end + half its chord).
-    near = candidate_obstacles(np.concatenate([za, zb]), float(np.max(reach + 0.5 * np.abs(zb - za))), obs)
-    index = np.arange(len(obs)) if near is None else near
-    obs = obs[index]
-    centres = obs[:, 0] + 1j * obs[:, 1]
-    radii = obs[:, 2]
+    near = candidate_obstacles(np.concatenate([za, zb]), float(np.max(reach + 0.5 * np.abs(zb - za))),
+                               None, kind=kind)
+    index = np.arange(len(kind.obs)) if near is None else near
+    kind = kind.take(index)
     # First pass: every interval against every (remaining) obstacle, pruned by a cheap disc test.
-    dmid = np.abs(mid[:, None] - centres[None, :]) - radii[None, :]
-    upper0 = float(np.min(np.minimum(np.abs(za[:, None] - centres[None, :]),
-                                     np.abs(zb[:, None] - centres[None, :])) - radii[None, :]))
+    allk = np.arange(len(kind.obs))
+    dmid = np.abs(mid[:, None] - kind.centres[None, :]) - kind.outer[None, :]
+    upper0 = float(np.min(np.minimum(kind.point(za[:, None], allk[None, :]),
+                                     kind.point(zb[:, None], allk[None, :]))))
     ii, kk = np.nonzero(dmid - reach[:, None] <= upper0)
     piece, a, b, k = piece[ii], a[ii], b[ii], kk
     best_upper, best_t, best_k = np.inf, 0.0, -1
@@ -187,11 +281,12 @@ def spline_clearance(coef: np.ndarray, breaks: np.ndarray, obstacles: np.ndarray
         za, aa = _eval(coef, piece, a)
         zb, ab = _eval(coef, piece, b)
         dev = (b - a) ** 2 / 8.0 * np.maximum(aa, ab)
-        d, tau = segment_distances(za, zb, centres[k])
-        lb = d - dev - radii[k]
+        lb = kind.segment(za, zb, k) - dev
+        # the chord point nearest the obstacle's centre, on the curve: an upper bound
+        _, tau = segment_distances(za, zb, kind.centres[k])
         u = a + tau * (b - a)
         zu, _ = _eval(coef, piece, u)
-        ub = np.abs(zu - centres[k]) - radii[k]
+        ub = kind.point(zu, k)
         j = int(np.argmin(ub))
         if ub[j] < best_upper:
             best_upper = float(ub[j])

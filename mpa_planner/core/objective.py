@@ -56,7 +56,7 @@ LEVEL_RATIO = 2.0  # pad ratio of consecutive grids in the hierarchy, measured b
 PAD_FLOOR = 0.005  # finest pad at least this fraction of the bounds diagonal
 CELL_RATIO = 1.0   # grid cell edge / pad
 _SLACK = 1e-9      # m added to the certified radii, so rounding never breaks "V == 0 => clear"
-_CHUNK = 1 << 20   # elements per temporary array on the grid's dense fallback
+REACH_CAP_LEVELS = 2  # reaches above the pad REACH_CAP_LEVELS below the top (scene-wide) one are charged, not paired
 
 
 @dataclass
@@ -80,7 +80,7 @@ class PathCost:
 
     def __init__(self, scene: Scene, num_middle_points: int = 4, num_interpolation_points: int = 100,
                  penalty: float = 100.0, margin: float = 0.0, objective: str = "certified",
-                 grid_threshold: int = 64):
+                 grid_threshold: int = 64, knots_t=None):
         if objective not in OBJECTIVES:
             raise InvalidValueError("objective", objective, f"must be one of {OBJECTIVES}")
         penalty = float(penalty)
@@ -95,10 +95,12 @@ class PathCost:
         self.penalty = penalty
         self.margin = margin
         try:
-            b = spline_basis(int(num_middle_points), int(num_interpolation_points))
+            b = spline_basis(int(num_middle_points), int(num_interpolation_points), knots_t)
         except ValueError as e:
-            field = "num_middle_points" if "middle" in str(e) else "num_interpolation_points"
-            value = num_middle_points if field == "num_middle_points" else num_interpolation_points
+            field = ("knots_t" if "knots_t" in str(e) else
+                     "num_middle_points" if "middle" in str(e) else "num_interpolation_points")
+            value = {"knots_t": knots_t, "num_middle_points": num_middle_points}.get(
+                field, num_interpolation_points)
             raise InvalidValueError(field, value, str(e).split(": ", 1)[-1]) from None
         self.basis = b
         n, m = b.num_middle_points, b.num_samples
@@ -110,7 +112,12 @@ class PathCost:
         self._centre = 0.5 * (scene.lower + scene.upper)
         self._build_maps(scene, b)
         obs = scene.obstacle_array
+        sq = scene.square_array
+        if not self.certified and len(sq):                                # the paper: circumscribed circles
+            obs = np.vstack([obs, np.column_stack([sq[:, :2], np.sqrt(2.0) * sq[:, 2]])])
+            sq = sq[:0]
         self.num_obstacles = len(obs)
+        self.num_squares = len(sq)
         self._ox = obs[:, 0] - self._centre[0]
         self._oy = obs[:, 1] - self._centre[1]
         # radii the terms use: inflated by the margin (certified: and the slack)
@@ -119,21 +126,34 @@ class PathCost:
             self._r += _SLACK
         self._r_min = float(self._r.min()) if len(obs) else 0.0
         self._half_inv_r_min = 0.5 / self._r_min if len(obs) else 0.0
-        self._r_max = float(self._r.max()) if len(obs) else 0.0
         self._oz = self._ox + 1j * self._oy
-        self._build_pair_rows(dense=len(obs) <= grid_threshold)
-        self.grid: ObstacleGrid | None = None
-        if len(obs) > grid_threshold:
+        # pairs from grid indexes (many circles, or any squares) instead of the dense product
+        self.use_pairs = len(obs) > grid_threshold or len(sq) > 0
+        self._build_pair_rows(dense=not self.use_pairs)
+        self.grid: _PairIndex | None = None
+        self.square_index: _PairIndex | None = None
+        if self.use_pairs:
             span = abs(complex(*scene.goal) - complex(*scene.start))
             diag = float(np.hypot(*(scene.upper - scene.lower)))
             pad = max(PAD_FACTOR * span / (m - 1), PAD_FLOOR * diag, 1e-6)
-            self.grid = ObstacleGrid(self._oz, self._r, pad=pad, cell=CELL_RATIO * pad)
-            self._grids = [self.grid]
-            # pads of the grid hierarchy, up to one that spans the whole scene and its obstacles
-            extent = diag + 2.0 * self._r_max + float(np.max(np.abs(np.r_[self._ox, self._oy])))
-            levels = 1 + max(0, int(np.ceil(np.log(extent / pad) / np.log(LEVEL_RATIO))))
-            self._pads = pad * LEVEL_RATIO ** np.arange(levels)
+            if len(obs):
+                self.grid = _PairIndex(self._oz, self._r, pad, diag)
+            if len(sq):
+                # a square is found as its circumscribed disc grown by the margin
+                self._sq_h = sq[:, 2].copy()
+                self._sq_m = margin + _SLACK
+                sz = (sq[:, 0] - self._centre[0]) + 1j * (sq[:, 1] - self._centre[1])
+                self.square_index = _PairIndex(sz, np.sqrt(2.0) * self._sq_h + self._sq_m, pad, diag)
+                # the map's exact clearance on its half-cell lattice (centred coordinates)
+                grid = scene.grid
+                self._lat = grid.clearance_lattice().astype(np.float64)
+                self._lat_step = 0.5 * grid.resolution
+                self._lat_x0 = grid.origin[0] - self._centre[0]
+                self._lat_y0 = grid.origin[1] - self._centre[1]
+                self._sq_inv_s2 = 1.0 / (0.5 * grid.resolution + self._sq_m) ** 2
         self.evaluations = 0
+        self.best_feasible: np.ndarray | None = None
+        self.best_feasible_length = np.inf
         self._local = threading.local()
 
     def _build_maps(self, scene: Scene, b) -> None:
@@ -273,10 +293,25 @@ class PathCost:
         return z @ vals[:, 1:-1].T + vals[:, 0] * s + vals[:, -1] * g
 
     def terms(self, X: np.ndarray) -> CostTerms:
-        """Length, violation, middle-point-inside flag and cost of each agent of ``X`` ``(n, 2N)``."""
+        """Length, violation, middle-point-inside flag and cost of each agent of ``X`` ``(n, 2N)``.
+
+        Also keeps the shortest agent seen with ``V == 0`` (certified objective):
+        :attr:`best_feasible` ``(2N,)`` or None, and its length :attr:`best_feasible_length`.
+        """
         X = np.asarray(X, dtype=np.float64)
         if X.ndim == 1:
             X = X[None, :]
+        t = self._terms(X)
+        if self.certified:
+            ok = (t.violation == 0.0) & np.isfinite(t.cost)
+            if ok.any():
+                j = int(np.argmin(np.where(ok, t.length, np.inf)))
+                if t.length[j] < self.best_feasible_length:
+                    self.best_feasible_length = float(t.length[j])
+                    self.best_feasible = X[j].copy()
+        return t
+
+    def _terms(self, X: np.ndarray) -> CostTerms:
         n = X.shape[0]
         self.evaluations += n
         w = self._workspace(n)
@@ -294,16 +329,17 @@ class PathCost:
             # piecewise linear in t, so its norm peaks at a knot
             e2 = np.maximum.reduce(w.c2, axis=0)                           # (n,) e^2
             dev = np.sqrt(e2)
+            e = dev.copy() if self.num_squares else None
             # (r + e)^2 <= r^2 + 2 r e' for every r >= r_min, with e' = e + e^2 / (2 r_min)
             e2 *= self._half_inv_r_min
             dev += e2
             np.maximum(w.e_lo, w.e_hi, out=w.ll)                          # (M, n) (longer half chord)^2
-            if self.grid is not None:
-                return self._grid_terms(w.A, w.ll, dev, length, np.maximum(w.box, 0.0).sum(axis=0))
+            if self.use_pairs:
+                return self._grid_terms(w.A, w.ll, dev, e, length, np.maximum(w.box, 0.0).sum(axis=0))
             np.subtract(w.qq_m, w.ll, out=w.qq_m)
             w.dev_m[...] = dev
-        elif self.grid is not None:
-            return self._grid_terms(w.A, None, None, length, None)
+        elif self.use_pairs:
+            return self._grid_terms(w.A, None, None, None, length, None)
         np.matmul(self._O, w.aq, out=w.P)                                 # (K, Q n)
         if self.certified:
             np.maximum(w.Z, 0.0, out=w.Z)                                 # box excursions and terms
@@ -334,13 +370,31 @@ class PathCost:
         cost[inside] = np.inf
         return CostTerms(length, violation, inside, cost)
 
-    def _grid_terms(self, A, ll, dev, length, bounds_v) -> CostTerms:
-        """The same terms from the grid index. ``A`` as in :meth:`terms`; certified:
-        ``ll`` ``(M, n)`` squared longer half chord, ``dev`` ``(n,)`` e', ``bounds_v`` ``(n,)``."""
+    def _grid_terms(self, A, ll, dev, e, length, bounds_v) -> CostTerms:
+        """The same terms from the grid indexes. ``A`` as in :meth:`terms`; certified:
+        ``ll`` ``(M, n)`` squared longer half chord, ``dev`` ``(n,)`` e', ``e`` ``(n,)`` the
+        deviation bound (with squares), ``bounds_v`` ``(n,)``."""
         m, n = self.num_samples, A.shape[1]
         x, y = A[self._rows["qx"]].ravel(), A[self._rows["qy"]].ravel()  # centred; index = point * n + agent
         ms = m * n                                                        # samples first, then middle points
-        reach = np.zeros(len(x))
+        z = np.empty(len(x), dtype=complex)
+        z.real, z.imag = x, y
+        violation = np.zeros(n) if bounds_v is None else bounds_v
+        inside = np.zeros(n, dtype=bool)
+        if self.grid is not None:
+            v, knot_in = self._circle_terms(z, ll, dev, ms, n)
+            violation += v
+            inside |= knot_in
+        if self.square_index is not None:
+            v, knot_in = self._square_terms(z, ll, e, ms, n)
+            violation += v
+            inside |= knot_in
+        return self._finish(length, violation, inside)
+
+    def _circle_terms(self, z, ll, dev, ms, n):
+        """Per-agent V ``(n,)`` and middle point inside ``(n,)`` of the circles, by pairs."""
+        m = self.num_samples
+        reach = np.zeros(len(z))
         if self.certified:
             # a sample's term can be > 0 only within r + reach of a centre:
             # sqrt(r^2 + 2 r e' + l^2) - r, largest for the smallest radius
@@ -349,9 +403,7 @@ class PathCost:
             np.add(ll, rm * rm + 2.0 * rm * dev, out=t)
             np.sqrt(t, out=t)
             t -= rm
-        z = np.empty(len(reach), dtype=complex)
-        z.real, z.imag = x, y
-        pid, k, d2 = self._near(z, reach)
+        pid, k, d2, over = self.grid.near(z, reach)
         r = self._r[k]
         r2 = r * r
         knot = pid >= ms
@@ -370,27 +422,103 @@ class PathCost:
         else:
             v = 1.0 - np.sqrt(d2) / r
         np.maximum(v, 0.0, out=v)
-        violation = np.bincount(a, weights=v, minlength=n) + (0.0 if bounds_v is None else bounds_v)
-        return self._finish(length, violation, inside)
+        return np.bincount(a, weights=v, minlength=n) + self.grid.over_terms(over, reach, n), inside
+
+    def _square_terms(self, z, ll, e, ms, n):
+        """Per-agent V ``(n,)`` and middle point inside ``(n,)`` of the map's squares (certified only).
+
+        A sample keeps the margin ``mm`` along its chords, and the curve within ``e`` of
+        them, when its distance to the squares' union is at least
+        ``T = sqrt((mm + e)^2 + l^2)``: along a chord the squared distance to a union of
+        convex sets drops at most by ``l^2`` below its smaller end value, as it does to a
+        point. Its term is ``max(T^2 - d^2, 0) / (h + mm)^2``, ``d`` that distance: bounded
+        from the map's exact clearance at the four lattice points around the sample
+        (1-Lipschitz); a sample whose lower bound reaches ``T`` keeps it, one whose upper
+        bound ``d`` stays below ``T`` does not (``d`` is used), and for the others ``d`` is
+        computed exactly (the nearest square, by pairs). Middle points within ``mm`` are inside.
+        """
+        m, mm = self.num_samples, self._sq_m
+        lo, d = self._lattice_bounds(z)
+        need = np.empty(len(z))                                           # T for samples, mm for knots
+        t = need[:ms].reshape(m, n)
+        np.add(ll, ((mm + e) ** 2)[None, :], out=t)
+        np.sqrt(t, out=t)
+        need[ms:] = mm
+        amb = np.flatnonzero((lo < need) & (d >= need))                   # only these need the squares
+        if len(amb):
+            za = z.take(amb)
+            pid, k, _, _ = self.square_index.near(za, need.take(amb) - mm)
+            w = za.take(pid)
+            w -= self.square_index.centres.take(k)
+            h = self._sq_h.take(k)
+            dx = np.maximum(np.abs(w.real) - h, 0.0)
+            dy = np.maximum(np.abs(w.imag) - h, 0.0)
+            exact = np.full(len(amb), np.inf)
+            np.minimum.at(exact, pid, np.hypot(dx, dy))
+            d[amb] = exact
+        inside = np.zeros(n, dtype=bool)
+        inside[np.flatnonzero(d[ms:] < mm) % n] = True
+        ds, ts = d[:ms], need[:ms]
+        bad = np.flatnonzero(ds < ts)
+        v = (np.square(ts.take(bad)) - np.square(np.maximum(ds.take(bad), 0.0))) * self._sq_inv_s2
+        return np.bincount(bad % n, weights=v, minlength=n), inside
+
+    def _lattice_bounds(self, z):
+        """Lower and upper bounds ``(P,)`` of the distance from points ``z`` (centred, complex) to
+        the occupied squares, from the exact lattice clearance at the 4 lattice points around each."""
+        lat, step = self._lat, self._lat_step
+        u = (z.real - self._lat_x0) / step
+        v = (z.imag - self._lat_y0) / step
+        j = np.clip(np.floor(u), 0, lat.shape[1] - 2).astype(np.intp)
+        i = np.clip(np.floor(v), 0, lat.shape[0] - 2).astype(np.intp)
+        fu, fv = u - j, v - i
+        flat = lat.ravel()
+        base = i * lat.shape[1] + j
+        lo = np.full(len(z), -np.inf)
+        hi = np.full(len(z), np.inf)
+        for di, dj in ((0, 0), (0, 1), (1, 0), (1, 1)):
+            D = flat.take(base + (di * lat.shape[1] + dj))
+            r = step * np.hypot(fu - dj, fv - di)
+            np.maximum(lo, D - r, out=lo)
+            np.minimum(hi, D + r, out=hi)
+        return lo, hi
+
+
+class _PairIndex:
+    """A hierarchy of :class:`~mpa_planner.core.spatial.ObstacleGrid` over discs ``(centres, radii)``
+    (centred coordinates): the (point, disc) pairs near a set of points, each once."""
+
+    def __init__(self, centres: np.ndarray, radii: np.ndarray, pad: float, diag: float):
+        self.centres, self.radii = centres, radii
+        self.r_max = float(radii.max())
+        self.pad = pad
+        self._grids = [ObstacleGrid(centres, radii, pad=pad, cell=CELL_RATIO * pad)]
+        # pads of the grid hierarchy, up to one that spans the whole scene and its obstacles
+        extent = diag + 2.0 * self.r_max + float(np.max(np.abs(np.r_[centres.real, centres.imag])))
+        levels = 1 + max(0, int(np.ceil(np.log(extent / pad) / np.log(LEVEL_RATIO))))
+        self._pads = pad * LEVEL_RATIO ** np.arange(levels)
+        # reaches beyond a quarter of the whole extent are not paired but charged (over_terms)
+        self._top = max(0, levels - 1 - REACH_CAP_LEVELS)
+        self.reach_cap = float(self._pads[self._top])
 
     def _level(self, k: int) -> ObstacleGrid:
         """Grid ``k`` of the hierarchy: pad and cell ``LEVEL_RATIO^k`` times level 0's, built on first use."""
         while len(self._grids) <= k:
-            pad = self.grid.pad * LEVEL_RATIO ** len(self._grids)
-            self._grids.append(ObstacleGrid(self._oz, self._r, pad=pad, cell=CELL_RATIO * pad))
+            pad = self.pad * LEVEL_RATIO ** len(self._grids)
+            self._grids.append(ObstacleGrid(self.centres, self.radii, pad=pad, cell=CELL_RATIO * pad))
         return self._grids[k]
 
-    def _near(self, z, reach):
-        """Pairs ``(point, obstacle, |p - o|^2)`` for flat points ``z`` ``(P,)`` complex, each pair once:
-        all with ``|p - o| < r + reach``, and some more (the filter uses the largest ``r``).
+    def near(self, z, reach):
+        """Pairs ``(point, disc, |p - o|^2)`` for flat points ``z`` ``(P,)`` complex, each pair once:
+        all with ``|p - o| < r + reach``, and some more (the filter uses the largest ``r``); and the
+        points whose reach is beyond :attr:`reach_cap` (not paired: the caller charges them).
 
         A point looks in its own cell of the finest grid whose pad covers its
-        reach (grids of growing pads, :data:`LEVEL_RATIO` apart); a point whose
-        reach exceeds every pad (the last one spans the whole scene) is checked
-        against every obstacle.
+        reach (grids of growing pads, :data:`LEVEL_RATIO` apart).
         """
-        if not len(reach) or reach.max() <= self.grid.pad:
-            found = [self.grid.pairs(z.real, z.imag)]
+        over = np.zeros(0, dtype=np.intp)
+        if not len(reach) or reach.max() <= self.pad:
+            found = [self._grids[0].pairs(z.real, z.imag)]
         else:
             level = np.searchsorted(self._pads, reach)                   # first pad >= reach
             top = int(level.max())
@@ -401,23 +529,31 @@ class PathCost:
                 sel = order[bounds[k]:bounds[k + 1]]
                 if not len(sel):
                     continue
-                if k < len(self._pads):
+                if k <= self._top:
                     zs = z.take(sel)
                     pid, kk = self._level(k).pairs(zs.real, zs.imag)
                     found.append((sel[pid], kk))
-                else:                                                    # beyond every pad: all obstacles
-                    K = self.num_obstacles
-                    for chunk in np.array_split(sel, max(1, len(sel) * K // _CHUNK + 1)):
-                        found.append((np.repeat(chunk, K), np.tile(np.arange(K), len(chunk))))
+                else:
+                    over = np.concatenate([over, sel])
+            if not found:
+                found = [(np.zeros(0, dtype=np.intp), np.zeros(0, dtype=np.intp))]
         pid, k = found[0] if len(found) == 1 else (np.concatenate(f) for f in zip(*found))
         w = z.take(pid)
-        w -= self._oz.take(k)
+        w -= self.centres.take(k)
         d2 = w.real * w.real
         d2 += w.imag * w.imag
-        lim = self._r_max + reach                                         # one bound a point, for every radius
+        lim = self.r_max + reach                                          # one bound a point, for every radius
         lim *= lim
         hit = np.flatnonzero(d2 < lim.take(pid))
-        return pid.take(hit), k.take(hit), d2.take(hit)
+        return pid.take(hit), k.take(hit), d2.take(hit), over
+
+    def over_terms(self, over, reach, n):
+        """Per-agent charge ``(n,)`` of the points beyond the cap: ``1 + reach / cap`` each (> 0,
+        so ``V = 0`` still proves clearance; such a curve swings wider than a quarter of the scene
+        between two samples)."""
+        if not len(over):
+            return 0.0
+        return np.bincount(over % n, weights=1.0 + reach.take(over) / self.reach_cap, minlength=n)
 
 
 class _Workspace:
@@ -432,7 +568,7 @@ class _Workspace:
 
     def __init__(self, cost: PathCost, n: int):
         rows, nq, m, B, R = cost._rows, cost._nq, cost.num_samples, cost._B, cost._R
-        k = cost.num_obstacles if cost.grid is None else 0                # the grid path has no dense terms
+        k = 0 if cost.use_pairs else cost.num_obstacles                   # the pair path has no dense terms
         self.xa = np.empty((cost.dim + 1, n))
         self.xa[-1] = 1.0
         self.buf = np.zeros((R + k * nq + 1, n))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
 
@@ -22,6 +22,7 @@ __all__ = [
     "Scene",
     "minimum_enclosing_circle",
     "points_array",
+    "box_distance",
 ]
 
 
@@ -45,6 +46,19 @@ class OutsideBoundsError(SceneError):
 
 class OccupiedError(SceneError):
     """Start or goal lies inside an obstacle (inflated by the margin)."""
+
+
+def box_distance(z, squares: np.ndarray) -> np.ndarray:
+    """Signed distance (negative inside) from points ``z`` (complex, broadcast) to squares ``(K, 3)``.
+
+    Returns shape ``z.shape + (K,)``; squares are (cx, cy, half side), axis-aligned.
+    """
+    z = np.asarray(z)[..., None]
+    dx = np.abs(z.real - squares[:, 0]) - squares[:, 2]
+    dy = np.abs(z.imag - squares[:, 1]) - squares[:, 2]
+    out = np.hypot(np.maximum(dx, 0.0), np.maximum(dy, 0.0))
+    inside = (dx < 0) & (dy < 0)
+    return np.where(inside, np.maximum(dx, dy), out)
 
 
 def _finite_float(field: str, value) -> float:
@@ -191,6 +205,8 @@ class Scene:
     obstacles: tuple[CircleObstacle, ...] = ()
     bounds: tuple[tuple[float, float], tuple[float, float]] = ((-10.0, 10.0), (-10.0, 10.0))
     name: str = field(default="", compare=False)
+    #: an :class:`~mpa_planner.core.grid.OccupancyMap` whose occupied cells are obstacles too
+    grid: object = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         object.__setattr__(self, "start", _point("start", self.start))
@@ -216,12 +232,21 @@ class Scene:
         arr = np.array([o.as_tuple() for o in obs], dtype=float).reshape(-1, 3)
         arr.setflags(write=False)
         object.__setattr__(self, "_array", arr)
+        if self.grid is not None and not hasattr(self.grid, "exposed_squares"):
+            raise InvalidValueError("grid", type(self.grid).__name__, "must be an OccupancyMap")
 
     # ------------------------------------------------------------------ helpers
     @property
     def obstacle_array(self) -> np.ndarray:
         """Obstacles as a read-only array of shape ``(K, 3)``: columns x, y, r."""
         return self._array
+
+    @property
+    def square_array(self) -> np.ndarray:
+        """Square obstacles ``(K, 3)`` (cx, cy, half side): the map's exposed occupied cells, or none."""
+        if self.grid is None:
+            return np.zeros((0, 3))
+        return self.grid.exposed_squares()
 
     @property
     def lower(self) -> np.ndarray:
@@ -236,23 +261,27 @@ class Scene:
         margin = _finite_float("margin", margin)
         if margin < 0:
             raise InvalidValueError("margin", margin, "must be >= 0")
-        obs = self.obstacle_array
-        if not len(obs):
-            return
+        obs, sq = self.obstacle_array, self.square_array
         for name in ("start", "goal"):
             p = np.array(getattr(self, name))
-            d = np.hypot(obs[:, 0] - p[0], obs[:, 1] - p[1]) - obs[:, 2]
-            j = int(np.argmin(d))
-            if d[j] < margin:
-                raise OccupiedError(
-                    name, getattr(self, name),
-                    f"inside obstacle {j} {self.obstacles[j].as_tuple()} inflated by margin {margin}")
-
-    def with_obstacles(self, obstacles: Iterable) -> "Scene":
-        return Scene(self.start, self.goal, tuple(obstacles), self.bounds, self.name)
+            if len(obs):
+                d = np.hypot(obs[:, 0] - p[0], obs[:, 1] - p[1]) - obs[:, 2]
+                j = int(np.argmin(d))
+                if d[j] < margin:
+                    raise OccupiedError(
+                        name, getattr(self, name),
+                        f"inside obstacle {j} {self.obstacles[j].as_tuple()} inflated by margin {margin}")
+            if len(sq):
+                d = box_distance(complex(*p), sq)
+                j = int(np.argmin(d))
+                if d[j] < margin:
+                    i_, j_ = self.grid.cell_of(sq[j, 0], sq[j, 1])
+                    raise OccupiedError(
+                        name, getattr(self, name),
+                        f"{d[j]:.4g} m from occupied map cell (row {i_}, col {j_}), less than margin {margin}")
 
     def with_endpoints(self, start: Sequence[float] | None = None,
                        goal: Sequence[float] | None = None) -> "Scene":
         return Scene(self.start if start is None else start,
                      self.goal if goal is None else goal,
-                     self.obstacles, self.bounds, self.name)
+                     self.obstacles, self.bounds, self.name, self.grid)

@@ -2,7 +2,11 @@
 
 The path is the cubic spline through ``[start, p1, ..., pN, goal]`` over the
 uniform parameter ``t = linspace(0, 1, N + 2)`` with not-a-knot end conditions
-(MATLAB's ``spline``), sampled at ``M`` uniform parameter values. A spline is
+(MATLAB's ``spline``), sampled at ``M`` uniform parameter values. Other fixed
+knot parameters (increasing from 0 to 1) may be given: the planner takes them
+from the chord lengths of a route seed on maps, so that a spline through a
+route with long legs and tight turns does not overshoot; the maps stay fixed
+for the whole optimisation. A spline is
 linear in its knot values, so every quantity needed here is a fixed matrix
 applied to the knots, and a whole population of paths is interpolated with a
 single matrix product.
@@ -18,13 +22,7 @@ from functools import lru_cache
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-__all__ = ["SplineBasis", "spline_basis", "as_complex"]
-
-
-def as_complex(points: np.ndarray) -> np.ndarray:
-    """View ``(..., 2k)`` float64 interleaved ``[x, y, ...]`` as ``(..., k)`` complex (copy if needed)."""
-    a = np.ascontiguousarray(points, dtype=np.float64)
-    return a.view(np.complex128)
+__all__ = ["SplineBasis", "spline_basis"]
 
 
 class SplineBasis:
@@ -32,16 +30,15 @@ class SplineBasis:
 
     Attributes (``K = N + 2`` knots, ``M`` samples, ``P = N + 1`` pieces):
 
-    - ``knots_t`` ``(K,)``: knot parameters ``linspace(0, 1, K)``.
+    - ``knots_t`` ``(K,)``: knot parameters, ``linspace(0, 1, K)`` unless given.
     - ``samples_t`` ``(M,)``: sample parameters ``linspace(0, 1, M)``.
     - ``values`` ``(M, K)``: spline values at the samples.
     - ``second_at_knots`` ``(K, K)``: second derivative d²c/dt² at the knots.
     - ``coefficients`` ``(4, P, K)``: per-piece power-basis coefficients in the
       local variable ``u = t - knots_t[piece]`` (highest power first, as scipy's PPoly).
-    - ``sample_piece`` ``(M,)``: index of the piece each sample lies on.
     """
 
-    def __init__(self, num_middle_points: int, num_samples: int):
+    def __init__(self, num_middle_points: int, num_samples: int, knots_t=None):
         n = int(num_middle_points)
         m = int(num_samples)
         if n < 1:
@@ -51,7 +48,13 @@ class SplineBasis:
         k = n + 2
         self.num_middle_points = n
         self.num_samples = m
-        self.knots_t = np.linspace(0.0, 1.0, k)
+        if knots_t is None:
+            self.knots_t = np.linspace(0.0, 1.0, k)
+        else:
+            self.knots_t = np.asarray(knots_t, dtype=float)
+            if (self.knots_t.shape != (k,) or self.knots_t[0] != 0.0 or self.knots_t[-1] != 1.0
+                    or np.any(np.diff(self.knots_t) <= 0)):
+                raise ValueError(f"knots_t={knots_t!r}: must increase from 0 to 1 over the N + 2 knots")
         self.samples_t = np.linspace(0.0, 1.0, m)
         eye = np.eye(k)
         cs = CubicSpline(self.knots_t, eye, bc_type="not-a-knot")
@@ -61,22 +64,21 @@ class SplineBasis:
         if c.shape[0] < 4:                                    # low-order fits (few knots)
             c = np.concatenate([np.zeros((4 - c.shape[0],) + c.shape[1:]), c])
         self.coefficients = c
-        self.sample_piece = np.clip(
-            np.searchsorted(self.knots_t, self.samples_t, side="right") - 1, 0, k - 2)
-        for arr in (self.values, self.second_at_knots, self.coefficients):
+        for arr in (self.knots_t, self.values, self.second_at_knots, self.coefficients):
             arr.setflags(write=False)
 
     @property
     def num_pieces(self) -> int:
         return self.num_middle_points + 1
 
-    def evaluate(self, knots: np.ndarray, t: np.ndarray, nu: int = 0) -> np.ndarray:
-        """Spline (or its ``nu``-th derivative) of knot values ``(..., K)`` at parameters ``t``."""
-        cs = CubicSpline(self.knots_t, np.moveaxis(np.asarray(knots), -1, 0), bc_type="not-a-knot")
-        return np.moveaxis(cs(t, nu), 0, -1)
+
+def spline_basis(num_middle_points: int, num_samples: int, knots_t=None) -> SplineBasis:
+    """:class:`SplineBasis`, cached for uniform knots (the maps depend only on N and M)."""
+    if knots_t is None:
+        return _uniform_basis(num_middle_points, num_samples)
+    return SplineBasis(num_middle_points, num_samples, knots_t)
 
 
 @lru_cache(maxsize=64)
-def spline_basis(num_middle_points: int, num_samples: int) -> SplineBasis:
-    """Cached :class:`SplineBasis` (the maps depend only on N and M)."""
+def _uniform_basis(num_middle_points: int, num_samples: int) -> SplineBasis:
     return SplineBasis(num_middle_points, num_samples)

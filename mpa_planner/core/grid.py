@@ -1,0 +1,254 @@
+"""Occupancy grids as the planner's obstacles: free space exactly as the map says.
+
+An :class:`OccupancyMap` keeps the map's occupied cells as squares. The
+planner's obstacles are the *exposed* squares (occupied cells with a free
+4-neighbour inside the map): every point of the occupied region's boundary
+that free space touches lies on one of them, so the distance from a free
+point to the exposed squares *is* its distance to the occupied cells, and a
+curve can reach no occupied cell without entering an exposed square. Nothing
+is narrowed: a 1-cell door leaves ``1 - 2 m`` cells to a robot of margin
+``m`` (in cells). The certified objective and the clearances treat the
+squares exactly (:mod:`~mpa_planner.core.geometry`).
+
+Grid convention (``nav_msgs/OccupancyGrid``): ``data`` ``(H, W)`` row-major,
+row 0 at ``y = origin[1]``; cell ``(i, j)`` (row, column) covers
+``[ox + j res, ox + (j + 1) res] x [oy + i res, oy + (i + 1) res]``; values
+0..100 are occupancy in percent, -1 unknown.
+
+:meth:`OccupancyMap.clearance_lattice` is the exact distance from every point
+of the half-cell lattice (cell corners, edge midpoints and centres) to the
+occupied squares: the closest point of a square to a lattice point is itself
+on the lattice, so a Euclidean distance transform of the lattice points that
+occupied squares cover gives it exactly.
+"""
+from __future__ import annotations
+
+import math
+import os
+import threading
+
+import numpy as np
+from scipy import ndimage
+
+from .scene import InvalidValueError, Scene
+
+__all__ = ["OccupancyMap", "scene_from_grid", "load_map_file", "map_from_grid"]
+
+#: maps with more cells are refused: a memory guard (the clearance lattice of 25 M cells takes ~0.8 GB
+#: while it is built); a 1000 x 1700 warehouse map has 1.7 M
+MAX_CELLS = 25_000_000
+
+
+class OccupancyMap:
+    """The occupied cells of a grid (read-only), with the derived data the planner needs.
+
+    ``occupied`` ``(H, W)`` bool; ``resolution`` m per cell; ``origin`` (x, y) of the
+    lower-left corner of cell (0, 0). Derived data is computed on first use and kept.
+    """
+
+    def __init__(self, occupied: np.ndarray, resolution: float, origin=(0.0, 0.0)):
+        occ = np.array(occupied, dtype=bool)
+        if occ.ndim != 2 or occ.shape[0] < 1 or occ.shape[1] < 1:
+            raise InvalidValueError("map.data", f"shape {occ.shape}", "must be a non-empty (H, W) grid")
+        if occ.size > MAX_CELLS:
+            raise InvalidValueError("map.data", f"{occ.shape[0]}x{occ.shape[1]} cells",
+                                    f"more than {MAX_CELLS} cells")
+        occ.setflags(write=False)
+        self.occupied = occ
+        self.resolution = float(resolution)
+        self.origin = (float(origin[0]), float(origin[1]))
+        self.height, self.width = occ.shape
+        self._lock = threading.Lock()
+        self._cache: dict = {}
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def bounds(self) -> tuple:
+        """((xmin, xmax), (ymin, ymax)) of the map's extent, m."""
+        ox, oy = self.origin
+        return ((ox, ox + self.width * self.resolution), (oy, oy + self.height * self.resolution))
+
+    def cell_of(self, x: float, y: float) -> tuple[int, int]:
+        """(row, column) of the cell holding ``(x, y)``, clipped to the map."""
+        j = int(math.floor((x - self.origin[0]) / self.resolution))
+        i = int(math.floor((y - self.origin[1]) / self.resolution))
+        return min(max(i, 0), self.height - 1), min(max(j, 0), self.width - 1)
+
+    def cell_centres(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """World coordinates ``(n, 2)`` of the centres of cells ``(rows, cols)``."""
+        res = self.resolution
+        return np.column_stack([self.origin[0] + (np.asarray(cols) + 0.5) * res,
+                                self.origin[1] + (np.asarray(rows) + 0.5) * res])
+
+    def _cached(self, key, build):
+        with self._lock:
+            if key not in self._cache:
+                self._cache[key] = build()
+            return self._cache[key]
+
+    def exposed_squares(self) -> np.ndarray:
+        """``(K, 3)`` (cx, cy, half side) of the occupied cells with a free 4-neighbour in the map."""
+        def build():
+            occ = self.occupied
+            pad = np.pad(occ, 1, constant_values=True)       # outside the map: nothing to face
+            free_nb = ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
+            rows, cols = np.nonzero(occ & free_nb)
+            sq = np.column_stack([self.cell_centres(rows, cols), np.full(len(rows), 0.5 * self.resolution)])
+            sq.setflags(write=False)
+            return sq
+        return self._cached("squares", build)
+
+    def clearance_lattice(self) -> np.ndarray:
+        """``(2H + 1, 2W + 1)`` float32: exact distance (m) from each point of the half-cell lattice
+        (point ``(a, b)`` at ``origin + (b, a) * res / 2``) to the occupied squares (inf if none)."""
+        def build():
+            occ = self.occupied
+            h, w = occ.shape
+            if not occ.any():
+                out = np.full((2 * h + 1, 2 * w + 1), np.inf, dtype=np.float32)
+            else:
+                lat = np.zeros((2 * h + 1, 2 * w + 1), dtype=bool)    # covered by an occupied square
+                for di in (0, 1, 2):
+                    for dj in (0, 1, 2):
+                        lat[di:di + 2 * h:2, dj:dj + 2 * w:2] |= occ
+                out = ndimage.distance_transform_edt(~lat, sampling=0.5 * self.resolution).astype(np.float32)
+            out.setflags(write=False)
+            return out
+        return self._cached("lattice", build)
+
+    def centre_clearance(self) -> np.ndarray:
+        """``(H, W)`` float32: exact distance (m) from each cell centre to the occupied squares (inf if none)."""
+        return self.clearance_lattice()[1::2, 1::2]
+
+
+def _occupancy_mask(data, occupied_threshold, unknown_is_occupied) -> np.ndarray:
+    try:
+        grid = np.asarray(data)
+    except (TypeError, ValueError):
+        raise InvalidValueError("data", type(data).__name__, "must be an (H, W) array of -1..100") from None
+    if grid.ndim != 2 or grid.size == 0:
+        raise InvalidValueError("data", f"shape {grid.shape}", "must be a non-empty (H, W) array")
+    if not np.issubdtype(grid.dtype, np.integer):
+        raise InvalidValueError("data", f"dtype {grid.dtype}", "must be integer occupancy -1..100")
+    bad = (grid < -1) | (grid > 100)
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise InvalidValueError(f"data[{i}, {j}]", int(grid[i, j]), "occupancy must be -1..100")
+    thr = occupied_threshold
+    if isinstance(thr, bool) or not isinstance(thr, (int, np.integer)) or not 0 <= thr <= 101:
+        raise InvalidValueError("occupied_threshold", thr, "must be an integer 0..101")
+    occ = grid >= int(thr)
+    if unknown_is_occupied:
+        occ |= grid < 0
+    else:
+        occ &= grid >= 0
+    return occ
+
+
+def map_from_grid(data, resolution, origin=(0.0, 0.0), *, occupied_threshold: int = 65,
+                  unknown_is_occupied: bool = True) -> OccupancyMap:
+    """The :class:`OccupancyMap` of ``data`` ``(H, W)`` (see :func:`scene_from_grid`)."""
+    try:
+        res = float(resolution)
+    except (TypeError, ValueError):
+        raise InvalidValueError("resolution", resolution, "is not a number") from None
+    if not math.isfinite(res) or res <= 0:
+        raise InvalidValueError("resolution", resolution, "must be finite and > 0")
+    try:
+        o = [float(v) for v in origin]
+    except (TypeError, ValueError):
+        raise InvalidValueError("origin", origin, "must be (x, y) or (x, y, yaw)") from None
+    if len(o) not in (2, 3) or not all(math.isfinite(v) for v in o):
+        raise InvalidValueError("origin", origin, "must be finite (x, y) or (x, y, yaw)")
+    if len(o) == 3 and abs(o[2]) > 1e-9:
+        raise InvalidValueError("origin.yaw", o[2], "rotated maps are not supported (Nav2 ignores it too)")
+    return OccupancyMap(_occupancy_mask(data, occupied_threshold, unknown_is_occupied), res, o[:2])
+
+
+def scene_from_grid(data, resolution, origin=(0.0, 0.0), *, start, goal, occupied_threshold: int = 65,
+                    unknown_is_occupied: bool = True, obstacles=(), name: str = "") -> Scene:
+    """A :class:`Scene` on an occupancy grid; ``plan(scene, margin=m)`` takes it.
+
+    ``data`` ``(H, W)`` integers -1..100 (row 0 at ``y = origin[1]``, as
+    nav_msgs/OccupancyGrid), ``resolution`` m per cell, ``origin`` (x, y[, yaw = 0]).
+    A cell is an obstacle when its value is ``>= occupied_threshold`` (or -1 and
+    ``unknown_is_occupied``). The map's extent is the scene's bounds; extra circles
+    (``obstacles``) may be added.
+    """
+    grid = map_from_grid(data, resolution, origin, occupied_threshold=occupied_threshold,
+                         unknown_is_occupied=unknown_is_occupied)
+    return Scene(start, goal, obstacles, grid.bounds, name, grid=grid)
+
+
+def load_map_file(path: str):
+    """Read a map_server map (YAML + PGM/PNM): ``(data (H, W) int8, resolution, origin (x, y, yaw))``.
+
+    Modes ``trinary`` (default), ``scale`` and ``raw`` as map_server reads them;
+    ``negate``, ``occupied_thresh``, ``free_thresh``. Row 0 of ``data`` is the
+    map's bottom edge (the image is flipped).
+    """
+    import yaml  # PyYAML comes with rclpy
+
+    try:
+        with open(path, "r", encoding="utf-8") as f:
+            meta = yaml.safe_load(f)
+    except OSError as e:
+        raise InvalidValueError("map", path, f"cannot be read: {e.strerror}") from None
+    except yaml.YAMLError as e:
+        raise InvalidValueError("map", path, f"is not valid YAML: {e}") from None
+    if not isinstance(meta, dict):
+        raise InvalidValueError("map", path, "must be a YAML mapping")
+    for key in ("image", "resolution", "origin"):
+        if key not in meta:
+            raise InvalidValueError(f"{os.path.basename(path)}: {key}", None, "is missing")
+    mode = str(meta.get("mode", "trinary"))
+    if mode not in ("trinary", "scale", "raw"):
+        raise InvalidValueError("mode", mode, "must be trinary, scale or raw")
+    image = os.path.join(os.path.dirname(os.path.abspath(path)), str(meta["image"]))
+    pixels = _read_pnm(image)
+    negate = bool(int(meta.get("negate", 0)))
+    occ_t, free_t = float(meta.get("occupied_thresh", 0.65)), float(meta.get("free_thresh", 0.196))
+    if mode == "raw":
+        data = np.where(pixels > 100, -1, pixels).astype(np.int8)
+    else:
+        p = (pixels.astype(float) if negate else 255.0 - pixels) / 255.0
+        data = np.full(p.shape, -1, dtype=np.int8)
+        data[p > occ_t] = 100
+        data[p < free_t] = 0
+        if mode == "scale":
+            mid = (p >= free_t) & (p <= occ_t)
+            data[mid] = np.rint(99 * (p[mid] - free_t) / (occ_t - free_t)).astype(np.int8)
+    origin = meta["origin"]
+    return data[::-1].copy(), float(meta["resolution"]), tuple(float(v) for v in origin)
+
+
+def _read_pnm(path: str) -> np.ndarray:
+    """Grey image ``(rows, cols)`` uint8 of a binary PGM (P5) or ASCII PGM (P2) file."""
+    try:
+        with open(path, "rb") as f:
+            raw = f.read()
+    except OSError as e:
+        raise InvalidValueError("image", path, f"cannot be read: {e.strerror}") from None
+    tokens, pos = [], 0
+    while len(tokens) < 4:
+        while pos < len(raw) and raw[pos:pos + 1].isspace():
+            pos += 1
+        if raw[pos:pos + 1] == b"#":
+            pos = raw.index(b"\n", pos) + 1
+            continue
+        end = pos
+        while end < len(raw) and not raw[end:end + 1].isspace():
+            end += 1
+        tokens.append(raw[pos:end])
+        pos = end
+    magic, w, h, maxval = tokens[0], int(tokens[1]), int(tokens[2]), int(tokens[3])
+    if magic == b"P5":
+        dtype = np.uint8 if maxval < 256 else np.dtype(">u2")
+        img = np.frombuffer(raw, dtype=dtype, count=w * h, offset=pos + 1).reshape(h, w)
+    elif magic == b"P2":
+        img = np.array(raw[pos:].split()[:w * h], dtype=int).reshape(h, w)
+    else:
+        raise InvalidValueError("image", path, f"unsupported format {magic!r} (PGM P5 or P2)")
+    if maxval != 255:
+        img = np.rint(img.astype(float) * 255.0 / maxval)
+    return img.astype(np.uint8)
