@@ -32,7 +32,7 @@ def test_plan_json_fields():
                 "evaluations", "iterations", "wall_time", "seed", "algorithm", "objective", "exact_length",
                 "gap_to_exact", "paper_length"):
         assert key in d, key
-    assert d["seed"] == 2 and d["algorithm"] == "mpa" and len(d["middle_points"]) == 4
+    assert d["seed"] == 2 and d["algorithm"] == "mpa" and len(d["middle_points"]) == d["settings"]["num_middle_points"]
     assert d["path"][0] == [0.0, 0.0] and d["path"][-1] == [8.0, 8.0]
     assert code == (0 if d["success"] else 1)
     assert d["gap_to_exact"] == pytest.approx(d["length"] / d["exact_length"] - 1)

@@ -130,16 +130,22 @@ def test_random_scenes_between_polygon_bounds(case):
     assert hi - lo < 0.03 * sp.length
 
 
-def test_grid_route_bounds_the_exact_length_and_sees_enclosure():
+def test_grid_route_bounds_the_exact_length_and_sees_enclosure(monkeypatch):
+    from mpa_planner.core import route as route_mod
     from mpa_planner.core import scenes
-    from mpa_planner.core.seeding import grid_route
+    monkeypatch.setattr(route_mod, "EXACT_ROUTE_MAX_CIRCLES", 0)         # the raster route on circles
     for name in ("1a", "1b", "4c"):
         sc = scenes.get(name)
-        route = grid_route(sc)
-        exact = shortest_path(sc).length
-        length = float(np.sum(np.hypot(*np.diff(route, axis=0).T)))
-        # an 8-connected grid route is at most 1/cos(22.5 deg) = 1.0824 longer, plus discretisation
-        assert exact - 1e-9 <= length <= 1.1 * exact
-        assert tuple(route[0]) == sc.start and tuple(route[-1]) == sc.goal
+        for margin in (0.0, 0.1):
+            route = route_mod.find_route(sc, margin)
+            assert route.method == "grid" and route.found
+            exact = shortest_path(sc, margin=margin).length
+            length = float(np.sum(np.hypot(*np.diff(route.path, axis=0).T)))
+            # taut (line-of-sight shortened) routes on 0.05 m cells: never shorter than the exact
+            # optimum, and at most the 8-connected grid's 1 / cos(22.5 deg) longer (a gap narrower
+            # than a cell beyond the margin may close on the raster)
+            assert exact - 1e-9 <= length <= 1.0824 * exact and abs(length - route.length) < 1e-9
+            assert tuple(route.path[0]) == sc.start and tuple(route.path[-1]) == sc.goal
     ring = [(2 * np.cos(a), 2 * np.sin(a), 0.7) for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)]
-    assert grid_route(Scene((0, 0), (6, 0), ring)) is None
+    r = route_mod.find_route(Scene((0, 0), (6, 0), ring), 0.0)
+    assert r.status == "unreachable" and "no path exists at margin 0" in r.message

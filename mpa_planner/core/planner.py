@@ -16,7 +16,9 @@ from .objective import OBJECTIVES, PathCost
 from .optimizers import minimize_mpa, minimize_pso
 from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
-from .seeding import route_guess
+from .route import RASTER_CELLS, Route, find_route
+from .seeding import (SAMPLES_PER_PIECE, chord_parameters, clearance_estimate, grid_route_points,
+                      middle_points_for, route_guess, seed_points)
 from .scene import InvalidValueError, Scene, points_array
 
 __all__ = ["plan", "evaluate", "PlanResult", "PRESETS", "ALGORITHMS"]
@@ -25,17 +27,33 @@ ALGORITHMS = ("mpa", "pso")
 
 #: Named settings. ``"paper"`` is exactly the paper's MPA configuration
 #: (simulation 1: 25 agents x 500 iterations, N = 4, M = 100, rho = 100) with
-#: nothing added; ``"default"`` is what :func:`plan` uses unless told otherwise.
+#: nothing added; ``"default"`` is what :func:`plan` uses unless told otherwise
+#: (``None``: N from the route's turns, M from N).
 PRESETS: dict[str, dict] = {
     "paper": dict(algorithm="mpa", num_agents=25, max_iterations=500, num_middle_points=4,
                   num_interpolation_points=100, penalty=100.0,
                   options=dict(variant="original", num_populations=1, init="uniform"),
                   refine=0, route_seed=False),
-    "default": dict(algorithm="mpa", num_agents=20, max_iterations=150, num_middle_points=4,
-                    num_interpolation_points=100, penalty=100.0,
+    "default": dict(algorithm="mpa", num_agents=20, max_iterations=150, num_middle_points=None,
+                    num_interpolation_points=None, penalty=100.0,
                     options=dict(variant="original", num_populations=2, init="lhs"),
                     refine=100, route_seed=True),
 }
+
+#: the certified objective plans with the margin grown by this fraction of the bounds' diagonal
+PLANNING_SLACK = 1e-4
+#: ... and on a map by at least this fraction of a cell
+PLANNING_SLACK_CELLS = 0.02
+
+#: grid route seeds keep this many cells beyond the margin where they can (0: taut)
+ROUTE_ROOM_CELLS = 0.0
+
+#: spread of the seeded population around the route guess, as a fraction of the bounds
+SEED_NOISE = 0.01
+#: ... on a grid route (a map, or many circles), where a curve through many points in narrow
+#: passages only survives small moves; there the one population is the seeded one (agents spread
+#: over a whole map are never feasible and cost evaluations in every wall they cross)
+GRID_SEED_NOISE = 0.001
 
 _MPA_OPTIONS = {"fads", "p", "levy_beta", "levy_scale", "variant", "num_populations", "init"}
 _PSO_OPTIONS = {"inertia", "inertia_damping", "c1", "c2", "alpha", "init"}
@@ -55,6 +73,9 @@ class PlanResult:
       (start first, goal last) whose polyline also keeps the margin when feasible;
       ``path_clearance``: exact clearance of that polyline.
     - ``history`` ``(T,)``: best cost after each iteration.
+    - ``status``: ``"ok"`` (the optimiser ran to the end; ``success`` when also feasible),
+      ``"stopped"`` (by the callback), ``"unreachable"`` (no route exists at the margin:
+      nothing was optimised, ``message`` says why); ``message``: what happened.
     """
 
     length: float
@@ -90,19 +111,21 @@ def _spline_knots(scene: Scene, middle: np.ndarray) -> np.ndarray:
 
 
 def _build_result(scene, cost: PathCost, x, *, history, evaluations, iterations, wall_time, seed,
-                  algorithm, status="ok", message="", settings=None, path_density=2) -> PlanResult:
+                  algorithm, status="ok", message="", settings=None, path_density=2,
+                  margin=None) -> PlanResult:
+    margin = cost.margin if margin is None else margin
     terms = cost.terms(np.asarray(x, float)[None, :])
     basis = cost.basis
     knots = _spline_knots(scene, x)
-    obs = scene.obstacle_array
+    obs, sq = scene.obstacle_array, scene.square_array
     coef = piece_coefficients(basis, knots)
-    clr = spline_clearance(coef, basis.knots_t, obs)
+    clr = spline_clearance(coef, basis.knots_t, obs, squares=sq)
     (ex0, ex1), (ey0, ey1) = spline_extent(coef, basis.knots_t)
     (bx0, bx1), (by0, by1) = scene.bounds
     tol = 1e-9 * max(1.0, abs(bx0), abs(bx1), abs(by0), abs(by1))
     in_bounds = ex0 >= bx0 - tol and ex1 <= bx1 + tol and ey0 >= by0 - tol and ey1 <= by1 + tol
     finite = bool(np.isfinite(terms.cost[0]))
-    feasible = finite and clr.lower >= cost.margin and in_bounds
+    feasible = finite and clr.lower >= margin and in_bounds
     # Dense path: the M samples refined path_density times; its polyline is
     # checked exactly and, if it cut a corner, the certified M-point one is used.
     m = basis.num_samples
@@ -111,10 +134,10 @@ def _build_result(scene, cost: PathCost, x, *, history, evaluations, iterations,
     u = t - basis.knots_t[piece]
     c3, c2, c1, c0 = coef[:, piece]                                   # the pieces, by Horner's rule
     dense = ((c3 * u + c2) * u + c1) * u + c0
-    path_clr, _ = polyline_clearance(dense, obs)
-    if feasible and path_clr < cost.margin:
+    path_clr, _ = polyline_clearance(dense, obs, squares=sq)
+    if feasible and path_clr < margin:
         coarse = cost.samples(np.asarray(x, float)[None, :])[0]
-        coarse_clr, _ = polyline_clearance(coarse, obs)
+        coarse_clr, _ = polyline_clearance(coarse, obs, squares=sq)
         if coarse_clr > path_clr:
             dense, path_clr = coarse, coarse_clr
     path = np.column_stack([dense.real, dense.imag])
@@ -125,7 +148,7 @@ def _build_result(scene, cost: PathCost, x, *, history, evaluations, iterations,
         middle_points=np.asarray(x, float).reshape(-1, 2).copy(), path=path,
         path_clearance=float(path_clr), inside_bounds=bool(in_bounds), history=np.asarray(history, float), evaluations=int(evaluations),
         iterations=int(iterations), wall_time=float(wall_time), seed=seed, algorithm=algorithm,
-        objective=cost.objective, margin=cost.margin, status=status, message=message,
+        objective=cost.objective, margin=float(margin), status=status, message=message,
         settings=dict(settings or {}))
 
 
@@ -147,8 +170,12 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     plans against the obstacles inflated by ``margin`` with a proof that the whole
     curve clears them) or ``"paper"`` (Eqs 7-13 as they are, samples only).
     ``refine``: iterations of the final vectorised local search (0: none).
-    ``route_seed``: seed the first population around the exact shortest route
-    (:mod:`~mpa_planner.core.seeding`); the other populations start spread out.
+    ``route_seed``: seed the first population around a shortest route
+    (:mod:`~mpa_planner.core.route`, :mod:`~mpa_planner.core.seeding`); the other
+    populations start spread out. ``num_middle_points=None`` (the default preset):
+    N from the route's turns; ``num_interpolation_points=None``: M from N.
+    When no route exists at the margin (checked whenever a route is needed, and
+    always on a map) it returns at once with ``status="unreachable"``.
     ``callback(iteration, best_cost, best_x)`` after every iteration; returning
     true stops the run (the result then has ``status == "stopped"``).
     Extra keyword ``options`` go to the optimiser (MPA: ``fads``, ``p``,
@@ -169,10 +196,10 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     num_agents = _check_int("num_agents", p["num_agents"] if num_agents is None else num_agents, 2)
     max_iterations = _check_int("max_iterations",
                                 p["max_iterations"] if max_iterations is None else max_iterations, 1)
-    n_mid = _check_int("num_middle_points",
-                       p["num_middle_points"] if num_middle_points is None else num_middle_points, 1)
-    n_int = _check_int("num_interpolation_points", p["num_interpolation_points"]
-                       if num_interpolation_points is None else num_interpolation_points, 2)
+    n_mid = p["num_middle_points"] if num_middle_points is None else num_middle_points
+    n_mid = None if n_mid is None else _check_int("num_middle_points", n_mid, 1)
+    n_int = p["num_interpolation_points"] if num_interpolation_points is None else num_interpolation_points
+    n_int = None if n_int is None else _check_int("num_interpolation_points", n_int, 2)
     refine = _check_int("refine", p["refine"] if refine is None else refine, 0)
     penalty = p["penalty"] if penalty is None else penalty
     allowed = _MPA_OPTIONS if algorithm == "mpa" else _PSO_OPTIONS
@@ -184,19 +211,51 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
         opts = {k: v for k, v in opts.items() if k == "init"}
     opts.update(options)
     scene.check_clear(margin)
-    cost = PathCost(scene, n_mid, n_int, penalty=penalty, margin=margin, objective=objective)
     rng, seed_used = make_rng(seed)
     route_seed = bool(p["route_seed"] if route_seed is None else route_seed)
+    # certified: plan a hair wider than asked, so that the optimum of the penalty (which sits
+    # on the boundary, often a hair inside it) still keeps the margin asked for; the route is
+    # found at that margin (its points are seeds) unless only the margin asked for lets it through
+    slack = _planning_slack(scene, margin) if objective == "certified" else 0.0
+    route = None
+    if route_seed or n_mid is None or scene.grid is not None:
+        room = ROUTE_ROOM_CELLS * _route_cell(scene)
+        route = find_route(scene, margin + slack, room=room)
+        if not route.found and slack > 0:
+            slack = 0.0
+            route = find_route(scene, margin, room=room)
+    if route is not None and not route.found:
+        return _unreachable(scene, route, margin, objective, algorithm, seed_used, t0)
+    plan_margin = margin + slack
+    repaired = None
+    if n_mid is None:
+        if route is not None and route.method == "grid" and route_seed:
+            repaired = grid_route_points(scene, route, plan_margin)
+            n_mid = len(repaired) // 2
+        else:
+            n_mid = middle_points_for(route) if route is not None else 4
+    if n_int is None:
+        n_int = max(100, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
+    knots_t, starts = None, None
     if route_seed:
-        guess = route_guess(cost, rng)
-        if guess is not None:
-            pops = opts.get("num_populations", 1) if algorithm == "mpa" else 1
-            init = initial_population(opts.get("init", "uniform"), pops * num_agents, cost.lower,
-                                      cost.upper, rng)
-            noise = rng.normal(0.0, 0.01, (num_agents - 1, cost.dim)) * (cost.upper - cost.lower)
-            init[0] = guess
-            init[1:num_agents] = np.clip(guess + noise, cost.lower, cost.upper)
-            opts["init"] = init
+        starts = [repaired] if repaired is not None else seed_points(scene, route, n_mid, plan_margin)
+        if route.method == "grid":                                       # legs and turns: chord-length knots
+            knots_t = chord_parameters(scene, starts[-1])
+    cost = PathCost(scene, n_mid, n_int, penalty=penalty, margin=plan_margin, objective=objective,
+                    knots_t=knots_t)
+    if route_seed:
+        guess = route_guess(cost, starts, rng)
+        on_grid = route.method == "grid"
+        if on_grid and algorithm == "mpa" and "num_populations" not in options:
+            opts["num_populations"] = 1                                  # see GRID_SEED_NOISE
+        pops = opts.get("num_populations", 1) if algorithm == "mpa" else 1
+        init = initial_population(opts.get("init", "uniform"), pops * num_agents, cost.lower,
+                                  cost.upper, rng)
+        spread = GRID_SEED_NOISE if on_grid else SEED_NOISE
+        noise = rng.normal(0.0, spread, (num_agents - 1, cost.dim)) * (cost.upper - cost.lower)
+        init[0] = guess
+        init[1:num_agents] = np.clip(guess + noise, cost.lower, cost.upper)
+        opts["init"] = init
     minimize = minimize_mpa if algorithm == "mpa" else minimize_pso
     res = minimize(cost, cost.lower, cost.upper, num_agents=num_agents, max_iterations=max_iterations,
                    seed=rng, callback=callback, **opts)
@@ -212,14 +271,54 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
         nfev += ref.nfev
         if ref.status == 1:
             status = "stopped"
+    # a penalty method ends on the boundary, often a hair inside it: the shortest agent that was
+    # certified clear (V == 0) on the way wins then
+    fx = cost.terms(np.asarray(x, float)[None, :])
+    if cost.best_feasible is not None and not (fx.violation[0] == 0.0 and np.isfinite(fx.cost[0])):
+        x = cost.best_feasible
     settings = dict(preset=preset, num_agents=num_agents, max_iterations=max_iterations,
                     num_middle_points=n_mid, num_interpolation_points=n_int, penalty=float(penalty),
-                    refine=refine, route_seed=route_seed,
+                    refine=refine, route_seed=route_seed, route=route.method if route else "none",
                     **{k: (v if isinstance(v, (str, int, float)) else "array") for k, v in opts.items()})
-    return _build_result(scene, cost, x, history=history, evaluations=nfev, iterations=len(history),
-                         wall_time=time.perf_counter() - t0, seed=seed_used, algorithm=algorithm,
-                         status=status, message=res.message if status == "ok" else "stopped by callback",
-                         settings=settings)
+    out = _build_result(scene, cost, x, history=history, evaluations=nfev, iterations=len(history),
+                        wall_time=time.perf_counter() - t0, seed=seed_used, algorithm=algorithm,
+                        status=status, message=res.message if status == "ok" else "stopped by callback",
+                        settings=settings, margin=margin)
+    if status == "ok" and not out.feasible:
+        out.message = (f"the optimiser found no certified collision-free path (best: min clearance "
+                       f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)")
+    return out
+
+
+def _route_cell(scene) -> float:
+    """The cell of the grid a route of ``scene`` is searched on (m)."""
+    if scene.grid is not None:
+        return scene.grid.resolution
+    (x0, x1), (y0, y1) = scene.bounds
+    return max(x1 - x0, y1 - y0) / RASTER_CELLS
+
+
+def _planning_slack(scene, margin: float) -> float:
+    """How much wider than the margin the certified objective plans (m): ``PLANNING_SLACK`` of
+    the bounds' diagonal, on a map at least ``PLANNING_SLACK_CELLS`` of a cell; at most half the
+    room that start and goal have beyond the margin (the path must leave them)."""
+    slack = PLANNING_SLACK * float(np.hypot(*(scene.upper - scene.lower)))
+    if scene.grid is not None:
+        slack = max(slack, PLANNING_SLACK_CELLS * scene.grid.resolution)
+    ends = np.array([scene.start, scene.goal])
+    room = float(np.min(clearance_estimate(scene, ends))) - margin
+    return float(np.clip(0.5 * room, 0.0, slack))
+
+
+def _unreachable(scene, route: Route, margin, objective, algorithm, seed, t0) -> PlanResult:
+    """The answer when no route exists: nothing optimised, ``status="unreachable"``."""
+    return PlanResult(
+        length=np.inf, cost=np.inf, violation=np.inf, feasible=False, min_clearance=-np.inf,
+        middle_points=np.zeros((0, 2)), path=np.zeros((0, 2)), path_clearance=-np.inf,
+        inside_bounds=False, history=np.zeros(0), evaluations=0, iterations=0,
+        wall_time=time.perf_counter() - t0, seed=seed, algorithm=algorithm, objective=objective,
+        margin=float(margin), status="unreachable", message=route.message,
+        settings=dict(route=route.method))
 
 
 def evaluate(scene: Scene, middle_points, num_interpolation_points: int = 100, penalty: float = 100.0,

@@ -4,14 +4,20 @@ Several starting points (e.g. the elites of several MPA populations) are
 refined together: each iteration draws ``lam`` Gaussian perturbations of
 every start, evaluates all of them in one call, keeps the best where it
 improves, and grows (x1.5) or shrinks (x0.6) each start's step size on
-success or failure. Every draw comes from the caller's generator.
+success or failure. With more than ``WINDOW_POINTS`` middle points a
+perturbation moves only a random run of ``WINDOW_POINTS`` consecutive ones
+(a long path is mended where it is wrong without shaking it elsewhere).
+Every draw comes from the caller's generator.
 """
 from __future__ import annotations
 
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-__all__ = ["refine_population"]
+__all__ = ["refine_population", "WINDOW_POINTS"]
+
+#: above this many middle points a perturbation moves a run of this many consecutive ones
+WINDOW_POINTS = 6
 
 
 def refine_population(fun, starts: np.ndarray, rng: np.random.Generator, *, iterations: int = 60,
@@ -33,6 +39,10 @@ def refine_population(fun, starts: np.ndarray, rng: np.random.Generator, *, iter
     status, it = 0, -1
     for it in range(iterations):
         z = rng.standard_normal((S, lam, d))
+        if d > 2 * WINDOW_POINTS:                                          # a run of points each
+            first = 2 * rng.integers(0, d // 2 - WINDOW_POINTS + 1, size=(S, lam, 1))
+            col = np.arange(d)[None, None, :]
+            z *= (col >= first) & (col < first + 2 * WINDOW_POINTS)
         cand = x[:, None, :] + (sigma[:, None, None] * span) * z
         np.clip(cand, lower, upper, out=cand)
         fc = np.asarray(fun(cand.reshape(S * lam, d)), dtype=float).reshape(S, lam)

@@ -1,72 +1,78 @@
-"""Route seeding: an initial guess of the middle points from a shortest route.
+"""Route seeding: how many middle points a route needs, and an initial guess of them.
 
 The metaheuristic alone often settles in a longer homotopy class (a route
-round the other side of an obstacle). The exact tangent-graph path
-(:func:`~mpa_planner.core.shortest_path.shortest_path`) shows the best
-route for up to ``max_obstacles`` circles; above that (maps), Dijkstra on an
-8-connected grid of the free space does. N points at equal arc-length
-fractions along it, refined briefly so the spline through them is feasible,
-seed one MPA population.
+round the other side of an obstacle), and with a few middle points it cannot
+follow a route with many turns. The route (:mod:`~mpa_planner.core.route`)
+shows both: its turns, after a Douglas-Peucker simplification, set ``N``;
+middle points on it, refined briefly so the spline through them is feasible,
+seed one MPA population. Two placements are tried: equal arc-length
+fractions, and every turn a knot with the rest spread along the legs (which
+keeps a spline through a route with sharp turns from cutting them; on grid
+routes the knots' parameters then follow the chord lengths).
 """
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from .refine import refine_population
-from .shortest_path import shortest_path
-from .spatial import disc_box_cells
 
-__all__ = ["route_points", "route_guess", "grid_route"]
+__all__ = ["route_points", "corner_points", "simplify", "middle_points_for", "route_guess",
+           "seed_points", "chord_parameters", "grid_route_points", "push_clear", "clearance_estimate",
+           "MIN_MIDDLE_POINTS", "MAX_MIDDLE_POINTS", "SAMPLES_PER_PIECE"]
+
+#: fewest middle points chosen automatically (the paper's N)
+MIN_MIDDLE_POINTS = 4
+#: most middle points chosen automatically
+MAX_MIDDLE_POINTS = 96
+#: middle points per turn of the simplified route, and added to them
+POINTS_PER_TURN = 3
+EXTRA_POINTS = 1
+#: interpolation points per spline piece when M is chosen automatically (at least 100 in all)
+SAMPLES_PER_PIECE = 16
+#: iterations and initial step (fraction of the bounds) of the seed's refinement
+SEED_REFINE_ITERATIONS = 50
+SEED_REFINE_SIGMA = 0.002
+#: how far (in cells) before and after a turn of a grid route a point pins the curve
+FLANK_CELLS = 1.5
+#: ratio of neighbouring gaps between the points graded along a grid route's legs
+GRADE = 2.5
+#: how far (in cells) grid-route seed points may move to clear the obstacles
+PUSH_ROOM_CELLS = 1.0
 
 
-def grid_route(scene, margin: float = 0.0, cells: int = 160) -> np.ndarray | None:
-    """A shortest 8-connected route ``(K, 2)`` over a grid of the bounds, or None when there is none.
+def simplify(path: np.ndarray, tol: float) -> np.ndarray:
+    """Douglas-Peucker simplification of a polyline ``(K, 2)``: the kept vertices ``(J, 2)``."""
+    path = np.asarray(path, dtype=float)
+    if len(path) <= 2:
+        return path
+    keep = np.zeros(len(path), dtype=bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, len(path) - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j <= i + 1:
+            continue
+        a, b = path[i], path[j]
+        ab = b - a
+        w = path[i + 1:j] - a
+        n2 = float(ab @ ab)
+        if n2 > 0:
+            t = np.clip(w @ ab / n2, 0.0, 1.0)
+            d = np.hypot(*(w - t[:, None] * ab[None, :]).T)
+        else:
+            d = np.hypot(*w.T)
+        k = int(np.argmax(d))
+        if d[k] > tol:
+            keep[i + 1 + k] = True
+            stack += [(i, i + 1 + k), (i + 1 + k, j)]
+    return path[keep]
 
-    A cell is blocked when its centre lies within an obstacle grown by ``margin``
-    (start and goal cells stay free). Cost: O(cells^2 log cells) plus the obstacles' cells.
-    """
-    (x0, x1), (y0, y1) = scene.bounds
-    h = max(x1 - x0, y1 - y0) / cells
-    nx, ny = int(np.ceil((x1 - x0) / h)), int(np.ceil((y1 - y0) / h))
-    obs = scene.obstacle_array
-    blocked = np.zeros((ny, nx), dtype=bool)
-    if len(obs):
-        r = obs[:, 2] + margin
-        own, ci, cj = disc_box_cells(obs[:, 0], obs[:, 1], r, x0, y0, h, nx, ny)
-        inside = np.hypot(x0 + (ci + 0.5) * h - obs[own, 0], y0 + (cj + 0.5) * h - obs[own, 1]) < r[own]
-        blocked[cj[inside], ci[inside]] = True
 
-    def cell(p):
-        return (min(ny - 1, max(0, int((p[1] - y0) / h))), min(nx - 1, max(0, int((p[0] - x0) / h))))
-
-    s, g = cell(scene.start), cell(scene.goal)
-    blocked[s] = blocked[g] = False
-    free = ~blocked
-    idx = np.arange(nx * ny).reshape(ny, nx)
-    rows, cols, wts = [], [], []
-    for dj, di, w in ((0, 1, 1.0), (1, 0, 1.0), (1, 1, np.sqrt(2)), (1, -1, np.sqrt(2))):
-        a = free[max(0, -dj):ny - max(0, dj), max(0, -di):nx - max(0, di)]
-        b = free[max(0, dj):ny - max(0, -dj) or None, max(0, di):nx - max(0, -di) or None]
-        ia = idx[max(0, -dj):ny - max(0, dj), max(0, -di):nx - max(0, di)]
-        ib = idx[max(0, dj):ny - max(0, -dj) or None, max(0, di):nx - max(0, -di) or None]
-        both = a & b
-        rows.append(ia[both])
-        cols.append(ib[both])
-        wts.append(np.full(int(both.sum()), w * h))
-    rows, cols, wts = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
-    graph = coo_matrix((wts, (rows, cols)), shape=(nx * ny, nx * ny)).tocsr()
-    dist, pred = dijkstra(graph, directed=False, indices=idx[s], return_predecessors=True)
-    if not np.isfinite(dist[idx[g]]):
-        return None
-    chain = [int(idx[g])]
-    while chain[-1] != idx[s]:
-        chain.append(int(pred[chain[-1]]))
-    chain = np.array(chain[::-1])
-    pts = np.column_stack([x0 + (chain % nx + 0.5) * h, y0 + (chain // nx + 0.5) * h])
-    pts[0], pts[-1] = scene.start, scene.goal
-    return pts
+def middle_points_for(route) -> int:
+    """N for a :class:`~mpa_planner.core.route.Route`: ``POINTS_PER_TURN`` a turn of its
+    simplification, plus ``EXTRA_POINTS``, within [``MIN_MIDDLE_POINTS``, ``MAX_MIDDLE_POINTS``]."""
+    turns = len(simplify(route.path, route.tolerance)) - 2
+    return int(min(MAX_MIDDLE_POINTS, max(MIN_MIDDLE_POINTS, POINTS_PER_TURN * turns + EXTRA_POINTS)))
 
 
 def route_points(path: np.ndarray, num_middle_points: int) -> np.ndarray:
@@ -77,18 +83,180 @@ def route_points(path: np.ndarray, num_middle_points: int) -> np.ndarray:
     return np.column_stack([np.interp(f, s, path[:, 0]), np.interp(f, s, path[:, 1])]).ravel()
 
 
-def route_guess(cost, rng: np.random.Generator, *, refine_iterations: int = 50,
-                max_obstacles: int = 200) -> np.ndarray | None:
-    """A feasible-leaning guess ``(2N,)`` for ``cost`` (a PathCost), or None when there is no route."""
-    scene = cost.scene
-    if len(scene.obstacles) > max_obstacles:
-        path = grid_route(scene, cost.margin)
-    else:
-        sp = shortest_path(scene, margin=cost.margin)
-        path = sp.path if sp.reachable else None
-    if path is None:
+def corner_points(route, num_middle_points: int) -> np.ndarray | None:
+    """``(2N,)``: every turn of the simplified route a point, the others spread over its legs in
+    proportion to their lengths (largest remainders); None when there are more turns than points."""
+    pts = simplify(route.path, route.tolerance)
+    turns = len(pts) - 2
+    extra = num_middle_points - turns
+    if extra < 0:
         return None
-    x = np.clip(route_points(path, cost.num_middle_points), cost.lower, cost.upper)
+    legs = np.hypot(*np.diff(pts, axis=0).T)
+    share = extra * legs / legs.sum()
+    k = np.floor(share).astype(int)
+    k[np.argsort(share - k)[::-1][:extra - k.sum()]] += 1
+    out = []
+    for i, n in enumerate(k):
+        a, b = pts[i], pts[i + 1]
+        out.append(a + (np.arange(1, n + 1) / (n + 1))[:, None] * (b - a))
+        if i < len(k) - 1:
+            out.append(b[None, :])
+    return np.vstack(out).ravel()
+
+
+def grid_route_points(scene, route, margin: float) -> np.ndarray:
+    """``(2N,)`` points that pin a chord-length spline to a grid route (N follows from the route):
+    every turn of its simplification, moved outwards by up to ``PUSH_ROOM_CELLS`` cells where
+    there is room; on every leg, points graded from both ends (``FLANK_CELLS`` cells from the
+    end, then ``GRADE`` times farther each, up to the leg's middle) so that neighbouring gaps
+    differ by at most ``GRADE``; and a point where a leg grazes an obstacle, moved away from it.
+    At most ``MAX_MIDDLE_POINTS`` (the grading coarsens until they fit)."""
+    pts = simplify(route.path, route.tolerance)
+    legs = np.hypot(*np.diff(pts, axis=0).T)
+    res = route.resolution
+    room = PUSH_ROOM_CELLS * res
+    graze = [_grazing(scene, pts[i], pts[i + 1], margin, res) for i in range(len(legs))]
+    flank = FLANK_CELLS * res
+    while True:
+        fracs = []
+        for L, gz in zip(legs, graze):
+            d = flank * GRADE ** np.arange(64)
+            d = d[d < 0.5 * L - 0.5 * flank]
+            f = np.r_[d / L, 1.0 - d / L]
+            if len(f) == 0 and L > 2.0 * flank:
+                f = np.array([0.5])
+            fg = [g for g in gz if np.all(np.abs(f - g) * L > flank)]
+            fracs.append((np.sort(np.r_[f, fg]), np.array(fg)))
+        n = len(pts) - 2 + sum(len(f) for f, _ in fracs)
+        if n <= MAX_MIDDLE_POINTS or flank > legs.sum():
+            break
+        flank *= GRADE
+    out = []
+    for i, (f, fg) in enumerate(fracs):
+        a, b = pts[i], pts[i + 1]
+        leg = a + f[:, None] * (b - a)
+        for j in np.flatnonzero(np.isin(f, fg)):
+            leg[j] = _push(scene, leg[j], _normal(b - a), margin, room, both=True)
+        out.append(leg)
+        if i < len(fracs) - 1:
+            u1, u2 = _unit(b - a), _unit(pts[i + 2] - b)
+            out.append(_push(scene, b, _unit(u1 - u2), margin, room)[None, :])
+    x = np.vstack(out)
+    if len(x) < MIN_MIDDLE_POINTS:                                       # a short route: the paper's N
+        return route_points(np.vstack([scene.start, x, scene.goal]), MIN_MIDDLE_POINTS)
+    return x[:MAX_MIDDLE_POINTS].ravel()
+
+
+def _unit(v):
+    n = float(np.hypot(*v))
+    return v / n if n > 0 else np.zeros(2)
+
+
+def _normal(v):
+    u = _unit(v)
+    return np.array([-u[1], u[0]])
+
+
+def _grazing(scene, a, b, margin, res) -> list:
+    """Fractions of the leg ``a -> b`` where it passes within ``PUSH_ROOM_CELLS`` cells of the
+    margin to an obstacle: the least clear sample of each run of such samples."""
+    L = float(np.hypot(*(b - a)))
+    n = max(2, int(np.ceil(2.0 * L / res)) + 1)
+    f = np.linspace(0.0, 1.0, n)
+    clr = clearance_estimate(scene, a[None, :] + f[:, None] * (b - a)[None, :])
+    low = clr < margin + PUSH_ROOM_CELLS * res
+    low[0] = low[-1] = False                                             # the ends are turns
+    out = []
+    for run in np.split(np.arange(n), np.flatnonzero(np.diff(low.astype(int))) + 1):
+        if len(run) and low[run[0]]:
+            j = run[int(np.argmin(clr[run]))]
+            if FLANK_CELLS * res < f[j] * L < L - FLANK_CELLS * res:
+                out.append(float(f[j]))
+    return out
+
+
+def _push(scene, p, direction, margin, room, both=False):
+    """``p`` moved along ``direction`` (or against it, ``both``) by the largest of ``room``,
+    ``room / 2``, ``room / 4`` that gains clearance, else ``p``."""
+    dirs = [direction, -direction] if both else [direction]
+    cand = [p] + [p + s * room * d for d in dirs for s in (1.0, 0.5, 0.25)]
+    clr = clearance_estimate(scene, np.array(cand))
+    best = int(np.argmax(np.minimum(clr, margin + room) + 1e-9 * np.arange(len(cand))[::-1]))
+    return cand[best]
+
+
+def clearance_estimate(scene, pts: np.ndarray) -> np.ndarray:
+    """A lower bound ``(P,)`` of the clearance of points ``(P, 2)`` to the map's squares (from its
+    lattice clearance) and, within their 8 nearest, the circles."""
+    out = np.full(len(pts), np.inf)
+    circles = scene.obstacle_array
+    if len(circles):
+        from scipy.spatial import cKDTree
+        k = min(8, len(circles))
+        d, i = cKDTree(circles[:, :2]).query(pts, k=k)
+        d, i = d.reshape(len(pts), k), i.reshape(len(pts), k)
+        out = np.min(d - circles[i, 2], axis=1)
+    if scene.grid is not None:
+        g = scene.grid
+        lat, step = g.clearance_lattice(), 0.5 * g.resolution
+        u = np.clip((pts[:, 0] - g.origin[0]) / step, 0, lat.shape[1] - 1)
+        v = np.clip((pts[:, 1] - g.origin[1]) / step, 0, lat.shape[0] - 1)
+        j, i = np.rint(u).astype(int), np.rint(v).astype(int)
+        near = np.column_stack([g.origin[0] + j * step, g.origin[1] + i * step])
+        out = np.minimum(out, lat[i, j] - np.hypot(*(pts - near).T))
+    return out
+
+
+def push_clear(scene, x: np.ndarray, margin: float, room: float) -> np.ndarray:
+    """Middle points ``(2N,)`` moved (by at most ``room``) to where they keep ``margin + room``
+    from the obstacles if they can, else as much as they can: a taut route touches the
+    inflated obstacles at its turns, and a spline through points there would graze them."""
+    pts = x.reshape(-1, 2)
+    ang = np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False)
+    rings = [np.zeros((1, 2))] + [f * room * np.column_stack([np.cos(ang), np.sin(ang)]) for f in (0.5, 1.0)]
+    offs = np.vstack(rings)                                               # (33, 2)
+    cand = pts[:, None, :] + offs[None, :, :]
+    clr = clearance_estimate(scene, cand.reshape(-1, 2)).reshape(cand.shape[:2])
+    score = np.minimum(clr, margin + room) - 0.1 * np.hypot(*offs.T)[None, :]
+    best = np.argmax(score, axis=1)
+    return cand[np.arange(len(pts)), best].ravel()
+
+
+def seed_points(scene, route, num_middle_points: int, margin: float) -> list[np.ndarray]:
+    """Candidate middle points ``(2N,)`` on a route: equal arc-length fractions, and (when N allows)
+    the turns placement; on a grid route both moved clear of the obstacles where there is room.
+    The last one is the preferred one (its chord lengths give :func:`chord_parameters`)."""
+    if route.method == "grid":
+        x = grid_route_points(scene, route, margin)
+        if len(x) == 2 * num_middle_points:
+            return [x]
+        return [push_clear(scene, route_points(route.path, num_middle_points), margin,
+                           PUSH_ROOM_CELLS * route.resolution)]
+    starts = [route_points(route.path, num_middle_points)]
+    corner = corner_points(route, num_middle_points)
+    if corner is not None:
+        starts.append(corner)
+    return [np.clip(x0, np.tile(scene.lower, num_middle_points), np.tile(scene.upper, num_middle_points))
+            for x0 in starts]
+
+
+def chord_parameters(scene, x: np.ndarray) -> np.ndarray:
+    """Knot parameters ``(N + 2,)`` from 0 to 1 in proportion to the chord lengths of
+    ``[start, x, goal]`` (the knots of a spline that follows a route with long legs and tight
+    turns without overshooting)."""
+    pts = np.vstack([scene.start, x.reshape(-1, 2), scene.goal])
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    seg = np.maximum(seg, 1e-9 * max(seg.sum(), 1e-300))
+    t = np.r_[0.0, np.cumsum(seg)] / seg.sum()
+    t[-1] = 1.0
+    return t
+
+
+def route_guess(cost, starts: list, rng: np.random.Generator, *,
+                refine_iterations: int = SEED_REFINE_ITERATIONS) -> np.ndarray:
+    """The best of the candidate middle points ``starts`` (each ``(2N,)``) for ``cost`` (a PathCost),
+    each refined briefly."""
+    x = np.clip(np.array(starts), cost.lower, cost.upper)
     if refine_iterations:
-        x = refine_population(cost, x[None, :], rng, iterations=refine_iterations, sigma0=0.002).x
-    return x
+        return refine_population(cost, x, rng, iterations=refine_iterations, sigma0=SEED_REFINE_SIGMA).x
+    return x[int(np.argmin(cost(x)))]
