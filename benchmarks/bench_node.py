@@ -34,7 +34,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--goals", type=int, default=25)
     args = ap.parse_args()
-    proc = start_node()
+    proc = start_node(("-p", "scene:=1a"))
     rclpy.init()
     n = Node("mpa_planner_bench")
     got = {}

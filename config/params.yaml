@@ -13,7 +13,7 @@ planner_node:
     bounds: [-10.0, 10.0, -10.0, 10.0]   # m, [xmin, xmax, ymin, ymax]
     seed: -1                       # negative: a fresh seed every plan
     frame_id: map
-    max_obstacles: 20000           # topic circles + map circles
+    max_obstacles: 20000           # topic circles (map cells are not counted)
     map_occupied_threshold: 65     # percent; map cells >= this are obstacles
     map_unknown_is_occupied: true
     use_map_bounds: true           # a received map's extent replaces bounds
@@ -21,7 +21,7 @@ planner_node:
     use_robot_pose: false          # start from robot_pose_topic when no start pose was given
     robot_pose_topic: odom         # read at start-up; must be in frame_id
     robot_pose_type: odometry      # odometry | pose_stamped | pose_with_covariance_stamped
-    scene: "1a"                    # built-in paper scene for the initial start/obstacles; "" for none
+    scene: ""                      # a built-in paper scene for the initial start/obstacles (e.g. "1a"); "" for none
     replan_on_obstacles: true
     publish_markers: true
     feedback_every: 10             # action feedback period, iterations

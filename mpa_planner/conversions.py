@@ -16,9 +16,9 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .core import CircleObstacle, InvalidValueError, OccupiedError, OutsideBoundsError, SceneError
-from .core.occupancy import grid_to_circles
+from .core.grid import map_from_grid
 
-__all__ = ["InputError", "pose_from_msg", "obstacles_from_msg", "map_to_circles", "path_to_msg", "path_from_msg",
+__all__ = ["InputError", "pose_from_msg", "obstacles_from_msg", "map_to_grid", "path_to_msg", "path_from_msg",
            "status_msg", "markers_msg", "error_from_scene", "yaw_from_quaternion", "quaternion_from_yaw"]
 
 
@@ -100,24 +100,25 @@ def obstacles_from_msg(msg, frame_id: str, max_obstacles: int) -> tuple[CircleOb
     return tuple(out)
 
 
-def map_to_circles(msg, frame_id: str, threshold: int, unknown_is_occupied: bool, max_cells: int):
-    """``(circles, bounds)`` of a nav_msgs/OccupancyGrid (see :mod:`mpa_planner.core.occupancy`)."""
+def map_to_grid(msg, frame_id: str, threshold: int, unknown_is_occupied: bool, max_cells: int):
+    """The :class:`~mpa_planner.core.grid.OccupancyMap` of a nav_msgs/OccupancyGrid (its occupied
+    cells, exactly; see :func:`mpa_planner.core.scene_from_grid`)."""
     _check_frame("map", msg.header.frame_id, frame_id)
     info = msg.info
     cells = int(info.width) * int(info.height)
     if cells > max_cells:
         raise InputError(PlannerStatus.INVALID_INPUT,
                          f"map: {info.width}x{info.height} = {cells} cells, more than max_map_cells={max_cells}")
-    q = info.origin.orientation
-    yaw = yaw_from_quaternion(q) or 0.0
+    if len(msg.data) != cells:
+        raise InputError(PlannerStatus.INVALID_INPUT,
+                         f"map.data: {len(msg.data)} values, expected width * height = {cells}")
+    yaw = yaw_from_quaternion(info.origin.orientation) or 0.0
     try:
-        grid = grid_to_circles(np.asarray(msg.data, dtype=np.int8), info.width, info.height, info.resolution,
-                               (info.origin.position.x, info.origin.position.y, yaw), threshold,
-                               unknown_is_occupied)
+        data = np.asarray(msg.data, dtype=np.int8).reshape(int(info.height), int(info.width))
+        return map_from_grid(data, info.resolution, (info.origin.position.x, info.origin.position.y, yaw),
+                             occupied_threshold=threshold, unknown_is_occupied=unknown_is_occupied)
     except SceneError as e:
-        raise InputError(PlannerStatus.INVALID_INPUT, str(e)) from None
-    circles = tuple(CircleObstacle(x, y, r) for x, y, r in grid.circles.tolist())
-    return circles, grid.bounds
+        raise InputError(PlannerStatus.INVALID_INPUT, f"map.{e}") from None
 
 
 def path_to_msg(points: np.ndarray, frame_id: str, stamp, goal_yaw: float | None) -> Path:

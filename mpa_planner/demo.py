@@ -1,6 +1,6 @@
 """``make demo``: start planner_node as ``ros2 run`` would, send it a goal, print the Path it returns.
 
-The node plans on its built-in default scene (the paper's scene 1a, start (0, 0));
+The node plans on the built-in scene it is started with (``-p scene:=1a``: the paper's scene 1a, start (0, 0));
 this process is a separate ROS node that publishes ``goal_pose`` and listens
 on ``plan`` and ``plan_status``. Then the node is stopped with SIGINT.
 """
@@ -41,8 +41,8 @@ def main(argv=None) -> int:
     ap.add_argument("--timeout", type=float, default=20.0, help="s to wait for the node and the path")
     args = ap.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    node_proc = start_node()
-    print(f"demo: started {node_executable()} (pid {node_proc.pid}) on the built-in scene 1a")
+    node_proc = start_node(("-p", "scene:=1a"))
+    print(f"demo: started {node_executable()} (pid {node_proc.pid}) on the built-in scene 1a (scene:=1a)")
     rclpy.init()
     client = Node("mpa_planner_demo")
     got = {}

@@ -57,7 +57,7 @@ PARAMETERS = {
                None),
     "seed": (-1, _I, "random seed of each plan; negative: a fresh one every plan", (-1, 2 ** 62)),
     "frame_id": ("map", _S, "frame of poses, obstacles and the published path", None),
-    "max_obstacles": (20000, _I, "more obstacles (topic circles + map circles) are rejected (TOO_MANY_OBSTACLES)",
+    "max_obstacles": (20000, _I, "more obstacle circles (topic) are rejected (TOO_MANY_OBSTACLES); map cells are not counted",
                       (1, 10 ** 7)),
     "map_occupied_threshold": (65, _I, "map cells with occupancy >= this (percent) are obstacles", (1, 100)),
     "map_unknown_is_occupied": (True, _B, "treat unknown map cells (-1) as obstacles", None),
@@ -67,7 +67,7 @@ PARAMETERS = {
     "robot_pose_topic": ("odom", _S, "topic of the robot pose, in frame_id (read at start-up)", None),
     "robot_pose_type": ("odometry", _S, "type on robot_pose_topic: odometry | pose_stamped | "
                                         "pose_with_covariance_stamped (read at start-up)", None),
-    "scene": ("1a", _S, "built-in paper scene giving the initial start and obstacles ('' for none)", None),
+    "scene": ("", _S, "built-in paper scene giving the initial start and obstacles ('' for none)", None),
     "replan_on_obstacles": (True, _B, "replan the last goal when new obstacles invalidate the last path", None),
     "publish_markers": (True, _B, "publish planner_markers (obstacles, margins, middle points)", None),
     "feedback_every": (10, _I, "action feedback every this many iterations", (1, 100000)),
@@ -91,7 +91,7 @@ class PlannerNode(Node):
         self._start_given = False               # a start pose was received (it wins over the robot pose)
         self._robot_pose = None                 # (x, y, yaw) from robot_pose_topic
         self._topic_obstacles: tuple = ()       # from the obstacles topic (or the scene)
-        self._map_obstacles: tuple = ()         # circles covering the map's occupied cells
+        self._map = None                        # OccupancyMap: the map's occupied cells, exactly
         self._map_bounds = None
         self._last_goal = None                  # (x, y, yaw) of the last successful plan
         self._last_path = None                  # (K, 2) of the last published path
@@ -128,7 +128,10 @@ class PlannerNode(Node):
 
     @property
     def _obstacles(self) -> tuple:
-        return self._topic_obstacles + self._map_obstacles
+        return self._topic_obstacles
+
+    def _scene(self, start, goal, obstacles, grid) -> Scene:
+        return Scene(start, goal, obstacles, self._bounds(), grid=grid)
 
     def _bounds(self):
         if self._map_bounds is not None and self.get_parameter("use_map_bounds").value:
@@ -197,9 +200,9 @@ class PlannerNode(Node):
         try:
             x, y, yaw = conv.pose_from_msg("start", msg, self.frame_id)
             with self._lock:
-                obstacles = self._obstacles
+                obstacles, grid = self._obstacles, self._map
             try:
-                Scene((x, y), (x, y), obstacles, self._bounds()).check_clear(self.margin)
+                self._scene((x, y), (x, y), obstacles, grid).check_clear(self.margin)
             except SceneError as e:
                 raise conv.error_from_scene(e) from None
         except conv.InputError as e:
@@ -220,32 +223,24 @@ class PlannerNode(Node):
 
     def _on_map(self, msg: OccupancyGrid) -> None:
         try:
-            circles, bounds = conv.map_to_circles(
+            grid = conv.map_to_grid(
                 msg, self.frame_id, self.get_parameter("map_occupied_threshold").value,
                 self.get_parameter("map_unknown_is_occupied").value, self.get_parameter("max_map_cells").value)
-            with self._lock:
-                total = len(self._topic_obstacles) + len(circles)
-            limit = self.get_parameter("max_obstacles").value
-            if total > limit:
-                raise conv.InputError(PlannerStatus.TOO_MANY_OBSTACLES,
-                                      f"map: {len(circles)} circles (+ {total - len(circles)} from obstacles), "
-                                      f"more than max_obstacles={limit}")
         except conv.InputError as e:
             self._reject(e, "map")               # the last good map stays
             return
+        grid.clearance_lattice()                 # once per map, not in the first plan
         with self._lock:
-            self._map_obstacles = circles
-            self._map_bounds = bounds
+            self._map = grid
+            self._map_bounds = grid.bounds
         self.get_logger().info(f"map {msg.info.width}x{msg.info.height} at {msg.info.resolution} m: "
-                               f"{len(circles)} circles, bounds {bounds}")
+                               f"{int(grid.occupied.sum())} occupied cells, "
+                               f"{len(grid.exposed_squares())} facing free space, bounds {grid.bounds}")
         self._obstacles_changed()
 
     def _on_obstacles(self, msg: ObstacleArray) -> None:
         try:
-            with self._lock:
-                n_map = len(self._map_obstacles)
-            obstacles = conv.obstacles_from_msg(msg, self.frame_id,
-                                                self.get_parameter("max_obstacles").value - n_map)
+            obstacles = conv.obstacles_from_msg(msg, self.frame_id, self.get_parameter("max_obstacles").value)
         except conv.InputError as e:
             self._reject(e, "obstacles")         # the last good obstacles stay
             return
@@ -257,10 +252,10 @@ class PlannerNode(Node):
         """Markers, and a replan when the last published path no longer keeps the margin."""
         self._publish_markers(None)
         with self._lock:
-            obstacles, last_goal, last_path = self._obstacles, self._last_goal, self._last_path
+            last_goal, last_path = self._last_goal, self._last_path
         if not (self.get_parameter("replan_on_obstacles").value and last_goal is not None):
             return
-        clearance, _ = polyline_clearance(last_path[:, 0] + 1j * last_path[:, 1], self._inflated(obstacles))
+        clearance, _ = self._path_clearance(last_path)
         if clearance >= 0.0:
             return                               # the published path still keeps the margin
         self.get_logger().info(f"obstacles changed, last path blocked (clearance {clearance:.3f}): replanning")
@@ -285,11 +280,11 @@ class PlannerNode(Node):
                 use_robot = (self.get_parameter("use_robot_pose").value and not self._start_given
                              and self._robot_pose is not None)
                 start = self._robot_pose if use_robot else self._start
-            obstacles = self._obstacles
+            obstacles, grid = self._obstacles, self._map
         if start is None:
             raise conv.InputError(PlannerStatus.NO_START, "no start pose yet: publish start_pose or initialpose")
         try:
-            scene = Scene(start[:2], goal[:2], obstacles, self._bounds())
+            scene = self._scene(start[:2], goal[:2], obstacles, grid)
             scene.check_clear(self.margin)
         except SceneError as e:
             raise conv.error_from_scene(e) from None
@@ -313,8 +308,10 @@ class PlannerNode(Node):
             err = conv.error_from_scene(req.error)
             return err.code, str(err)
         res = req.result
-        return PlannerStatus.NO_VALID_PATH, (f"no certified collision-free path: min clearance "
-                                             f"{res.min_clearance:.4g} < margin {res.margin:.4g}")
+        if res.status == "unreachable":                  # nothing to optimise: no route at this margin
+            return PlannerStatus.NO_VALID_PATH, res.message
+        return PlannerStatus.NO_VALID_PATH, (f"no certified collision-free path found by the optimiser: "
+                                             f"min clearance {res.min_clearance:.4g} < margin {res.margin:.4g}")
 
     def _on_plan_done(self, req: PlanRequest) -> None:
         """Worker thread: publish the status of every request, the path of a successful one."""
@@ -419,25 +416,25 @@ class PlannerNode(Node):
             self._reject(e, "is_path_valid")
             response.is_valid, response.first_invalid_index, response.min_clearance = False, -1, float("nan")
             return response
-        with self._lock:
-            obstacles = self._obstacles
-        obs = self._inflated(obstacles)
         if len(pts) == 0:
             response.is_valid, response.first_invalid_index, response.min_clearance = True, -1, float("inf")
             return response
-        seq = pts[:, 0] + 1j * pts[:, 1]
-        clearance, per_seg = polyline_clearance(np.r_[seq, seq[-1:]] if len(seq) == 1 else seq, obs)
+        clearance, per_seg = self._path_clearance(np.vstack([pts, pts[-1:]]) if len(pts) == 1 else pts)
         bad = np.nonzero(per_seg < 0.0)[0]
         response.is_valid = len(bad) == 0
         response.first_invalid_index = int(bad[0]) if len(bad) else -1
         response.min_clearance = float(clearance)
         return response
 
-    def _inflated(self, obstacles) -> np.ndarray:
-        """``(K, 3)`` circles with radii grown by the margin, for exact path checks."""
+    def _path_clearance(self, pts: np.ndarray):
+        """Exact clearance beyond the margin (m) of the polyline ``(K, 2)`` to the current obstacles
+        and map cells: ``(minimum, per segment (K - 1,))``, negative where it comes closer."""
+        with self._lock:
+            obstacles, grid = self._obstacles, self._map
         obs = np.array([o.as_tuple() for o in obstacles], dtype=float).reshape(-1, 3)
-        obs[:, 2] += self.margin
-        return obs
+        squares = grid.exposed_squares() if grid is not None else None
+        clearance, per_seg = polyline_clearance(pts[:, 0] + 1j * pts[:, 1], obs, squares=squares)
+        return clearance - self.margin, per_seg - self.margin
 
     def stop_planning(self) -> None:
         """Stop the worker: the running plan ends within one iteration and its waiters are answered."""

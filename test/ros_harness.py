@@ -43,11 +43,12 @@ def node_executable() -> str:
 
 
 class NodeProcess:
-    """The installed planner_node in its own process group; ``params`` become ``-p name:=value``."""
+    """The installed planner_node in its own process group; ``params`` become ``-p name:=value``
+    (``scene`` is ``1a`` unless given: the node's own default is no scene)."""
 
     def __init__(self, params: dict | None = None):
         args = []
-        for k, v in (params or {}).items():
+        for k, v in {"scene": "1a", **(params or {})}.items():
             if isinstance(v, str) and v == "":
                 v = "''"
             elif isinstance(v, bool):

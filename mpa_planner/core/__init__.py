@@ -1,5 +1,7 @@
 """ROS-free planning core: numpy and scipy only; never imports rclpy.
 
+Maps: ``plan(scene_from_grid(data, resolution, origin, start=..., goal=...), margin=m)``.
+
 >>> from mpa_planner.core import plan, scenes
 >>> res = plan(scenes.get("1a"), seed=0)
 >>> res.feasible
@@ -7,6 +9,7 @@ True
 """
 from . import scenes
 from .geometry import Clearance, polyline_clearance, spline_clearance
+from .grid import OccupancyMap, load_map_file, map_from_grid, scene_from_grid
 from .objective import PathCost
 from .optimizers import minimize_mpa, minimize_pso
 from .planner import ALGORITHMS, PRESETS, PlanResult, evaluate, plan
@@ -20,4 +23,5 @@ __all__ = [
     "OccupiedError", "minimum_enclosing_circle", "plan", "evaluate", "PlanResult", "PRESETS",
     "ALGORITHMS", "PathCost", "minimize_mpa", "minimize_pso", "scenes", "spline_clearance",
     "polyline_clearance", "Clearance", "shortest_path", "ShortestPath", "load_scene",
+    "scene_from_grid", "map_from_grid", "OccupancyMap", "load_map_file",
 ]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 
 import numpy as np
@@ -17,6 +18,7 @@ from . import scenes
 from .planner import ALGORITHMS, PRESETS, evaluate, plan
 from .objective import OBJECTIVES
 from .scene import SceneError
+from .grid import load_map_file, scene_from_grid
 from .scene_io import load_scene
 from .shortest_path import shortest_path
 
@@ -46,11 +48,23 @@ class Progress:
 
 
 def _scene(args):
+    if getattr(args, "map", None):
+        if args.start is None or args.goal is None:
+            raise SceneError("--start/--goal", None, "a map needs --start X Y and --goal X Y")
+        data, res, origin = load_map_file(args.map)
+        return scene_from_grid(data, res, origin, start=args.start, goal=args.goal,
+                               occupied_threshold=args.occupied_threshold,
+                               unknown_is_occupied=not args.unknown_free,
+                               name=os.path.splitext(os.path.basename(args.map))[0])
     if args.scene_file:
-        return load_scene(args.scene_file)
-    if not args.scene:
-        raise SceneError("scene", None, "give a built-in scene name or --scene-file")
-    return scenes.get(args.scene)
+        scene = load_scene(args.scene_file)
+    elif not args.scene:
+        raise SceneError("scene", None, "give a built-in scene name, --scene-file or --map")
+    else:
+        scene = scenes.get(args.scene)
+    if getattr(args, "start", None) is not None or getattr(args, "goal", None) is not None:
+        scene = scene.with_endpoints(args.start, args.goal)
+    return scene
 
 
 def _json_value(v):
@@ -63,7 +77,7 @@ def _json_value(v):
 
 def _summary(res, scene, exact):
     d = dict(scene=scene.name, algorithm=res.algorithm, objective=res.objective, margin=res.margin,
-             feasible=res.feasible, success=res.success, length=res.length, cost=res.cost,
+             feasible=res.feasible, success=res.success, status=res.status, message=res.message, length=res.length, cost=res.cost,
              violation=res.violation, min_clearance=res.min_clearance, path_clearance=res.path_clearance,
              evaluations=res.evaluations, iterations=res.iterations, wall_time=res.wall_time, seed=res.seed,
              middle_points=res.middle_points, exact_length=exact,
@@ -78,6 +92,8 @@ def _print_summary(d, out):
     w(f"scene {d['scene'] or '(file)'}: start {tuple(d['start'])} -> goal {tuple(d['goal'])}\n")
     w(f"  {d['algorithm']} ({d['objective']} objective, margin {d['margin']}): "
       f"{'feasible' if d['feasible'] else 'NOT FEASIBLE'}\n")
+    if d.get("message") and not d["feasible"]:
+        w(f"  {d['status']}: {d['message']}\n")
     w(f"  length {d['length']:.6f}   cost {float(d['cost']):.6f}   violation {d['violation']:.3g}\n")
     w(f"  certified min clearance {float(d['min_clearance']):.6g}   path polyline clearance "
       f"{float(d['path_clearance']):.6g}\n")
@@ -88,7 +104,9 @@ def _print_summary(d, out):
     if d["evaluations"] > 1:
         w(f"  {d['evaluations']} evaluations, {d['iterations']} iterations, {1000 * d['wall_time']:.1f} ms, "
           f"seed {d['seed']}\n")
-    w("  middle points " + ", ".join(f"({x:.6f}, {y:.6f})" for x, y in d["middle_points"]) + "\n")
+    if d["middle_points"]:
+        w(f"  {len(d['middle_points'])} middle points " + ", ".join(f"({x:.6f}, {y:.6f})" for x, y in d["middle_points"][:8])
+          + (" ..." if len(d["middle_points"]) > 8 else "") + "\n")
 
 
 def cmd_scenes(args, out):
@@ -109,7 +127,8 @@ def cmd_plan(args, out):
                objective=args.objective, callback=lambda it, f, x: bar.update(it + 1) and False, **kw)
     bar.close()
     try:
-        exact = shortest_path(scene, margin=args.margin).length if len(scene.obstacles) <= 200 else None
+        exact = (shortest_path(scene, margin=args.margin).length
+                 if len(scene.obstacles) <= 200 and scene.grid is None else None)
     except SceneError:
         exact = None
     d = _summary(res, scene, exact)
@@ -203,6 +222,13 @@ def build_parser():
     def scene_args(p):
         p.add_argument("scene", nargs="?", help=f"built-in scene: {', '.join(scenes.names())}")
         p.add_argument("--scene-file", help="scene file (.json, .yaml): start, goal, obstacles, bounds")
+        p.add_argument("--map", metavar="FILE.yaml", help="a map_server map (YAML + PGM): its occupied "
+                       "cells are the obstacles, its extent the bounds (needs --start and --goal)")
+        p.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), help="start (m)")
+        p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="goal (m)")
+        p.add_argument("--occupied-threshold", type=int, default=65,
+                       help="map cells with occupancy >= this (percent) are obstacles")
+        p.add_argument("--unknown-free", action="store_true", help="unknown map cells (-1) are free")
         p.add_argument("--margin", type=float, default=0.0, help="clearance kept from obstacles (m)")
         p.add_argument("--objective", choices=OBJECTIVES, default="certified")
         p.add_argument("--num-interpolation-points", type=int)
