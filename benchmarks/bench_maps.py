@@ -1,12 +1,20 @@
 #!/usr/bin/env python3
-"""Occupancy-grid benchmarks: grid -> circles conversion and planning time, against scene 1c.
+"""Planning on occupancy maps: certified success, clearance against the cells, length, time.
 
-Synthetic indoor maps (outer walls, inner walls with door gaps, furniture
-blocks) at 5 cm cells; start and goal in free space. Prints figures; asserts
-nothing. ``python benchmarks/bench_maps.py`` from the repository root.
+Maps: the two map_server maps of ``../shared/maps`` (when present) and synthetic ones of
+:mod:`mpa_planner.core.maps` (rooms with 1-cell walls and doors, a maze, a warehouse, a forest),
+plus 4000 random circles. For each, ``--pairs`` seeded start/goal pairs whose cells keep the margin
+plus a quarter cell and that are connected at the margin (the planner's own connectivity test,
+which is exact on the map's cell lattice). Every returned path is checked against the occupied
+cells themselves (exact segment-to-square distances written here). Length is compared with the
+route seed (16-connected Dijkstra on the cells, pulled taut by exact line-of-sight shortcuts); it
+is not an independent any-angle optimum. Prints figures; asserts nothing.
+
+    python benchmarks/bench_maps.py [--pairs 20] [--only rooms,maze]
 """
 from __future__ import annotations
 
+import argparse
 import os
 import statistics
 import sys
@@ -16,69 +24,127 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from mpa_planner.core import Scene, plan, scenes  # noqa: E402
-from mpa_planner.core.occupancy import grid_to_circles  # noqa: E402
+from mpa_planner.core import Scene, load_map_file, map_from_grid, plan, scenes  # noqa: E402
+from mpa_planner.core import maps as synthetic  # noqa: E402
+from mpa_planner.core.geometry import segment_box_distances  # noqa: E402
+from mpa_planner.core.route import find_route  # noqa: E402
+
+SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "maps")
 
 
-def indoor_map(n: int, rng) -> np.ndarray:
-    """An ``n x n`` grid (0 free, 100 occupied): outer walls, a 3 x 3 grid of rooms with doors, furniture."""
-    g = np.zeros((n, n), dtype=np.int16)
-    t = max(2, n // 100)                                      # wall thickness in cells
-    g[:t, :], g[-t:, :], g[:, :t], g[:, -t:] = 100, 100, 100, 100
-    for k in (1, 2):
-        p = k * n // 3
-        g[p:p + t, :] = 100
-        g[:, p:p + t] = 100
-        for j in range(3):                                    # a door in every wall segment
-            lo = j * n // 3 + n // 12
-            g[p:p + t, lo:lo + n // 10] = 0
-            g[lo:lo + n // 10, p:p + t] = 0
-    for _ in range(max(3, n // 25)):                          # furniture
-        w, h = rng.integers(n // 40 + 1, n // 15 + 2, size=2)
-        r, c = rng.integers(t + 1, n - t - h - 1), rng.integers(t + 1, n - t - w - 1)
-        g[r:r + h, c:c + w] = 100
-    return g
+def cell_clearance(path, occupied, res, origin):
+    """Exact distance of the polyline ``(K, 2)`` to every occupied cell's square (brute force, chunked)."""
+    rows, cols = np.nonzero(occupied)
+    c = (origin[0] + (cols + 0.5) * res) + 1j * (origin[1] + (rows + 0.5) * res)
+    z = path[:, 0] + 1j * path[:, 1]
+    best = np.inf
+    for k in range(0, len(z) - 1, 64):
+        a = z[k:min(k + 64, len(z) - 1)]
+        b = z[k + 1:min(k + 65, len(z))]
+        near = np.abs(c[None, :] - 0.5 * (a + b)[:, None]) < 0.5 * np.abs(b - a)[:, None] + 2.0
+        for i in range(len(a)):
+            cc = c[near[i]]
+            if len(cc):
+                best = min(best, float(segment_box_distances(a[i] - cc, b[i] - cc, 0.5 * res).min()))
+    return best
 
 
-def free_point(g, res, rng, near):
-    n = g.shape[0]
-    while True:
-        r, c = rng.integers(n // 30, n // 3 - n // 30, size=2)
-        r, c = (r + near[0] * n // 3, c + near[1] * n // 3)
-        win = g[max(0, r - n // 30):r + n // 30, max(0, c - n // 30):c + n // 30]
-        if not win.any():
-            return (c + 0.5) * res, (r + 0.5) * res
+def map_cases(only):
+    cases = []
+    for name in ("turtlebot3_world", "depot"):
+        path = os.path.join(SHARED, name + ".yaml")
+        if os.path.exists(path):
+            data, res, origin = load_map_file(path)
+            cases.append((name, data, res, origin[:2], 0.15))
+    for name, margin_cells in (("rooms", 0.25), ("maze", 0.5), ("warehouse", 5.0), ("forest", 3.0)):
+        data, res = synthetic.MAPS[name](0)
+        cases.append((name, data, res, (0.0, 0.0), margin_cells * res))
+    return [c for c in cases if not only or c[0] in only]
 
 
-def main() -> int:
-    rng = np.random.default_rng(0)
-    res = 0.05
-    runs = 5
-    sc = scenes.get("1c")
-    base = statistics.median([plan(sc, seed=s).wall_time for s in range(3 * runs)])
-    print(f"## Occupancy grids ({res} m cells), default plan() settings, {runs} runs each\n")
-    print(f"scene 1c (8 circles), same settings: median plan {1000 * base:.1f} ms over {3 * runs} runs\n")
-    print("| map | cells occupied | circles | grid -> circles ms | grid -> Scene ms | plan ms | plan / 1c | feasible |")
-    print("|---|---|---|---|---|---|---|---|")
-    for n in (100, 400, 1000):
-        g = indoor_map(n, rng)
-        start = free_point(g, res, rng, (0, 0))
-        goal = free_point(g, res, rng, (2, 2))
-        conv, full = [], []
-        for _ in range(runs):
-            t0 = time.perf_counter()
-            gc = grid_to_circles(g, n, n, res)
-            t1 = time.perf_counter()
-            scene = Scene(start, goal, [tuple(c) for c in gc.circles], gc.bounds)
-            full.append(time.perf_counter() - t0)
-            conv.append(t1 - t0)
-        results = [plan(scene, seed=s, margin=0.1) for s in range(runs)]
-        t = statistics.median(r.wall_time for r in results)
-        feas = sum(r.feasible for r in results)
-        print(f"| {n} x {n} | {gc.occupied_cells} | {len(gc.circles)} | {1000 * statistics.median(conv):.1f} | "
-              f"{1000 * statistics.median(full):.1f} | {1000 * t:.1f} | {t / base:.1f} | {feas}/{runs} |")
-    return 0
+def pairs_on(grid, margin, count, rng):
+    clr = grid.centre_clearance()
+    free = np.argwhere(clr >= margin + 0.25 * grid.resolution)
+    out, tries = [], 0
+    while len(out) < count and tries < 50 * count:
+        tries += 1
+        (i0, j0), (i1, j1) = free[rng.integers(len(free), size=2)]
+        s, g = grid.cell_centres([i0, i1], [j0, j1])
+        if np.hypot(*(s - g)) < 5 * grid.resolution:
+            continue
+        sc = Scene(tuple(s), tuple(g), (), grid.bounds, grid=grid)
+        route = find_route(sc, margin)
+        if route.found:
+            out.append((sc, route))
+    return out
+
+
+def run_map(name, data, res, origin, margin, count, seed):
+    grid = map_from_grid(data, res, origin)
+    t0 = time.perf_counter()
+    grid.clearance_lattice()
+    build = time.perf_counter() - t0
+    rng = np.random.default_rng(seed)
+    cases = pairs_on(grid, margin, count, rng)
+    ok, bad_cells, ratios, times, ns = 0, 0, [], [], []
+    for k, (sc, route) in enumerate(cases):
+        r = plan(sc, margin=margin, seed=k)
+        times.append(r.wall_time)
+        ns.append(r.settings.get("num_middle_points", 0))
+        if r.success:
+            ok += 1
+            ratios.append(r.length / route.length)
+            if cell_clearance(r.path, grid.occupied, res, origin) < margin - 1e-9:
+                bad_cells += 1
+    return dict(name=name, size=f"{data.shape[1]} x {data.shape[0]}", res=res, margin=margin, n=len(cases),
+                ok=ok, bad=bad_cells, ratio=statistics.median(ratios) if ratios else float("nan"),
+                worst=max(ratios) if ratios else float("nan"), time=statistics.median(times),
+                n_mid=statistics.median(ns), build=build, squares=len(grid.exposed_squares()))
+
+
+def run_circles(count, seed):
+    rng = np.random.default_rng(seed)
+    ok, n, times = 0, 0, []
+    for k in range(count):
+        obs = np.column_stack([rng.uniform(-10, 10, (4000, 2)), rng.uniform(0.02, 0.1, 4000)])
+        s, g = rng.uniform(-9.5, 9.5, 2), rng.uniform(-9.5, 9.5, 2)
+        if np.min(np.hypot(*(obs[:, :2] - s).T) - obs[:, 2]) < 0.05 or \
+                np.min(np.hypot(*(obs[:, :2] - g).T) - obs[:, 2]) < 0.05:
+            continue
+        sc = Scene(tuple(s), tuple(g), [tuple(o) for o in obs])
+        if not find_route(sc, 0.0).found:
+            continue
+        n += 1
+        r = plan(sc, seed=k)
+        times.append(r.wall_time)
+        ok += r.success
+    return dict(name="4000 circles", n=n, ok=ok, time=statistics.median(times) if times else float("nan"))
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--pairs", type=int, default=20)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--only", default="", help="comma list of map names (and 'circles')")
+    args = ap.parse_args(argv)
+    only = set(filter(None, args.only.split(",")))
+    t1c = [plan(scenes.get("1c"), seed=k).wall_time for k in range(10)]
+    ref = statistics.median(t1c)
+    print(f"scene 1c, defaults: median plan {1000 * ref:.1f} ms (10 seeds)\n")
+    print("| map | cells | m | margin | pairs | certified success | paths closer than the margin (cells) "
+          "| median length / route | worst | median N | median plan ms | / 1c | lattice ms |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for case in map_cases(only):
+        d = run_map(*case, args.pairs, args.seed)
+        print(f"| {d['name']} | {d['size']} | {d['res']:g} | {d['margin']:.3g} m | {d['n']} "
+              f"| {d['ok']}/{d['n']} ({100 * d['ok'] / max(d['n'], 1):.0f} %) | {d['bad']} "
+              f"| {d['ratio']:.4f} | {d['worst']:.4f} | {d['n_mid']:.0f} | {1000 * d['time']:.0f} "
+              f"| {d['time'] / ref:.1f} | {1000 * d['build']:.0f} |", flush=True)
+    if not only or "circles" in only:
+        d = run_circles(args.pairs, args.seed)
+        print(f"\n4000 random circles (r 0.02-0.1 in [-10, 10]^2, margin 0): certified success {d['ok']}/{d['n']}, "
+              f"median plan {1000 * d['time']:.0f} ms")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()
