@@ -58,7 +58,7 @@ class OccupancyMap:
         self.resolution = float(resolution)
         self.origin = (float(origin[0]), float(origin[1]))
         self.height, self.width = occ.shape
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()
         self._cache: dict = {}
 
     # ------------------------------------------------------------------ geometry
@@ -97,6 +97,11 @@ class OccupancyMap:
             sq.setflags(write=False)
             return sq
         return self._cached("squares", build)
+
+    def square_tree(self):
+        """A k-d tree (scipy) of the exposed squares' centres."""
+        from scipy.spatial import cKDTree
+        return self._cached("square_tree", lambda: cKDTree(self.exposed_squares()[:, :2]))
 
     def clearance_lattice(self) -> np.ndarray:
         """``(2H + 1, 2W + 1)`` float32: exact distance (m) from each point of the half-cell lattice

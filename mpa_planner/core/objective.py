@@ -56,6 +56,7 @@ LEVEL_RATIO = 2.0  # pad ratio of consecutive grids in the hierarchy, measured b
 PAD_FLOOR = 0.005  # finest pad at least this fraction of the bounds diagonal
 CELL_RATIO = 1.0   # grid cell edge / pad
 _SLACK = 1e-9      # m added to the certified radii, so rounding never breaks "V == 0 => clear"
+NEAREST_SQUARES = 16  # squares a point's exact distance looks at first (by their centres)
 REACH_CAP_LEVELS = 2  # reaches above the pad REACH_CAP_LEVELS below the top (scene-wide) one are charged, not paired
 
 
@@ -131,7 +132,8 @@ class PathCost:
         self.use_pairs = len(obs) > grid_threshold or len(sq) > 0
         self._build_pair_rows(dense=not self.use_pairs)
         self.grid: _PairIndex | None = None
-        self.square_index: _PairIndex | None = None
+        self.has_squares = False
+        self._square_index: _PairIndex | None = None
         if self.use_pairs:
             span = abs(complex(*scene.goal) - complex(*scene.start))
             diag = float(np.hypot(*(scene.upper - scene.lower)))
@@ -142,15 +144,17 @@ class PathCost:
                 # a square is found as its circumscribed disc grown by the margin
                 self._sq_h = sq[:, 2].copy()
                 self._sq_m = margin + _SLACK
-                sz = (sq[:, 0] - self._centre[0]) + 1j * (sq[:, 1] - self._centre[1])
-                self.square_index = _PairIndex(sz, np.sqrt(2.0) * self._sq_h + self._sq_m, pad, diag)
+                self._sq_index_args = ((sq[:, 0] - self._centre[0]) + 1j * (sq[:, 1] - self._centre[1]),
+                                       np.sqrt(2.0) * self._sq_h + self._sq_m, pad, diag)
+                self.has_squares = True
                 # the map's exact clearance on its half-cell lattice (centred coordinates)
                 grid = scene.grid
-                self._lat = grid.clearance_lattice().astype(np.float64)
+                self._lat = grid.clearance_lattice()
                 self._lat_step = 0.5 * grid.resolution
                 self._lat_x0 = grid.origin[0] - self._centre[0]
                 self._lat_y0 = grid.origin[1] - self._centre[1]
                 self._sq_inv_s2 = 1.0 / (0.5 * grid.resolution + self._sq_m) ** 2
+                self._sq_tree = grid.square_tree()
         self.evaluations = 0
         self.best_feasible: np.ndarray | None = None
         self.best_feasible_length = np.inf
@@ -385,7 +389,7 @@ class PathCost:
             v, knot_in = self._circle_terms(z, ll, dev, ms, n)
             violation += v
             inside |= knot_in
-        if self.square_index is not None:
+        if self.has_squares:
             v, knot_in = self._square_terms(z, ll, e, ms, n)
             violation += v
             inside |= knot_in
@@ -432,30 +436,21 @@ class PathCost:
         ``T = sqrt((mm + e)^2 + l^2)``: along a chord the squared distance to a union of
         convex sets drops at most by ``l^2`` below its smaller end value, as it does to a
         point. Its term is ``max(T^2 - d^2, 0) / (h + mm)^2``, ``d`` that distance: bounded
-        from the map's exact clearance at the four lattice points around the sample
-        (1-Lipschitz); a sample whose lower bound reaches ``T`` keeps it, one whose upper
+        from the map's exact clearance at the nearest lattice point (or, where that
+        leaves it open, the four around the sample; 1-Lipschitz); a sample whose lower bound reaches ``T`` keeps it, one whose upper
         bound ``d`` stays below ``T`` does not (``d`` is used), and for the others ``d`` is
         computed exactly (the nearest square, by pairs). Middle points within ``mm`` are inside.
         """
         m, mm = self.num_samples, self._sq_m
-        lo, d = self._lattice_bounds(z)
         need = np.empty(len(z))                                           # T for samples, mm for knots
         t = need[:ms].reshape(m, n)
         np.add(ll, ((mm + e) ** 2)[None, :], out=t)
         np.sqrt(t, out=t)
         need[ms:] = mm
+        lo, d = self._lattice_bounds(z, need)
         amb = np.flatnonzero((lo < need) & (d >= need))                   # only these need the squares
         if len(amb):
-            za = z.take(amb)
-            pid, k, _, _ = self.square_index.near(za, need.take(amb) - mm)
-            w = za.take(pid)
-            w -= self.square_index.centres.take(k)
-            h = self._sq_h.take(k)
-            dx = np.maximum(np.abs(w.real) - h, 0.0)
-            dy = np.maximum(np.abs(w.imag) - h, 0.0)
-            exact = np.full(len(amb), np.inf)
-            np.minimum.at(exact, pid, np.hypot(dx, dy))
-            d[amb] = exact
+            d[amb] = self._square_distance(z.take(amb), need.take(amb))
         inside = np.zeros(n, dtype=bool)
         inside[np.flatnonzero(d[ms:] < mm) % n] = True
         ds, ts = d[:ms], need[:ms]
@@ -463,24 +458,78 @@ class PathCost:
         v = (np.square(ts.take(bad)) - np.square(np.maximum(ds.take(bad), 0.0))) * self._sq_inv_s2
         return np.bincount(bad % n, weights=v, minlength=n), inside
 
-    def _lattice_bounds(self, z):
+    @property
+    def square_index(self) -> "_PairIndex":
+        """Grid index of the squares (as discs grown by the margin), built on first use."""
+        if self._square_index is None:
+            self._square_index = _PairIndex(*self._sq_index_args)
+        return self._square_index
+
+    def _square_distance(self, z, need):
+        """Exact distance ``(P,)`` from points ``z`` (centred) to the nearest exposed square, where it
+        is below ``need`` (else some value >= ``need``): the :data:`NEAREST_SQUARES` squares with the
+        nearest centres (k-d tree of the map), and all squares near the few points whose list is full."""
+        tree, sq = self._sq_tree, self.scene.square_array
+        h = self._sq_h
+        hmax = float(h.max())
+        xy = np.column_stack([z.real + self._centre[0], z.imag + self._centre[1]])
+        dist, idx = tree.query(xy, k=NEAREST_SQUARES, distance_upper_bound=float(need.max()) + np.sqrt(2.0) * hmax)
+        valid = idx < len(sq)
+        j = np.where(valid, idx, 0)
+        dx = np.maximum(np.abs(xy[:, :1] - sq[j, 0]) - h[j], 0.0)
+        dy = np.maximum(np.abs(xy[:, 1:] - sq[j, 1]) - h[j], 0.0)
+        box = np.where(valid, np.hypot(dx, dy), np.inf)
+        out = box.min(axis=1)
+        # a full list may have left out the nearest square: within the bound, every centre counts
+        full = np.flatnonzero(valid[:, -1] & (dist[:, -1] <= out + np.sqrt(2.0) * hmax))
+        if len(full):
+            zf = z.take(full)
+            pid, k, _, _ = self.square_index.near(zf, need.take(full) - self._sq_m)
+            w = zf.take(pid)
+            w -= self.square_index.centres.take(k)
+            hk = h.take(k)
+            exact = np.full(len(full), np.inf)
+            np.minimum.at(exact, pid, np.hypot(np.maximum(np.abs(w.real) - hk, 0.0),
+                                               np.maximum(np.abs(w.imag) - hk, 0.0)))
+            out[full] = np.minimum(out[full], exact)
+        return out
+
+    def _lattice_bounds(self, z, need):
         """Lower and upper bounds ``(P,)`` of the distance from points ``z`` (centred, complex) to
-        the occupied squares, from the exact lattice clearance at the 4 lattice points around each."""
+        the occupied squares (1-Lipschitz from the exact lattice clearance): from the nearest
+        lattice point, and for the points whose bounds straddle ``need`` from the 4 around them."""
         lat, step = self._lat, self._lat_step
-        u = (z.real - self._lat_x0) / step
-        v = (z.imag - self._lat_y0) / step
-        j = np.clip(np.floor(u), 0, lat.shape[1] - 2).astype(np.intp)
-        i = np.clip(np.floor(v), 0, lat.shape[0] - 2).astype(np.intp)
-        fu, fv = u - j, v - i
+        u = z.real - self._lat_x0
+        u /= step
+        v = z.imag - self._lat_y0
+        v /= step
+        w = lat.shape[1]
+        j = np.clip(np.rint(u), 0, w - 1).astype(np.intp)
+        i = np.clip(np.rint(v), 0, lat.shape[0] - 1).astype(np.intp)
         flat = lat.ravel()
-        base = i * lat.shape[1] + j
-        lo = np.full(len(z), -np.inf)
-        hi = np.full(len(z), np.inf)
-        for di, dj in ((0, 0), (0, 1), (1, 0), (1, 1)):
-            D = flat.take(base + (di * lat.shape[1] + dj))
-            r = step * np.hypot(fu - dj, fv - di)
-            np.maximum(lo, D - r, out=lo)
-            np.minimum(hi, D + r, out=hi)
+        D = flat.take(i * w + j)
+        r = np.hypot(u - j, v - i)
+        r *= step
+        lo = D - r
+        hi = D + r
+        # a point off the map: the curve leaves the bounds, which the bounds term charges already;
+        # counted as a violation here too rather than looked up
+        off = r > step
+        hi[off] = 0.0
+        amb = np.flatnonzero((lo < need) & (hi >= need))
+        if len(amb):
+            ua, va = u.take(amb), v.take(amb)
+            ja = np.clip(np.floor(ua), 0, w - 2).astype(np.intp)
+            ia = np.clip(np.floor(va), 0, lat.shape[0] - 2).astype(np.intp)
+            fu, fv = ua - ja, va - ia
+            base = ia * w + ja
+            la, ha = lo.take(amb), hi.take(amb)
+            for di, dj in ((0, 0), (0, 1), (1, 0), (1, 1)):
+                Dk = flat.take(base + (di * w + dj))
+                rk = step * np.hypot(fu - dj, fv - di)
+                np.maximum(la, Dk - rk, out=la)
+                np.minimum(ha, Dk + rk, out=ha)
+            lo[amb], hi[amb] = la, ha
         return lo, hi
 
 

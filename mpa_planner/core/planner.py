@@ -45,6 +45,12 @@ PLANNING_SLACK = 1e-4
 #: ... and on a map by at least this fraction of a cell
 PLANNING_SLACK_CELLS = 0.02
 
+#: on a grid route M follows the route's length (see _sample_spacing), at least
+#: MIN_SAMPLES_PER_PIECE a piece; a sample's test asks for sqrt(m^2 + l^2) instead of m, which
+#: costs SAMPLE_SLACK of a cell (or of the margin, if larger) where the path passes a corner
+SAMPLE_SLACK = 0.02
+MIN_SAMPLES_PER_PIECE = 4
+
 #: grid route seeds keep this many cells beyond the margin where they can (0: taut)
 ROUTE_ROOM_CELLS = 0.0
 
@@ -235,7 +241,11 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
         else:
             n_mid = middle_points_for(route) if route is not None else 4
     if n_int is None:
-        n_int = max(100, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
+        if repaired is not None:                                         # a grid route: by its length
+            spacing = _sample_spacing(margin, route.resolution)
+            n_int = max(100, MIN_SAMPLES_PER_PIECE * (n_mid + 1) + 1, int(np.ceil(route.length / spacing)) + 1)
+        else:
+            n_int = max(100, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
     knots_t, starts = None, None
     if route_seed:
         starts = [repaired] if repaired is not None else seed_points(scene, route, n_mid, plan_margin)
@@ -288,6 +298,13 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
         out.message = (f"the optimiser found no certified collision-free path (best: min clearance "
                        f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)")
     return out
+
+
+def _sample_spacing(margin: float, cell: float) -> float:
+    """Spacing (m) of the samples along a grid route: half chords l with
+    ``sqrt(m^2 + l^2) <= m + SAMPLE_SLACK * max(cell, m)``, between 0.1 and 2 cells."""
+    d = SAMPLE_SLACK * max(cell, margin)
+    return float(np.clip(2.0 * np.sqrt(2.0 * margin * d + d * d), 0.1 * cell, 2.0 * cell))
 
 
 def _route_cell(scene) -> float:
