@@ -18,7 +18,7 @@ from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
 from .route import RASTER_CELLS, Route, find_route
 from .seeding import (SAMPLES_PER_PIECE, chord_parameters, clearance_estimate, grid_route_points,
-                      middle_points_for, route_guess, seed_points)
+                      middle_points_for, route_guess, seed_points, simplify)
 from .scene import InvalidValueError, Scene, points_array
 
 __all__ = ["plan", "evaluate", "PlanResult", "PRESETS", "ALGORITHMS"]
@@ -50,6 +50,10 @@ PLANNING_SLACK_CELLS = 0.02
 #: costs SAMPLE_SLACK of a cell (or of the margin, if larger) where the path passes a corner
 SAMPLE_SLACK = 0.02
 MIN_SAMPLES_PER_PIECE = 4
+
+#: on a grid route the final refinement runs at least this many iterations per turn of the route
+#: (each iteration moves a run of a few middle points)
+GRID_REFINE_PER_TURN = 12
 
 #: grid route seeds keep this many cells beyond the margin where they can (0: taut)
 ROUTE_ROOM_CELLS = 0.0
@@ -206,6 +210,7 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     n_mid = None if n_mid is None else _check_int("num_middle_points", n_mid, 1)
     n_int = p["num_interpolation_points"] if num_interpolation_points is None else num_interpolation_points
     n_int = None if n_int is None else _check_int("num_interpolation_points", n_int, 2)
+    refine_given = refine
     refine = _check_int("refine", p["refine"] if refine is None else refine, 0)
     penalty = p["penalty"] if penalty is None else penalty
     allowed = _MPA_OPTIONS if algorithm == "mpa" else _PSO_OPTIONS
@@ -273,6 +278,9 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     status = "stopped" if res.status == 1 else "ok"
     if refine and status == "ok":
         starts = res.get("population_best", res.x[None, :])
+        if repaired is not None and refine_given is None:              # a winding grid route: more to mend
+            turns = len(simplify(route.path, route.tolerance)) - 2
+            refine = max(refine, GRID_REFINE_PER_TURN * turns)
         ref = refine_population(cost, starts, rng, iterations=refine, callback=callback,
                                 iteration_offset=res.nit, sigma0=0.002)
         if ref.fun < res.fun:

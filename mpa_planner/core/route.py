@@ -75,18 +75,43 @@ class Route:
 
 
 class SegmentChecker:
-    """Exact signed clearance of segments to a scene's circles and squares (k-d trees of the centres)."""
+    """Signed clearance of segments to a scene's circles and squares (k-d trees of the centres);
+    with the map (``grid``) the squares are first bounded from its lattice clearance along the
+    segment, and computed exactly only where those bounds leave the answer open."""
 
-    def __init__(self, circles: np.ndarray, squares: np.ndarray):
-        self.circles, self.squares = circles, squares
+    def __init__(self, circles: np.ndarray, squares: np.ndarray, grid=None):
+        self.circles, self.squares, self.grid = circles, squares, grid
         self._ct = cKDTree(circles[:, :2]) if len(circles) else None
         self._st = cKDTree(squares[:, :2]) if len(squares) else None
         self._c_out = float(circles[:, 2].max()) if len(circles) else 0.0
         self._s_out = float(np.sqrt(2.0) * squares[:, 2].max()) if len(squares) else 0.0
 
+    def _lattice(self, p, q):
+        """Lower and upper bounds of the segment's clearance to the map's squares."""
+        g = self.grid
+        lat, step = g.clearance_lattice(), 0.5 * g.resolution
+        length = float(np.hypot(*(q - p)))
+        n = int(np.ceil(length / (0.5 * step))) + 1
+        t = np.linspace(0.0, 1.0, n)
+        u = (p[0] + t * (q[0] - p[0]) - g.origin[0]) / step
+        v = (p[1] + t * (q[1] - p[1]) - g.origin[1]) / step
+        j = np.clip(np.rint(u), 0, lat.shape[1] - 1).astype(np.intp)
+        i = np.clip(np.rint(v), 0, lat.shape[0] - 1).astype(np.intp)
+        D = lat[i, j]
+        r = step * np.hypot(u - j, v - i)
+        half = 0.5 * length / max(n - 1, 1)                                 # every point is this near a sample
+        return float(np.min(D - r - half)), float(np.min(D + r))
+
     def clearance(self, p: np.ndarray, q: np.ndarray, within: float) -> float:
-        """Signed clearance of segment ``p -> q`` (each ``(2,)``), exact when below ``within``
-        (else some value >= ``within``)."""
+        """Signed clearance of segment ``p -> q`` (each ``(2,)``): exact when below ``within``, or
+        (with a map) some value below ``within`` when it is; else some value >= ``within``."""
+        squares_done = None
+        if self.grid is not None and len(self.squares):
+            lo, hi = self._lattice(p, q)
+            if hi < within:
+                return hi
+            if lo >= within:
+                squares_done = lo
         length = float(np.hypot(*(q - p)))
         step = max(length / 64.0, 1e-9)
         n = int(np.ceil(length / step)) + 1
@@ -94,10 +119,10 @@ class SegmentChecker:
         pts = p[None, :] + t[:, None] * (q - p)[None, :]
         half = 0.5 * length / max(n - 1, 1)
         a, b = complex(*p), complex(*q)
-        best = np.inf
+        best = np.inf if squares_done is None else squares_done
         for tree, arr, outer, square in ((self._ct, self.circles, self._c_out, False),
                                          (self._st, self.squares, self._s_out, True)):
-            if tree is None:
+            if tree is None or (square and squares_done is not None):
                 continue
             lists = tree.query_ball_point(pts, max(within, 0.0) + outer + half)
             idx = np.unique(np.fromiter((j for lst in lists for j in lst), dtype=np.intp))
@@ -149,7 +174,7 @@ class _GridRoute:
             clr = np.minimum(clr, self._circle_clearance(grid, self.circles, self.margin))
         self.clearance = clr
         self.traversable = clr >= self.margin
-        self.checker = SegmentChecker(self.circles, self.squares)
+        self.checker = SegmentChecker(self.circles, self.squares, scene.grid)
 
     @staticmethod
     def _circle_clearance(grid, circles, margin):

@@ -23,7 +23,7 @@ __all__ = ["route_points", "corner_points", "simplify", "middle_points_for", "ro
 #: fewest middle points chosen automatically (the paper's N)
 MIN_MIDDLE_POINTS = 4
 #: most middle points chosen automatically
-MAX_MIDDLE_POINTS = 96
+MAX_MIDDLE_POINTS = 160
 #: middle points per turn of the simplified route, and added to them
 POINTS_PER_TURN = 3
 EXTRA_POINTS = 1
@@ -37,7 +37,7 @@ FLANK_CELLS = 1.5
 #: ratio of neighbouring gaps between the points graded along a grid route's legs
 GRADE = 2.5
 #: how far (in cells) grid-route seed points may move to clear the obstacles
-PUSH_ROOM_CELLS = 1.0
+PUSH_ROOM_CELLS = 0.3
 
 
 def simplify(path: np.ndarray, tol: float) -> np.ndarray:
