@@ -21,6 +21,7 @@ import sys
 import time
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -33,19 +34,20 @@ SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "s
 
 
 def cell_clearance(path, occupied, res, origin):
-    """Exact distance of the polyline ``(K, 2)`` to every occupied cell's square (brute force, chunked)."""
+    """Exact distance of the polyline ``(K, 2)`` to every occupied cell's square (a k-d tree of all
+    occupied cell centres picks, for each segment, the cells that can be within 2 m of it)."""
     rows, cols = np.nonzero(occupied)
-    c = (origin[0] + (cols + 0.5) * res) + 1j * (origin[1] + (rows + 0.5) * res)
+    centres = np.column_stack([origin[0] + (cols + 0.5) * res, origin[1] + (rows + 0.5) * res])
+    tree = cKDTree(centres)
     z = path[:, 0] + 1j * path[:, 1]
+    a, b = z[:-1], z[1:]
+    mid = 0.5 * (a + b)
+    lists = tree.query_ball_point(np.column_stack([mid.real, mid.imag]), 0.5 * np.abs(b - a) + 2.0)
     best = np.inf
-    for k in range(0, len(z) - 1, 64):
-        a = z[k:min(k + 64, len(z) - 1)]
-        b = z[k + 1:min(k + 65, len(z))]
-        near = np.abs(c[None, :] - 0.5 * (a + b)[:, None]) < 0.5 * np.abs(b - a)[:, None] + 2.0
-        for i in range(len(a)):
-            cc = c[near[i]]
-            if len(cc):
-                best = min(best, float(segment_box_distances(a[i] - cc, b[i] - cc, 0.5 * res).min()))
+    for i, idx in enumerate(lists):
+        if idx:
+            c = centres[idx, 0] + 1j * centres[idx, 1]
+            best = min(best, float(segment_box_distances(a[i] - c, b[i] - c, 0.5 * res).min()))
     return best
 
 

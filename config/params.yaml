@@ -5,8 +5,8 @@ planner_node:
     algorithm: mpa                 # mpa | pso
     num_agents: 20                 # search agents per population (the node runs 2 populations)
     max_iterations: 150            # optimiser iterations (then 100 refinement iterations)
-    num_middle_points: 4           # N, spline middle points (2N decision variables)
-    num_interpolation_points: 100  # M, spline samples for length and violation
+    num_middle_points: 0           # N, spline middle points (2N decision variables); 0: from the route
+    num_interpolation_points: 0    # M, spline samples for length and violation; 0: from N (and the route)
     penalty: 100.0                 # rho in L (1 + rho V)
     robot_radius: 0.0              # m
     safety_distance: 0.0           # m; margin = robot_radius + safety_distance

@@ -47,9 +47,10 @@ PARAMETERS = {
     "algorithm": ("mpa", _S, "optimiser: mpa (Marine Predators Algorithm) or pso (the paper's baseline)", None),
     "num_agents": (20, _I, "search agents per population", (2, 10000)),
     "max_iterations": (150, _I, "optimiser iterations", (1, 100000)),
-    "num_middle_points": (4, _I, "N, middle points of the spline (the 2N decision variables)", (1, 50)),
-    "num_interpolation_points": (100, _I, "M, samples of the spline for the length and the violation",
-                                 (2, 10000)),
+    "num_middle_points": (0, _I, "N, middle points of the spline (the 2N decision variables); "
+                          "0: from the route's turns", (0, 160)),
+    "num_interpolation_points": (0, _I, "M, samples of the spline for the length and the violation; "
+                                 "0: from N (and the route's length on a map)", (0, 100000)),
     "penalty": (100.0, _F, "rho, weight of the violation in the cost L (1 + rho V)", (0.0, 1e9)),
     "robot_radius": (0.0, _F, "m, robot radius; margin = robot_radius + safety_distance", (0.0, 1e6)),
     "safety_distance": (0.0, _F, "m, extra clearance kept from every obstacle", (0.0, 1e6)),
@@ -191,8 +192,9 @@ class PlannerNode(Node):
         g = self.get_parameter
         seed = g("seed").value
         return dict(algorithm=g("algorithm").value, num_agents=g("num_agents").value,
-                    max_iterations=g("max_iterations").value, num_middle_points=g("num_middle_points").value,
-                    num_interpolation_points=g("num_interpolation_points").value,
+                    max_iterations=g("max_iterations").value,
+                    num_middle_points=g("num_middle_points").value or None,
+                    num_interpolation_points=g("num_interpolation_points").value or None,
                     penalty=float(g("penalty").value), margin=self.margin, seed=None if seed < 0 else seed)
 
     # ------------------------------------------------------------------ inputs
@@ -381,8 +383,7 @@ class PlannerNode(Node):
             return result
         updates = queue.SimpleQueue()                 # every feedback_every-th iteration, in order
         req.feedback = lambda it, cost, x: updates.put((it, cost, np.array(x, dtype=float)))
-        kw = req.plan_kwargs
-        lengths = PathCost(req.scene, kw["num_middle_points"], kw["num_interpolation_points"])
+        lengths = {}                                  # the running plan's PathCost, once it is known
 
         def publish_updates():
             while True:
@@ -390,7 +391,13 @@ class PlannerNode(Node):
                     it, cost, x = updates.get_nowait()
                 except queue.Empty:
                     return
-                length = float(lengths.terms(x[None, :]).length[0])
+                cost_fn = req.cost
+                if cost_fn is not None and "fn" not in lengths:
+                    # a copy of the plan's cost for this thread (PathCost is one per thread)
+                    lengths["fn"] = PathCost(req.scene, cost_fn.num_middle_points, cost_fn.num_samples,
+                                             margin=cost_fn.margin, knots_t=cost_fn.basis.knots_t)
+                fn = lengths.get("fn")
+                length = float(fn.terms(x[None, :]).length[0]) if fn is not None else float("nan")
                 goal_handle.publish_feedback(ComputePath.Feedback(
                     iteration=int(it), best_cost=float(cost), best_length=length))
 

@@ -48,6 +48,7 @@ class PlanRequest:
     result: object = None
     error: Exception | None = None
     status: object = None                     # set by the node: PlannerStatus of the outcome
+    cost: object = None                       # set by the worker: the PathCost of the running plan
     path: object = None                       # set by the node: nav_msgs/Path (empty unless success)
     submitted: float = field(default_factory=time.monotonic)
 
@@ -130,6 +131,7 @@ class PlannerWorker:
                     pass
             return req.cancel.is_set() or req.preempted.is_set() or self._stopping
 
+        callback.on_cost = lambda cost: setattr(req, "cost", cost)       # what best_x is measured by
         try:
             res = plan(req.scene, callback=callback, **req.plan_kwargs)
         except SceneError as e:

@@ -187,7 +187,9 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     When no route exists at the margin (checked whenever a route is needed, and
     always on a map) it returns at once with ``status="unreachable"``.
     ``callback(iteration, best_cost, best_x)`` after every iteration; returning
-    true stops the run (the result then has ``status == "stopped"``).
+    true stops the run (the result then has ``status == "stopped"``). A callback with
+    an ``on_cost`` attribute gets ``callback.on_cost(cost)`` first: the
+    :class:`~mpa_planner.core.objective.PathCost` that ``best_x`` is measured by.
     Extra keyword ``options`` go to the optimiser (MPA: ``fads``, ``p``,
     ``levy_beta``, ``levy_scale``, ``variant``, ``num_populations``, ``init``;
     PSO: ``inertia``, ``inertia_damping``, ``c1``, ``c2``, ``alpha``, ``init``).
@@ -247,7 +249,9 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
             n_mid = middle_points_for(route) if route is not None else 4
     if n_int is None:
         if repaired is not None:                                         # a grid route: by its length
-            spacing = _sample_spacing(margin, route.resolution)
+            circles = scene.obstacle_array
+            bend = margin + (float(circles[:, 2].min()) if scene.grid is None and len(circles) else 0.0)
+            spacing = _sample_spacing(bend, route.resolution)
             n_int = max(100, MIN_SAMPLES_PER_PIECE * (n_mid + 1) + 1, int(np.ceil(route.length / spacing)) + 1)
         else:
             n_int = max(100, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
@@ -271,6 +275,8 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
         init[0] = guess
         init[1:num_agents] = np.clip(guess + noise, cost.lower, cost.upper)
         opts["init"] = init
+    if callback is not None and callable(getattr(callback, "on_cost", None)):
+        callback.on_cost(cost)
     minimize = minimize_mpa if algorithm == "mpa" else minimize_pso
     res = minimize(cost, cost.lower, cost.upper, num_agents=num_agents, max_iterations=max_iterations,
                    seed=rng, callback=callback, **opts)
@@ -308,11 +314,12 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     return out
 
 
-def _sample_spacing(margin: float, cell: float) -> float:
-    """Spacing (m) of the samples along a grid route: half chords l with
-    ``sqrt(m^2 + l^2) <= m + SAMPLE_SLACK * max(cell, m)``, between 0.1 and 2 cells."""
-    d = SAMPLE_SLACK * max(cell, margin)
-    return float(np.clip(2.0 * np.sqrt(2.0 * margin * d + d * d), 0.1 * cell, 2.0 * cell))
+def _sample_spacing(bend: float, cell: float) -> float:
+    """Spacing (m) of the samples along a grid route that bends round obstacles of radius ``bend``
+    (the margin on a map, margin + smallest radius among circles): half chords l with
+    ``sqrt(b^2 + l^2) <= b + SAMPLE_SLACK * max(cell, b)``, between 0.1 and 2 cells."""
+    d = SAMPLE_SLACK * max(cell, bend)
+    return float(np.clip(2.0 * np.sqrt(2.0 * bend * d + d * d), 0.1 * cell, 2.0 * cell))
 
 
 def _route_cell(scene) -> float:
