@@ -16,7 +16,7 @@ from .objective import OBJECTIVES, PathCost
 from .optimizers import minimize_mpa, minimize_pso
 from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
-from .route import RASTER_CELLS, Route, find_route
+from .route import Route, find_route
 from .seeding import (SAMPLES_PER_PIECE, chord_parameters, clearance_estimate, grid_route_points,
                       middle_points_for, route_guess, seed_points, simplify)
 from .scene import InvalidValueError, Scene, points_array
@@ -54,9 +54,6 @@ MIN_SAMPLES_PER_PIECE = 4
 #: on a grid route the final refinement runs at least this many iterations per turn of the route
 #: (each iteration moves a run of a few middle points)
 GRID_REFINE_PER_TURN = 12
-
-#: grid route seeds keep this many cells beyond the margin where they can (0: taut)
-ROUTE_ROOM_CELLS = 0.0
 
 #: spread of the seeded population around the route guess, as a fraction of the bounds
 SEED_NOISE = 0.01
@@ -232,23 +229,22 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     slack = _planning_slack(scene, margin) if objective == "certified" else 0.0
     route = None
     if route_seed or n_mid is None or scene.grid is not None:
-        room = ROUTE_ROOM_CELLS * _route_cell(scene)
-        route = find_route(scene, margin + slack, room=room)
+        route = find_route(scene, margin + slack)
         if not route.found and slack > 0:
             slack = 0.0
-            route = find_route(scene, margin, room=room)
+            route = find_route(scene, margin)
     if route is not None and not route.found:
         return _unreachable(scene, route, margin, objective, algorithm, seed_used, t0)
     plan_margin = margin + slack
-    repaired = None
+    grid_points = None
     if n_mid is None:
         if route is not None and route.method == "grid" and route_seed:
-            repaired = grid_route_points(scene, route, plan_margin)
-            n_mid = len(repaired) // 2
+            grid_points = grid_route_points(scene, route, plan_margin)
+            n_mid = len(grid_points) // 2
         else:
             n_mid = middle_points_for(route) if route is not None else 4
     if n_int is None:
-        if repaired is not None:                                         # a grid route: by its length
+        if grid_points is not None:                                         # a grid route: by its length
             circles = scene.obstacle_array
             bend = margin + (float(circles[:, 2].min()) if scene.grid is None and len(circles) else 0.0)
             spacing = _sample_spacing(bend, route.resolution)
@@ -257,7 +253,7 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
             n_int = max(100, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
     knots_t, starts = None, None
     if route_seed:
-        starts = [repaired] if repaired is not None else seed_points(scene, route, n_mid, plan_margin)
+        starts = [grid_points] if grid_points is not None else seed_points(scene, route, n_mid, plan_margin)
         if route.method == "grid":                                       # legs and turns: chord-length knots
             knots_t = chord_parameters(scene, starts[-1])
     cost = PathCost(scene, n_mid, n_int, penalty=penalty, margin=plan_margin, objective=objective,
@@ -284,7 +280,7 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     status = "stopped" if res.status == 1 else "ok"
     if refine and status == "ok":
         starts = res.get("population_best", res.x[None, :])
-        if repaired is not None and refine_given is None:              # a winding grid route: more to mend
+        if grid_points is not None and refine_given is None:              # a winding grid route: more to mend
             turns = len(simplify(route.path, route.tolerance)) - 2
             refine = max(refine, GRID_REFINE_PER_TURN * turns)
         ref = refine_population(cost, starts, rng, iterations=refine, callback=callback,
@@ -320,14 +316,6 @@ def _sample_spacing(bend: float, cell: float) -> float:
     ``sqrt(b^2 + l^2) <= b + SAMPLE_SLACK * max(cell, b)``, between 0.1 and 2 cells."""
     d = SAMPLE_SLACK * max(cell, bend)
     return float(np.clip(2.0 * np.sqrt(2.0 * bend * d + d * d), 0.1 * cell, 2.0 * cell))
-
-
-def _route_cell(scene) -> float:
-    """The cell of the grid a route of ``scene`` is searched on (m)."""
-    if scene.grid is not None:
-        return scene.grid.resolution
-    (x0, x1), (y0, y1) = scene.bounds
-    return max(x1 - x0, y1 - y0) / RASTER_CELLS
 
 
 def _planning_slack(scene, margin: float) -> float:

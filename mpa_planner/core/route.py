@@ -137,13 +137,8 @@ class SegmentChecker:
         return best
 
 
-def find_route(scene, margin: float, room: float = 0.0) -> Route:
-    """A collision-free route at ``margin`` from start to goal, or why there is none.
-
-    ``room`` (m, grid routes): the line-of-sight shortcuts keep ``margin + room`` where the
-    grid chain allows (a taut route grazes the inflated obstacles all along; a spline that
-    follows one needs a little room).
-    """
+def find_route(scene, margin: float) -> Route:
+    """A collision-free route at ``margin`` from start to goal, or why there is none."""
     circles = scene.obstacle_array
     if scene.grid is None and len(circles) <= EXACT_ROUTE_MAX_CIRCLES:
         sp = shortest_path(scene, margin=margin)
@@ -153,14 +148,14 @@ def find_route(scene, margin: float, room: float = 0.0) -> Route:
         return Route(np.zeros((0, 2)), np.inf, "unreachable",
                      f"no path exists at margin {margin:g}: start and goal are not connected in the free "
                      "space among the obstacles inflated by it", "tangent-graph")
-    return _GridRoute(scene, margin, room).solve()
+    return _GridRoute(scene, margin).solve()
 
 
 class _GridRoute:
     """One grid route query (see the module docstring)."""
 
-    def __init__(self, scene, margin: float, room: float = 0.0):
-        self.scene, self.margin, self.room = scene, float(margin), float(room)
+    def __init__(self, scene, margin: float):
+        self.scene, self.margin = scene, float(margin)
         self.circles, self.squares = scene.obstacle_array, scene.square_array
         grid = scene.grid
         if grid is None:                                               # raster of a circle scene
@@ -319,12 +314,12 @@ class _GridRoute:
         return _GridGraph(allowed, self.grid.resolution).shortest(s_idx, s_d, g_idx, g_d)
 
     def _shortcut(self, pts: np.ndarray) -> np.ndarray:
-        """Line-of-sight shortening: from each kept point, jump to the farthest later point it sees
-        with ``room`` to spare beyond the margin, or else the next one (a grid step, which keeps the
-        margin); a binary search over the chain, each step an exact segment test."""
+        """Line-of-sight shortening: from each kept point, jump to the farthest later point it sees,
+        or else the next one (a grid step, which keeps the margin); a binary search over the chain,
+        each step an exact segment test."""
         out = [pts[0]]
         i, n = 0, len(pts)
-        m = self.margin + self.room
+        m = self.margin
         while i < n - 1:
             lo, hi = i + 1, n - 1                                          # lo is always seen (a grid step)
             if self.checker.clearance(pts[i], pts[hi], m) >= m:

@@ -3,12 +3,17 @@
 The metaheuristic alone often settles in a longer homotopy class (a route
 round the other side of an obstacle), and with a few middle points it cannot
 follow a route with many turns. The route (:mod:`~mpa_planner.core.route`)
-shows both: its turns, after a Douglas-Peucker simplification, set ``N``;
-middle points on it, refined briefly so the spline through them is feasible,
-seed one MPA population. Two placements are tried: equal arc-length
-fractions, and every turn a knot with the rest spread along the legs (which
-keeps a spline through a route with sharp turns from cutting them; on grid
-routes the knots' parameters then follow the chord lengths).
+shows both; middle points on it, refined briefly, seed one MPA population.
+
+- Tangent-graph routes (circle scenes): ``N`` = ``POINTS_PER_TURN`` a turn of
+  the simplified route + ``EXTRA_POINTS`` (at least the paper's 4); the better
+  of equal arc-length fractions and "every turn a point, the rest spread over
+  the legs", on the paper's uniform knot parameters.
+- Grid routes (maps, many circles): :func:`grid_route_points` sets ``N`` itself:
+  every turn (moved outwards where there is room), points graded along each leg
+  from both ends, and a point where a leg grazes an obstacle; the spline's knot
+  parameters follow the chord lengths (:func:`chord_parameters`), so a spline
+  through long legs and tight turns does not overshoot.
 """
 from __future__ import annotations
 
