@@ -56,7 +56,7 @@ LEVEL_RATIO = 2.0  # pad ratio of consecutive grids in the hierarchy, measured b
 PAD_FLOOR = 0.005  # finest pad at least this fraction of the bounds diagonal
 CELL_RATIO = 1.0   # grid cell edge / pad
 _SLACK = 1e-9      # m added to the certified radii, so rounding never breaks "V == 0 => clear"
-NEAREST_SQUARES = 16  # squares a point's exact distance looks at first (by their centres)
+NEAREST_SQUARES = 8  # squares a point's exact distance looks at first (by their centres)
 REACH_CAP_LEVELS = 2  # reaches above the pad REACH_CAP_LEVELS below the top (scene-wide) one are charged, not paired
 
 

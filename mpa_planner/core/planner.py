@@ -50,6 +50,7 @@ PLANNING_SLACK_CELLS = 0.02
 #: costs SAMPLE_SLACK of a cell (or of the margin, if larger) where the path passes a corner
 SAMPLE_SLACK = 0.02
 MIN_SAMPLES_PER_PIECE = 4
+MIN_GRID_SAMPLES = 50
 
 #: on a grid route the final refinement runs at least this many iterations per turn of the route
 #: (each iteration moves a run of a few middle points)
@@ -248,7 +249,8 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
             circles = scene.obstacle_array
             bend = margin + (float(circles[:, 2].min()) if scene.grid is None and len(circles) else 0.0)
             spacing = _sample_spacing(bend, route.resolution)
-            n_int = max(100, MIN_SAMPLES_PER_PIECE * (n_mid + 1) + 1, int(np.ceil(route.length / spacing)) + 1)
+            n_int = max(MIN_GRID_SAMPLES, MIN_SAMPLES_PER_PIECE * (n_mid + 1) + 1,
+                        int(np.ceil(route.length / spacing)) + 1)
         else:
             n_int = max(100, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
     knots_t, starts = None, None
