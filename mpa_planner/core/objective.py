@@ -36,6 +36,12 @@ and control points; a second one gives every (obstacle, sample, agent) term
 at once, and a third sums them. Above ``grid_threshold`` obstacles a
 hierarchy of :class:`~mpa_planner.core.spatial.ObstacleGrid` supplies the
 pairs near each sample instead, with the same values.
+
+A scene on an occupancy map also has the map's occupied cells as exact squares
+(certified objective; the paper's objective takes their circumscribed circles,
+as the paper does). A sample's term there uses its distance to the squares'
+union (see :meth:`PathCost._square_terms`): bounded from the map's exact
+lattice clearance and computed exactly only where the bounds leave it open.
 """
 from __future__ import annotations
 
@@ -128,12 +134,11 @@ class PathCost:
         self._r_min = float(self._r.min()) if len(obs) else 0.0
         self._half_inv_r_min = 0.5 / self._r_min if len(obs) else 0.0
         self._oz = self._ox + 1j * self._oy
-        # pairs from grid indexes (many circles, or any squares) instead of the dense product
+        # circle pairs from grid indexes, and the squares' own terms, instead of the dense product
         self.use_pairs = len(obs) > grid_threshold or len(sq) > 0
         self._build_pair_rows(dense=not self.use_pairs)
         self.grid: _PairIndex | None = None
         self.has_squares = False
-        self._square_index: _PairIndex | None = None
         if self.use_pairs:
             span = abs(complex(*scene.goal) - complex(*scene.start))
             diag = float(np.hypot(*(scene.upper - scene.lower)))
@@ -141,11 +146,8 @@ class PathCost:
             if len(obs):
                 self.grid = _PairIndex(self._oz, self._r, pad, diag)
             if len(sq):
-                # a square is found as its circumscribed disc grown by the margin
                 self._sq_h = sq[:, 2].copy()
                 self._sq_m = margin + _SLACK
-                self._sq_index_args = ((sq[:, 0] - self._centre[0]) + 1j * (sq[:, 1] - self._centre[1]),
-                                       np.sqrt(2.0) * self._sq_h + self._sq_m, pad, diag)
                 self.has_squares = True
                 # the map's exact clearance on its half-cell lattice (centred coordinates)
                 grid = scene.grid
@@ -458,13 +460,6 @@ class PathCost:
         v = (np.square(ts.take(bad)) - np.square(np.maximum(ds.take(bad), 0.0))) * self._sq_inv_s2
         return np.bincount(bad % n, weights=v, minlength=n), inside
 
-    @property
-    def square_index(self) -> "_PairIndex":
-        """Grid index of the squares (as discs grown by the margin), built on first use."""
-        if self._square_index is None:
-            self._square_index = _PairIndex(*self._sq_index_args)
-        return self._square_index
-
     def _square_distance(self, z, need):
         """Exact distance ``(P,)`` from points ``z`` (centred) to the nearest exposed square, where it
         is below ``need`` (else some value >= ``need``): the :data:`NEAREST_SQUARES` squares with the
@@ -483,15 +478,13 @@ class PathCost:
         # a full list may have left out the nearest square: within the bound, every centre counts
         full = np.flatnonzero(valid[:, -1] & (dist[:, -1] <= out + np.sqrt(2.0) * hmax))
         if len(full):
-            zf = z.take(full)
-            pid, k, _, _ = self.square_index.near(zf, need.take(full) - self._sq_m)
-            w = zf.take(pid)
-            w -= self.square_index.centres.take(k)
-            hk = h.take(k)
-            exact = np.full(len(full), np.inf)
-            np.minimum.at(exact, pid, np.hypot(np.maximum(np.abs(w.real) - hk, 0.0),
-                                               np.maximum(np.abs(w.imag) - hk, 0.0)))
-            out[full] = np.minimum(out[full], exact)
+            lists = tree.query_ball_point(xy[full], need.take(full) + np.sqrt(2.0) * hmax)
+            for row, members in zip(full, lists):
+                if members:
+                    m = np.asarray(members)
+                    ddx = np.maximum(np.abs(xy[row, 0] - sq[m, 0]) - h[m], 0.0)
+                    ddy = np.maximum(np.abs(xy[row, 1] - sq[m, 1]) - h[m], 0.0)
+                    out[row] = min(out[row], float(np.hypot(ddx, ddy).min()))
         return out
 
     def _lattice_bounds(self, z, need):
