@@ -27,6 +27,10 @@ def plot_path(scene, result, path: str, shortest=None, title: str | None = None)
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 6), dpi=120)
     margin = getattr(result, "margin", 0.0)
+    if scene.grid is not None:                                            # a map: its occupied cells
+        (x0, x1), (y0, y1) = scene.grid.bounds
+        ax.imshow(scene.grid.occupied, origin="lower", extent=(x0, x1, y0, y1), cmap="Greys",
+                  interpolation="nearest", vmin=0, vmax=1.5)
     for ob in scene.obstacles:
         if margin > 0:
             ax.add_patch(plt.Circle((ob.x, ob.y), ob.r + margin, color="tab:orange", alpha=0.25, lw=0))
@@ -36,11 +40,12 @@ def plot_path(scene, result, path: str, shortest=None, title: str | None = None)
                 label=f"exact shortest path ({shortest.length:.4f})")
     ax.plot(result.path[:, 0], result.path[:, 1], "-", color="tab:blue", lw=2,
             label=f"{result.algorithm.upper()} spline ({result.length:.4f})")
-    mp = np.asarray(result.middle_points)
-    ax.plot(mp[:, 0], mp[:, 1], "o", color="tab:blue", mfc="white", ms=6, label="middle points")
+    mp = np.asarray(result.middle_points).reshape(-1, 2)
+    ax.plot(mp[:, 0], mp[:, 1], "o", color="tab:blue", mfc="white", ms=6 if len(mp) <= 20 else 3,
+            label="middle points")
     ax.plot(*scene.start, "s", color="gold", mec="k", ms=11, label="start")
     ax.plot(*scene.goal, "*", color="tab:green", mec="k", ms=16, label="goal")
-    pts = np.vstack([result.path, [[o.x - o.r - margin, o.y - o.r - margin] for o in scene.obstacles] or
+    pts = np.vstack([result.path.reshape(-1, 2), [scene.start, scene.goal], [[o.x - o.r - margin, o.y - o.r - margin] for o in scene.obstacles] or
                      np.zeros((0, 2)), [[o.x + o.r + margin, o.y + o.r + margin] for o in scene.obstacles] or
                      np.zeros((0, 2))])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
