@@ -127,7 +127,7 @@ def section_scaling(args):
 
 
 def section_quality(args):
-    print(f"## Quality over {args.seeds} seeds a scene (N = 4, margin 0, certified objective)\n")
+    print(f"## Quality over {args.seeds} seeds a scene (margin 0, certified objective; paper: N = 4, defaults: N from the route)\n")
     print("Lengths of feasible paths; 'paper' = the paper's Result column, 'exact' = tangent-graph optimum.\n")
     print("| settings | scene | feasible | best | median | worst | best/paper | median/paper | median/exact | median ms |")
     print("|---|---|---|---|---|---|---|---|---|---|")

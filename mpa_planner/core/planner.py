@@ -27,17 +27,18 @@ ALGORITHMS = ("mpa", "pso")
 
 #: Named settings. ``"paper"`` is exactly the paper's MPA configuration
 #: (simulation 1: 25 agents x 500 iterations, N = 4, M = 100, rho = 100) with
-#: nothing added; ``"default"`` is what :func:`plan` uses unless told otherwise
+#: nothing added (no planning slack, no best-certified-agent fallback: ``safeguards``);
+#: ``"default"`` is what :func:`plan` uses unless told otherwise
 #: (``None``: N from the route's turns, M from N).
 PRESETS: dict[str, dict] = {
     "paper": dict(algorithm="mpa", num_agents=25, max_iterations=500, num_middle_points=4,
                   num_interpolation_points=100, penalty=100.0,
                   options=dict(variant="original", num_populations=1, init="uniform"),
-                  refine=0, route_seed=False),
+                  refine=0, route_seed=False, safeguards=False),
     "default": dict(algorithm="mpa", num_agents=20, max_iterations=150, num_middle_points=None,
                     num_interpolation_points=None, penalty=100.0,
                     options=dict(variant="original", num_populations=2, init="lhs"),
-                    refine=100, route_seed=True),
+                    refine=100, route_seed=True, safeguards=True),
 }
 
 #: the certified objective plans with the margin grown by this fraction of the bounds' diagonal
@@ -227,7 +228,8 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     # certified: plan a hair wider than asked, so that the optimum of the penalty (which sits
     # on the boundary, often a hair inside it) still keeps the margin asked for; the route is
     # found at that margin (its points are seeds) unless only the margin asked for lets it through
-    slack = _planning_slack(scene, margin) if objective == "certified" else 0.0
+    safeguards = p["safeguards"] and objective == "certified"
+    slack = _planning_slack(scene, margin) if safeguards else 0.0
     route = None
     if route_seed or n_mid is None or scene.grid is not None:
         route = find_route(scene, margin + slack)
@@ -296,7 +298,8 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     # a penalty method ends on the boundary, often a hair inside it: the shortest agent that was
     # certified clear (V == 0) on the way wins then
     fx = cost.terms(np.asarray(x, float)[None, :])
-    if cost.best_feasible is not None and not (fx.violation[0] == 0.0 and np.isfinite(fx.cost[0])):
+    if (safeguards and cost.best_feasible is not None
+            and not (fx.violation[0] == 0.0 and np.isfinite(fx.cost[0]))):
         x = cost.best_feasible
     settings = dict(preset=preset, num_agents=num_agents, max_iterations=max_iterations,
                     num_middle_points=n_mid, num_interpolation_points=n_int, penalty=float(penalty),
