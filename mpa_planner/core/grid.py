@@ -121,6 +121,19 @@ class OccupancyMap:
             return out
         return self._cached("lattice", build)
 
+    def clearance_bounds(self, pts: np.ndarray):
+        """Lower and upper bounds ``(P,)`` (m) of the distance from points ``(P, 2)`` to the occupied
+        squares: the exact lattice value at the nearest lattice point, minus / plus the distance
+        to it (1-Lipschitz; points off the map are bounded from the lattice point nearest them)."""
+        lat, step = self.clearance_lattice(), 0.5 * self.resolution
+        u = (pts[:, 0] - self.origin[0]) / step
+        v = (pts[:, 1] - self.origin[1]) / step
+        j = np.clip(np.rint(u), 0, lat.shape[1] - 1).astype(np.intp)
+        i = np.clip(np.rint(v), 0, lat.shape[0] - 1).astype(np.intp)
+        D = lat[i, j]
+        r = step * np.hypot(u - j, v - i)
+        return D - r, D + r
+
     def centre_clearance(self) -> np.ndarray:
         """``(H, W)`` float32: exact distance (m) from each cell centre to the occupied squares (inf if none)."""
         return self.clearance_lattice()[1::2, 1::2]

@@ -18,7 +18,7 @@ from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
 from .route import Route, find_route
 from .seeding import (SAMPLES_PER_PIECE, chord_parameters, clearance_estimate, grid_route_points,
-                      middle_points_for, route_guess, seed_points, simplify)
+                      middle_points_for, route_guess, seed_points)
 from .scene import InvalidValueError, Scene, points_array
 
 __all__ = ["plan", "evaluate", "PlanResult", "PRESETS", "ALGORITHMS"]
@@ -285,7 +285,7 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     if refine and status == "ok":
         starts = res.get("population_best", res.x[None, :])
         if grid_points is not None and refine_given is None:              # a winding grid route: more to mend
-            turns = len(simplify(route.path, route.tolerance)) - 2
+            turns = len(route.corners) - 2
             refine = max(refine, GRID_REFINE_PER_TURN * turns)
         ref = refine_population(cost, starts, rng, iterations=refine, callback=callback,
                                 iteration_offset=res.nit, sigma0=0.002)
@@ -297,10 +297,10 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
             status = "stopped"
     # a penalty method ends on the boundary, often a hair inside it: the shortest agent that was
     # certified clear (V == 0) on the way wins then
-    fx = cost.terms(np.asarray(x, float)[None, :])
-    if (safeguards and cost.best_feasible is not None
-            and not (fx.violation[0] == 0.0 and np.isfinite(fx.cost[0]))):
-        x = cost.best_feasible
+    if safeguards and cost.best_feasible is not None:
+        fx = cost.terms(np.asarray(x, float)[None, :])
+        if not (fx.violation[0] == 0.0 and np.isfinite(fx.cost[0])):
+            x = cost.best_feasible
     settings = dict(preset=preset, num_agents=num_agents, max_iterations=max_iterations,
                     num_middle_points=n_mid, num_interpolation_points=n_int, penalty=float(penalty),
                     refine=refine, route_seed=route_seed, route=route.method if route else "none",

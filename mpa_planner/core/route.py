@@ -20,6 +20,7 @@ keep the margin from every square of the lattice keeps it all along.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from scipy import ndimage
@@ -32,7 +33,7 @@ from .grid import OccupancyMap
 from .shortest_path import shortest_path
 from .spatial import disc_box_cells
 
-__all__ = ["Route", "find_route", "SegmentChecker", "EXACT_ROUTE_MAX_CIRCLES", "RASTER_CELLS"]
+__all__ = ["Route", "find_route", "simplify", "SegmentChecker", "EXACT_ROUTE_MAX_CIRCLES", "RASTER_CELLS"]
 
 #: circle scenes up to this many circles get the exact tangent-graph route (O(K^3))
 EXACT_ROUTE_MAX_CIRCLES = 30
@@ -73,6 +74,39 @@ class Route:
     def found(self) -> bool:
         return self.status == "ok"
 
+    @cached_property
+    def corners(self) -> np.ndarray:
+        """``(J, 2)``: start, the turns of the path (its simplification within ``tolerance``), goal."""
+        return simplify(self.path, self.tolerance)
+
+
+def simplify(path: np.ndarray, tol: float) -> np.ndarray:
+    """Douglas-Peucker simplification of a polyline ``(K, 2)``: the kept vertices ``(J, 2)``."""
+    path = np.asarray(path, dtype=float)
+    if len(path) <= 2:
+        return path
+    keep = np.zeros(len(path), dtype=bool)
+    keep[0] = keep[-1] = True
+    stack = [(0, len(path) - 1)]
+    while stack:
+        i, j = stack.pop()
+        if j <= i + 1:
+            continue
+        a, b = path[i], path[j]
+        ab = b - a
+        w = path[i + 1:j] - a
+        n2 = float(ab @ ab)
+        if n2 > 0:
+            t = np.clip(w @ ab / n2, 0.0, 1.0)
+            d = np.hypot(*(w - t[:, None] * ab[None, :]).T)
+        else:
+            d = np.hypot(*w.T)
+        k = int(np.argmax(d))
+        if d[k] > tol:
+            keep[i + 1 + k] = True
+            stack += [(i, i + 1 + k), (i + 1 + k, j)]
+    return path[keep]
+
 
 class SegmentChecker:
     """Signed clearance of segments to a scene's circles and squares (k-d trees of the centres);
@@ -88,19 +122,12 @@ class SegmentChecker:
 
     def _lattice(self, p, q):
         """Lower and upper bounds of the segment's clearance to the map's squares."""
-        g = self.grid
-        lat, step = g.clearance_lattice(), 0.5 * g.resolution
         length = float(np.hypot(*(q - p)))
-        n = int(np.ceil(length / (0.5 * step))) + 1
+        n = int(np.ceil(length / (0.25 * self.grid.resolution))) + 1
         t = np.linspace(0.0, 1.0, n)
-        u = (p[0] + t * (q[0] - p[0]) - g.origin[0]) / step
-        v = (p[1] + t * (q[1] - p[1]) - g.origin[1]) / step
-        j = np.clip(np.rint(u), 0, lat.shape[1] - 1).astype(np.intp)
-        i = np.clip(np.rint(v), 0, lat.shape[0] - 1).astype(np.intp)
-        D = lat[i, j]
-        r = step * np.hypot(u - j, v - i)
+        lo, hi = self.grid.clearance_bounds(p[None, :] + t[:, None] * (q - p)[None, :])
         half = 0.5 * length / max(n - 1, 1)                                 # every point is this near a sample
-        return float(np.min(D - r - half)), float(np.min(D + r))
+        return float(np.min(lo) - half), float(np.min(hi))
 
     def clearance(self, p: np.ndarray, q: np.ndarray, within: float) -> float:
         """Signed clearance of segment ``p -> q`` (each ``(2,)``): exact when below ``within``, or

@@ -21,7 +21,7 @@ import numpy as np
 
 from .refine import refine_population
 
-__all__ = ["route_points", "corner_points", "simplify", "middle_points_for", "route_guess",
+__all__ = ["route_points", "corner_points", "middle_points_for", "route_guess",
            "seed_points", "chord_parameters", "grid_route_points", "push_clear", "clearance_estimate",
            "MIN_MIDDLE_POINTS", "MAX_MIDDLE_POINTS", "SAMPLES_PER_PIECE"]
 
@@ -45,38 +45,10 @@ GRADE = 2.5
 PUSH_ROOM_CELLS = 0.3
 
 
-def simplify(path: np.ndarray, tol: float) -> np.ndarray:
-    """Douglas-Peucker simplification of a polyline ``(K, 2)``: the kept vertices ``(J, 2)``."""
-    path = np.asarray(path, dtype=float)
-    if len(path) <= 2:
-        return path
-    keep = np.zeros(len(path), dtype=bool)
-    keep[0] = keep[-1] = True
-    stack = [(0, len(path) - 1)]
-    while stack:
-        i, j = stack.pop()
-        if j <= i + 1:
-            continue
-        a, b = path[i], path[j]
-        ab = b - a
-        w = path[i + 1:j] - a
-        n2 = float(ab @ ab)
-        if n2 > 0:
-            t = np.clip(w @ ab / n2, 0.0, 1.0)
-            d = np.hypot(*(w - t[:, None] * ab[None, :]).T)
-        else:
-            d = np.hypot(*w.T)
-        k = int(np.argmax(d))
-        if d[k] > tol:
-            keep[i + 1 + k] = True
-            stack += [(i, i + 1 + k), (i + 1 + k, j)]
-    return path[keep]
-
-
 def middle_points_for(route) -> int:
     """N for a :class:`~mpa_planner.core.route.Route`: ``POINTS_PER_TURN`` a turn of its
     simplification, plus ``EXTRA_POINTS``, within [``MIN_MIDDLE_POINTS``, ``MAX_MIDDLE_POINTS``]."""
-    turns = len(simplify(route.path, route.tolerance)) - 2
+    turns = len(route.corners) - 2
     return int(min(MAX_MIDDLE_POINTS, max(MIN_MIDDLE_POINTS, POINTS_PER_TURN * turns + EXTRA_POINTS)))
 
 
@@ -91,7 +63,7 @@ def route_points(path: np.ndarray, num_middle_points: int) -> np.ndarray:
 def corner_points(route, num_middle_points: int) -> np.ndarray | None:
     """``(2N,)``: every turn of the simplified route a point, the others spread over its legs in
     proportion to their lengths (largest remainders); None when there are more turns than points."""
-    pts = simplify(route.path, route.tolerance)
+    pts = route.corners
     turns = len(pts) - 2
     extra = num_middle_points - turns
     if extra < 0:
@@ -116,7 +88,7 @@ def grid_route_points(scene, route, margin: float) -> np.ndarray:
     end, then ``GRADE`` times farther each, up to the leg's middle) so that neighbouring gaps
     differ by at most ``GRADE``; and a point where a leg grazes an obstacle, moved away from it.
     At most ``MAX_MIDDLE_POINTS`` (the grading coarsens until they fit)."""
-    pts = simplify(route.path, route.tolerance)
+    pts = route.corners
     legs = np.hypot(*np.diff(pts, axis=0).T)
     res = route.resolution
     room = PUSH_ROOM_CELLS * res
@@ -202,13 +174,7 @@ def clearance_estimate(scene, pts: np.ndarray) -> np.ndarray:
         d, i = d.reshape(len(pts), k), i.reshape(len(pts), k)
         out = np.min(d - circles[i, 2], axis=1)
     if scene.grid is not None:
-        g = scene.grid
-        lat, step = g.clearance_lattice(), 0.5 * g.resolution
-        u = np.clip((pts[:, 0] - g.origin[0]) / step, 0, lat.shape[1] - 1)
-        v = np.clip((pts[:, 1] - g.origin[1]) / step, 0, lat.shape[0] - 1)
-        j, i = np.rint(u).astype(int), np.rint(v).astype(int)
-        near = np.column_stack([g.origin[0] + j * step, g.origin[1] + i * step])
-        out = np.minimum(out, lat[i, j] - np.hypot(*(pts - near).T))
+        out = np.minimum(out, scene.grid.clearance_bounds(pts)[0])
     return out
 
 
