@@ -138,7 +138,6 @@ class PathCost:
         self.use_pairs = len(obs) > grid_threshold or len(sq) > 0
         self._build_pair_rows(dense=not self.use_pairs)
         self.grid: _PairIndex | None = None
-        self.has_squares = False
         if self.use_pairs:
             span = abs(complex(*scene.goal) - complex(*scene.start))
             diag = float(np.hypot(*(scene.upper - scene.lower)))
@@ -148,7 +147,6 @@ class PathCost:
             if len(sq):
                 self._sq_h = sq[:, 2].copy()
                 self._sq_m = margin + _SLACK
-                self.has_squares = True
                 # the map's exact clearance on its half-cell lattice (centred coordinates)
                 grid = scene.grid
                 self._lat = grid.clearance_lattice()
@@ -391,7 +389,7 @@ class PathCost:
             v, knot_in = self._circle_terms(z, ll, dev, ms, n)
             violation += v
             inside |= knot_in
-        if self.has_squares:
+        if self.num_squares:
             v, knot_in = self._square_terms(z, ll, e, ms, n)
             violation += v
             inside |= knot_in
