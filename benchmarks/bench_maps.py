@@ -29,6 +29,7 @@ from mpa_planner.core import Scene, load_map_file, map_from_grid, plan, scenes  
 from mpa_planner.core import maps as synthetic  # noqa: E402
 from mpa_planner.core.geometry import segment_box_distances  # noqa: E402
 from mpa_planner.core.route import find_route  # noqa: E402
+from mpa_planner.core.shortest_path import shortest_path  # noqa: E402
 
 SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "maps")
 
@@ -123,11 +124,37 @@ def run_circles(count, seed):
     return dict(name="4000 circles", n=n, ok=ok, time=statistics.median(times) if times else float("nan"))
 
 
+def circles_200(k):
+    """200 random circles (r 0.1-0.5 in [-10, 10]^2, draw ``k``), start (-8, -8), goal (8, 8)."""
+    rng = np.random.default_rng(k)
+    obs = []
+    while len(obs) < 200:
+        c, r = rng.uniform(-10, 10, 2), rng.uniform(0.1, 0.5)
+        if min(np.hypot(*(c + 8)), np.hypot(*(c - 8))) >= r + 0.3:
+            obs.append((c[0], c[1], r))
+    return Scene((-8.0, -8.0), (8.0, 8.0), obs)
+
+
+def run_circles_200(count):
+    """Defaults against the exact optimum (tangent visibility graph, O(K^3): seconds a scene)."""
+    ratios, times, ok = [], [], 0
+    for k in range(count):
+        sc = circles_200(k)
+        best = shortest_path(sc, margin=0.0).length
+        r = plan(sc, seed=k)
+        times.append(r.wall_time)
+        if r.success:
+            ok += 1
+            ratios.append(r.length / best)
+    return dict(n=count, ok=ok, ratio=statistics.median(ratios), worst=max(ratios),
+                time=statistics.median(times), tmax=max(times))
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--only", default="", help="comma list of map names (and 'circles')")
+    ap.add_argument("--only", default="", help="comma list of map names (and 'circles', 'circles200')")
     args = ap.parse_args(argv)
     only = set(filter(None, args.only.split(",")))
     t1c = [plan(scenes.get("1c"), seed=k).wall_time for k in range(10)]
@@ -142,6 +169,11 @@ def main(argv=None):
               f"| {d['ok']}/{d['n']} ({100 * d['ok'] / max(d['n'], 1):.0f} %) | {d['bad']} "
               f"| {d['ratio']:.4f} | {d['worst']:.4f} | {d['n_mid']:.0f} | {1000 * d['time']:.0f} "
               f"| {d['time'] / ref:.1f} | {1000 * d['build']:.0f} |", flush=True)
+    if not only or "circles200" in only:
+        d = run_circles_200(min(args.pairs, 10))
+        print(f"\n200 random circles (r 0.1-0.5, (-8, -8) to (8, 8), margin 0), {d['n']} draws: certified "
+              f"success {d['ok']}/{d['n']}, median length / exact optimum {d['ratio']:.4f} (worst "
+              f"{d['worst']:.4f}), median plan {1000 * d['time']:.0f} ms (max {1000 * d['tmax']:.0f})", flush=True)
     if not only or "circles" in only:
         d = run_circles(args.pairs, args.seed)
         print(f"\n4000 random circles (r 0.02-0.1 in [-10, 10]^2, margin 0): certified success {d['ok']}/{d['n']}, "

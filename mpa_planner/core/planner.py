@@ -184,7 +184,8 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     populations start spread out. ``num_middle_points=None`` (the default preset):
     N from the route's turns; ``num_interpolation_points=None``: M from N.
     When no route exists at the margin (checked whenever a route is needed, and
-    always on a map) it returns at once with ``status="unreachable"``.
+    always on a map) it returns at once with ``status="unreachable"``; when start and
+    goal coincide, at once with the two-pose path there (length 0).
     ``callback(iteration, best_cost, best_x)`` after every iteration; returning
     true stops the run (the result then has ``status == "stopped"``). A callback with
     an ``on_cost`` attribute gets ``callback.on_cost(cost)`` first: the
@@ -224,6 +225,8 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     opts.update(options)
     scene.check_clear(margin)
     rng, seed_used = make_rng(seed)
+    if np.array_equal(scene.start, scene.goal):
+        return _at_goal(scene, margin, objective, algorithm, seed_used, t0)
     route_seed = bool(p["route_seed"] if route_seed is None else route_seed)
     # certified: plan a hair wider than asked, so that the optimum of the penalty (which sits
     # on the boundary, often a hair inside it) still keeps the margin asked for; the route is
@@ -241,7 +244,7 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     plan_margin = margin + slack
     grid_points = None
     if n_mid is None:
-        if route is not None and route.method == "grid" and route_seed:
+        if route is not None and route.method == "grid" and route_seed and scene.grid is not None:
             grid_points = grid_route_points(scene, route, plan_margin)
             n_mid = len(grid_points) // 2
         else:
@@ -344,6 +347,19 @@ def _unreachable(scene, route: Route, margin, objective, algorithm, seed, t0) ->
         wall_time=time.perf_counter() - t0, seed=seed, algorithm=algorithm, objective=objective,
         margin=float(margin), status="unreachable", message=route.message,
         settings=dict(route=route.method))
+
+
+def _at_goal(scene, margin, objective, algorithm, seed, t0) -> PlanResult:
+    """The answer when start and goal coincide (and keep the margin): the two-pose path there."""
+    path = np.array([scene.start, scene.goal], dtype=float)
+    z = path[:, 0] + 1j * path[:, 1]
+    clr, _ = polyline_clearance(z, scene.obstacle_array, squares=scene.square_array)
+    return PlanResult(
+        length=0.0, cost=0.0, violation=0.0, feasible=True, min_clearance=float(clr),
+        middle_points=np.zeros((0, 2)), path=path, path_clearance=float(clr), inside_bounds=True,
+        history=np.zeros(0), evaluations=0, iterations=0, wall_time=time.perf_counter() - t0, seed=seed,
+        algorithm=algorithm, objective=objective, margin=float(margin), status="ok",
+        message="start and goal coincide: nothing to plan", settings=dict(route="none"))
 
 
 def evaluate(scene: Scene, middle_points, num_interpolation_points: int = 100, penalty: float = 100.0,

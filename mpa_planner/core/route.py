@@ -47,7 +47,7 @@ RASTER_CELLS = 400
 JOIN_RADIUS_CELLS = 2
 #: above this many cells in the component, Dijkstra runs first on blocks of cells (coarse) and then
 #: on the cells of the blocks along the coarse route and their neighbours (fine)
-COARSE_ABOVE_CELLS = 300_000
+COARSE_ABOVE_CELLS = 100_000
 #: blocks of the coarse search hold about this many cells of the component in all
 COARSE_TARGET_CELLS = 60_000
 #: blocks on each side of the coarse route whose cells the fine search may use
