@@ -1,5 +1,6 @@
 # Parameters of planner_node (ros2 run mpa_planner planner_node --ros-args --params-file <this file>).
-# Every parameter can also be changed at runtime (ros2 param set); a bad value is rejected with the reason.
+# Every parameter but the read-only ones (marked) can be changed at runtime (ros2 param set); a bad
+# value is rejected with the reason. A bad value here ends the node with one line naming it.
 planner_node:
   ros__parameters:
     algorithm: mpa                 # mpa | pso
@@ -11,17 +12,18 @@ planner_node:
     robot_radius: 0.0              # m
     safety_distance: 0.0           # m; margin = robot_radius + safety_distance
     bounds: [-10.0, 10.0, -10.0, 10.0]   # m, [xmin, xmax, ymin, ymax]
-    seed: -1                       # negative: a fresh seed every plan
+    seed: -1                       # 0 .. 2^62; -1: a fresh seed every plan
     frame_id: map
     max_obstacles: 20000           # topic circles (map cells are not counted)
     map_occupied_threshold: 65     # percent; map cells >= this are obstacles
     map_unknown_is_occupied: true
     use_map_bounds: true           # a received map's extent replaces bounds
     max_map_cells: 4000000
-    use_robot_pose: false          # start from robot_pose_topic when no start pose was given
-    robot_pose_topic: odom         # read at start-up; must be in frame_id
-    robot_pose_type: odometry      # odometry | pose_stamped | pose_with_covariance_stamped
+    use_robot_pose: false          # read-only; start from robot_pose_topic when no start pose was given
+    robot_pose_topic: odom         # read-only; must be in frame_id
+    robot_pose_type: odometry      # read-only; odometry | pose_stamped | pose_with_covariance_stamped
     scene: ""                      # a built-in paper scene for the initial start/obstacles (e.g. "1a"); "" for none
     replan_on_obstacles: true
     publish_markers: true
     feedback_every: 10             # action feedback period, iterations
+    max_queued_queries: 4          # read-only; plan_path calls waiting besides the running one (more: BUSY)

@@ -15,30 +15,12 @@ from nav_msgs.msg import Path
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .core import CircleObstacle, InvalidValueError, OccupiedError, OutsideBoundsError, SceneError
+from .core import CircleObstacle, InvalidValueError, SceneError
 from .core.grid import map_from_grid
+from .status import Code, InputError, error_from_scene  # noqa: F401 (re-exported)
 
 __all__ = ["InputError", "pose_from_msg", "obstacles_from_msg", "map_to_grid", "path_to_msg", "path_from_msg",
            "status_msg", "markers_msg", "error_from_scene", "yaw_from_quaternion", "quaternion_from_yaw"]
-
-
-class InputError(ValueError):
-    """Bad input from a message; ``code`` is a ``PlannerStatus`` error code."""
-
-    def __init__(self, code: int, message: str):
-        self.code = int(code)
-        super().__init__(message)
-
-
-def error_from_scene(exc: SceneError) -> InputError:
-    """Map a core validation error to the PlannerStatus code."""
-    if isinstance(exc, OccupiedError):
-        code = PlannerStatus.START_OCCUPIED if exc.field == "start" else PlannerStatus.GOAL_OCCUPIED
-    elif isinstance(exc, OutsideBoundsError):
-        code = PlannerStatus.START_OUTSIDE_BOUNDS if exc.field == "start" else PlannerStatus.GOAL_OUTSIDE_BOUNDS
-    else:
-        code = PlannerStatus.INVALID_INPUT
-    return InputError(code, str(exc))
 
 
 def yaw_from_quaternion(q: Quaternion) -> float | None:
@@ -55,7 +37,7 @@ def quaternion_from_yaw(yaw: float) -> Quaternion:
 
 def _check_frame(field: str, frame: str, frame_id: str) -> None:
     if frame not in ("", frame_id):
-        raise InputError(PlannerStatus.FRAME_MISMATCH,
+        raise InputError(Code.FRAME_MISMATCH,
                          f"{field}.header.frame_id={frame!r}: expected {frame_id!r}")
 
 
@@ -68,7 +50,7 @@ def pose_from_msg(field: str, msg, frame_id: str) -> tuple[float, float, float |
                     ("orientation.x", q.x), ("orientation.y", q.y), ("orientation.z", q.z),
                     ("orientation.w", q.w)):
         if not math.isfinite(v):
-            raise InputError(PlannerStatus.INVALID_INPUT, f"{field}.pose.{name}={v!r}: is not finite")
+            raise InputError(Code.INVALID_INPUT, f"{field}.pose.{name}={v!r}: is not finite")
     return float(p.x), float(p.y), yaw_from_quaternion(q)
 
 
@@ -77,7 +59,7 @@ def obstacles_from_msg(msg, frame_id: str, max_obstacles: int) -> tuple[CircleOb
     _check_frame("obstacles", msg.header.frame_id, frame_id)
     n = len(msg.circles) + len(msg.polygons)
     if n > max_obstacles:
-        raise InputError(PlannerStatus.TOO_MANY_OBSTACLES,
+        raise InputError(Code.TOO_MANY_OBSTACLES,
                          f"obstacles: {n} obstacles, more than max_obstacles={max_obstacles}")
     out = []
     try:
@@ -96,7 +78,7 @@ def obstacles_from_msg(msg, frame_id: str, max_obstacles: int) -> tuple[CircleOb
             except SceneError as e:
                 raise InvalidValueError(f"polygons[{i}]", pts, e.reason) from None
     except SceneError as e:
-        raise InputError(PlannerStatus.INVALID_INPUT, f"obstacles.{e}") from None
+        raise InputError(Code.INVALID_INPUT, f"obstacles.{e}") from None
     return tuple(out)
 
 
@@ -107,10 +89,10 @@ def map_to_grid(msg, frame_id: str, threshold: int, unknown_is_occupied: bool, m
     info = msg.info
     cells = int(info.width) * int(info.height)
     if cells > max_cells:
-        raise InputError(PlannerStatus.INVALID_INPUT,
+        raise InputError(Code.INVALID_INPUT,
                          f"map: {info.width}x{info.height} = {cells} cells, more than max_map_cells={max_cells}")
     if len(msg.data) != cells:
-        raise InputError(PlannerStatus.INVALID_INPUT,
+        raise InputError(Code.INVALID_INPUT,
                          f"map.data: {len(msg.data)} values, expected width * height = {cells}")
     yaw = yaw_from_quaternion(info.origin.orientation) or 0.0
     try:
@@ -118,7 +100,7 @@ def map_to_grid(msg, frame_id: str, threshold: int, unknown_is_occupied: bool, m
         return map_from_grid(data, info.resolution, (info.origin.position.x, info.origin.position.y, yaw),
                              occupied_threshold=threshold, unknown_is_occupied=unknown_is_occupied)
     except SceneError as e:
-        raise InputError(PlannerStatus.INVALID_INPUT, f"map.{e}") from None
+        raise InputError(Code.INVALID_INPUT, f"map.{e}") from None
 
 
 def path_to_msg(points: np.ndarray, frame_id: str, stamp, goal_yaw: float | None) -> Path:
@@ -154,9 +136,11 @@ def path_from_msg(msg: Path, frame_id: str) -> np.ndarray:
     """``(K, 2)`` positions of a nav_msgs/Path in ``frame_id`` (validated)."""
     _check_frame("path", msg.header.frame_id, frame_id)
     pts = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses], dtype=float).reshape(-1, 2)
+    if not len(pts):
+        raise InputError(Code.INVALID_INPUT, "path.poses=[]: a path needs at least one pose")
     if not np.all(np.isfinite(pts)):
         i = int(np.nonzero(~np.all(np.isfinite(pts), axis=1))[0][0])
-        raise InputError(PlannerStatus.INVALID_INPUT, f"path.poses[{i}].pose.position={pts[i].tolist()}: "
+        raise InputError(Code.INVALID_INPUT, f"path.poses[{i}].pose.position={pts[i].tolist()}: "
                                                       "is not finite")
     return pts
 

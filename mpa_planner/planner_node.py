@@ -1,15 +1,15 @@
 """planner_node: the rclpy face of the planner. Topics, services, action and parameters; no maths.
 
-Goals from ``goal_pose``, the ``plan_path`` service or the ``compute_path``
-action become :class:`~mpa_planner.worker.PlanRequest` objects for the
-planning thread; the latest wins. See README.md for topics, parameters and QoS.
+Wiring only: the world model and its policy are :class:`~mpa_planner.session.PlannerSession`,
+the parameters :mod:`~mpa_planner.parameters`, the planning threads
+:class:`~mpa_planner.worker.PlannerWorker` (navigation goals from ``goal_pose``, the
+``compute_path`` action and replanning: the latest wins; ``plan_path`` queries: queued, each
+its own plan). See README.md for topics, parameters and QoS.
 """
 from __future__ import annotations
 
-import math
 import queue
 import signal
-import threading
 
 import numpy as np
 import rclpy
@@ -24,55 +24,41 @@ from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from visualization_msgs.msg import MarkerArray
 
 from . import conversions as conv
-from .core import ALGORITHMS, PathCost, Scene, SceneError, polyline_clearance, scenes
-from .worker import Outcome, PlannerWorker, PlanRequest
+from .core import PathCost
+from .parameters import PARAMETERS, Settings, coerce
+from .session import PlannerSession
+from .status import Code, InputError
+from .throttle import RepeatThrottle
+from .worker import PlannerWorker, PlanRequest
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: obstacles and map are taken from latched (transient_local) and ordinary (volatile) publishers
+#: alike: one subscription of each durability; a message both deliver is applied once
+WORLD_QOS = (LATCHED, QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
+#: recent obstacle / map messages remembered to drop the second delivery of the same message
+RECENT_MESSAGES = 4
+#: s, how often a service or action callback looks at its plan while it waits
+SERVICE_POLL = 0.05
+ACTION_POLL = 0.005
+#: executor threads beside the waiting queries: action goals waiting at once (the running one and
+#: the one preempting it), and free threads for everything else
+ACTION_WAITERS = 2
+FREE_THREADS = 2
+#: action feedback messages the feedback topic keeps (a fast plan sends them in bursts)
+FEEDBACK_DEPTH = 100
 
-ROBOT_POSE_TYPES = {"odometry": Odometry, "pose_stamped": PoseStamped,
-                    "pose_with_covariance_stamped": PoseWithCovarianceStamped}
-
-_I, _F, _S, _B, _FA = (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_DOUBLE,
-                       ParameterType.PARAMETER_STRING, ParameterType.PARAMETER_BOOL,
-                       ParameterType.PARAMETER_DOUBLE_ARRAY)
-
-#: name: (default, type, description, (min, max) or None)
-PARAMETERS = {
-    "algorithm": ("mpa", _S, "optimiser: mpa (Marine Predators Algorithm) or pso (the paper's baseline)", None),
-    "num_agents": (20, _I, "search agents per population", (2, 10000)),
-    "max_iterations": (150, _I, "optimiser iterations", (1, 100000)),
-    "num_middle_points": (0, _I, "N, middle points of the spline (the 2N decision variables); "
-                          "0: from the route's turns", (0, 160)),
-    "num_interpolation_points": (0, _I, "M, samples of the spline for the length and the violation; "
-                                 "0: from N (and the route's length on a map)", (0, 100000)),
-    "penalty": (100.0, _F, "rho, weight of the violation in the cost L (1 + rho V)", (0.0, 1e9)),
-    "robot_radius": (0.0, _F, "m, robot radius; margin = robot_radius + safety_distance", (0.0, 1e6)),
-    "safety_distance": (0.0, _F, "m, extra clearance kept from every obstacle", (0.0, 1e6)),
-    "bounds": ([-10.0, 10.0, -10.0, 10.0], _FA, "m, workspace [xmin, xmax, ymin, ymax] for the middle points",
-               None),
-    "seed": (-1, _I, "random seed of each plan; negative: a fresh one every plan", (-1, 2 ** 62)),
-    "frame_id": ("map", _S, "frame of poses, obstacles and the published path", None),
-    "max_obstacles": (20000, _I, "more obstacle circles (topic) are rejected (TOO_MANY_OBSTACLES); map cells are not counted",
-                      (1, 10 ** 7)),
-    "map_occupied_threshold": (65, _I, "map cells with occupancy >= this (percent) are obstacles", (1, 100)),
-    "map_unknown_is_occupied": (True, _B, "treat unknown map cells (-1) as obstacles", None),
-    "use_map_bounds": (True, _B, "when a map arrives, its extent becomes the bounds", None),
-    "max_map_cells": (4000000, _I, "larger maps are rejected (INVALID_INPUT)", (1, 10 ** 9)),
-    "use_robot_pose": (False, _B, "take the start from robot_pose_topic when no start pose was given", None),
-    "robot_pose_topic": ("odom", _S, "topic of the robot pose, in frame_id (read at start-up)", None),
-    "robot_pose_type": ("odometry", _S, "type on robot_pose_topic: odometry | pose_stamped | "
-                                        "pose_with_covariance_stamped (read at start-up)", None),
-    "scene": ("", _S, "built-in paper scene giving the initial start and obstacles ('' for none)", None),
-    "replan_on_obstacles": (True, _B, "replan the last goal when new obstacles invalidate the last path", None),
-    "publish_markers": (True, _B, "publish planner_markers (obstacles, margins, middle points)", None),
-    "feedback_every": (10, _I, "action feedback every this many iterations", (1, 100000)),
-}
+ROBOT_POSE_MSGS = {"odometry": Odometry, "pose_stamped": PoseStamped,
+                   "pose_with_covariance_stamped": PoseWithCovarianceStamped}
+_TYPES = {str: ParameterType.PARAMETER_STRING, int: ParameterType.PARAMETER_INTEGER,
+          float: ParameterType.PARAMETER_DOUBLE, bool: ParameterType.PARAMETER_BOOL,
+          list: ParameterType.PARAMETER_DOUBLE_ARRAY}
 
 
 class PlannerNode(Node):
@@ -80,27 +66,13 @@ class PlannerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("planner_node", **kwargs)
-        for name, (default, ptype, desc, rng) in PARAMETERS.items():
-            d = ParameterDescriptor(description=desc, type=ptype)
-            if rng is not None and ptype == _I:
-                d.integer_range = [IntegerRange(from_value=rng[0], to_value=rng[1], step=1)]
-            elif rng is not None and ptype == _F:
-                d.floating_point_range = [FloatingPointRange(from_value=rng[0], to_value=rng[1], step=0.0)]
-            self.declare_parameter(name, default, d)
-        self._lock = threading.Lock()
-        self._start = None                      # (x, y, yaw) given by start_pose / initialpose / the scene
-        self._start_given = False               # a start pose was received (it wins over the robot pose)
-        self._robot_pose = None                 # (x, y, yaw) from robot_pose_topic
-        self._topic_obstacles: tuple = ()       # from the obstacles topic (or the scene)
-        self._map = None                        # OccupancyMap: the map's occupied cells, exactly
-        self._map_bounds = None
-        self._last_goal = None                  # (x, y, yaw) of the last successful plan
-        self._last_path = None                  # (K, 2) of the last published path
-        problem = self._check_parameters(self._parameters.values())
-        if problem:
-            raise SystemExit(f"planner_node: bad parameter: {problem}")
-        self._apply_scene(self.get_parameter("scene").value)
+        self._settings = self._declare_parameters()
+        self.add_pre_set_parameters_callback(self._coerce_parameters)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._session = PlannerSession()
+        self._session.apply_scene(self._settings.scene)
+        self._throttle = RepeatThrottle()
+        self._recent = {"obstacles": [], "map": []}
 
         self._plan_pub = self.create_publisher(Path, "plan", LATCHED)
         self._status_pub = self.create_publisher(PlannerStatus, "plan_status", RELIABLE)
@@ -108,11 +80,13 @@ class PlannerNode(Node):
         self.create_subscription(PoseStamped, "goal_pose", self._on_goal, RELIABLE)
         self.create_subscription(PoseStamped, "start_pose", self._on_start, RELIABLE)
         self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_start, RELIABLE)
-        self.create_subscription(ObstacleArray, "obstacles", self._on_obstacles, LATCHED)
-        self.create_subscription(OccupancyGrid, "map", self._on_map, LATCHED)
-        if self.get_parameter("use_robot_pose").value:
-            self.create_subscription(ROBOT_POSE_TYPES[self.get_parameter("robot_pose_type").value],
-                                     self.get_parameter("robot_pose_topic").value, self._on_robot_pose, RELIABLE)
+        for qos in WORLD_QOS:
+            self.create_subscription(ObstacleArray, "obstacles", self._on_obstacles, qos)
+            self.create_subscription(OccupancyGrid, "map", self._on_map, qos)
+        s = self._settings
+        if s.use_robot_pose:
+            self.create_subscription(ROBOT_POSE_MSGS[s.robot_pose_type], s.robot_pose_topic,
+                                     self._on_robot_pose, RELIABLE)
         slow = ReentrantCallbackGroup()         # service/action callbacks wait for their plan
         self.create_service(PlanPath, "plan_path", self._on_plan_path, callback_group=slow)
         self.create_service(IsPathValid, "is_path_valid", self._on_is_path_valid)
@@ -120,265 +94,224 @@ class PlannerNode(Node):
                                     goal_callback=lambda _goal: GoalResponse.ACCEPT,
                                     cancel_callback=lambda _handle: CancelResponse.ACCEPT,
                                     callback_group=slow,
-                                    # a fast plan sends its feedback in bursts: keep them all
-                                    feedback_pub_qos_profile=QoSProfile(depth=100))
-        self._worker = PlannerWorker(self._on_plan_done)
-        self.get_logger().info(
-            f"ready: frame '{self.frame_id}', scene '{self.get_parameter('scene').value}', "
-            f"{len(self._obstacles)} obstacles, start {self._start}")
-
-    @property
-    def _obstacles(self) -> tuple:
-        return self._topic_obstacles
-
-    def _scene(self, start, goal, obstacles, grid) -> Scene:
-        return Scene(start, goal, obstacles, self._bounds(), grid=grid)
-
-    def _bounds(self):
-        if self._map_bounds is not None and self.get_parameter("use_map_bounds").value:
-            return self._map_bounds
-        b = self.get_parameter("bounds").value
-        return ((b[0], b[1]), (b[2], b[3]))
-        self._publish_markers(None)
+                                    feedback_pub_qos_profile=QoSProfile(depth=FEEDBACK_DEPTH))
+        log_error = self.get_logger().error
+        self._nav = PlannerWorker(self._on_plan_done, mode="latest", on_error=log_error,
+                                  name="mpa_planner_navigation")
+        self._queries = PlannerWorker(self._on_plan_done, mode="queue", max_pending=s.max_queued_queries,
+                                      on_error=log_error, name="mpa_planner_queries")
+        self.get_logger().info(f"ready: frame '{s.frame_id}', scene '{s.scene}', "
+                               f"{len(self._session.obstacles)} obstacles, start {self._session.start}")
 
     # ------------------------------------------------------------ parameters
-    @property
-    def frame_id(self) -> str:
-        return self.get_parameter("frame_id").value
+    def _declare_parameters(self) -> Settings:
+        """Declare every parameter of :data:`PARAMETERS`; a bad start-up value (a parameter file's
+        slip) ends the node with one line naming it (SystemExit, exit code 1)."""
+        overrides = getattr(self, "_parameter_overrides", {})           # --ros-args -p / params file
+        values = {}
+        for name, spec in PARAMETERS.items():
+            d = ParameterDescriptor(description=spec.description, type=_TYPES[spec.kind],
+                                    read_only=spec.read_only)
+            if spec.low is not None and spec.kind is int:
+                d.integer_range = [IntegerRange(from_value=spec.low, to_value=spec.high, step=1)]
+            elif spec.low is not None:
+                d.floating_point_range = [FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)]
+            value = overrides[name].value if name in overrides else spec.default
+            try:
+                value = coerce(name, value)
+            except ValueError as e:
+                raise SystemExit(f"planner_node: bad parameter {e}") from None
+            values[name] = self.declare_parameter(name, value, d, ignore_override=True).value
+        try:
+            return Settings.from_values(values)
+        except ValueError as e:
+            raise SystemExit(f"planner_node: bad parameter {e}") from None
 
-    @property
-    def margin(self) -> float:
-        return float(self.get_parameter("robot_radius").value + self.get_parameter("safety_distance").value)
-
-    def _check_parameters(self, params) -> str:
+    @staticmethod
+    def _coerce_parameters(params: list) -> list:
+        """Before a set: an integer (array) where a double (array) is wanted becomes one."""
+        out = []
         for p in params:
-            v = p.value
-            if p.name == "algorithm" and v not in ALGORITHMS:
-                return f"algorithm={v!r}: must be one of {ALGORITHMS}"
-            if p.name == "frame_id" and (not isinstance(v, str) or not v):
-                return f"frame_id={v!r}: must be a non-empty string"
-            if p.name == "scene" and v not in ("", *scenes.names()):
-                return f"scene={v!r}: must be '' or one of {scenes.names()}"
-            if p.name == "robot_pose_type" and v not in ROBOT_POSE_TYPES:
-                return f"robot_pose_type={v!r}: must be one of {tuple(ROBOT_POSE_TYPES)}"
-            if p.name == "bounds":
-                b = list(v) if v is not None else []
-                if len(b) != 4 or not all(math.isfinite(x) for x in b):
-                    return f"bounds={b!r}: must be 4 finite numbers [xmin, xmax, ymin, ymax]"
-                if not (b[0] < b[1] and b[2] < b[3]):
-                    return f"bounds={b!r}: need xmin < xmax and ymin < ymax"
-        return ""
+            spec = PARAMETERS.get(p.name)
+            if spec is not None and spec.kind is float and p.type_ == Parameter.Type.INTEGER:
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            elif spec is not None and spec.kind is list and p.type_ == Parameter.Type.INTEGER_ARRAY:
+                p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in p.value])
+            out.append(p)
+        return out
 
     def _on_set_parameters(self, params) -> SetParametersResult:
-        problem = self._check_parameters(params)
-        if problem:
-            self.get_logger().warn(f"parameter rejected: {problem}")
-            return SetParametersResult(successful=False, reason=problem)
-        for p in params:
-            if p.name == "scene":
-                self._apply_scene(p.value)
+        values = {name: getattr(self._settings, name) for name in PARAMETERS}
+        values.update({p.name: p.value for p in params if p.name in PARAMETERS})
+        try:
+            settings = Settings.from_values(values)
+        except ValueError as e:
+            self.get_logger().warn(f"parameter rejected: {e}")
+            return SetParametersResult(successful=False, reason=str(e))
+        if settings.scene != self._settings.scene:
+            self._session.apply_scene(settings.scene)
+        self._settings = settings
         return SetParametersResult(successful=True)
-
-    def _apply_scene(self, name: str) -> None:
-        if not name:
-            return
-        sc = scenes.get(name)
-        with self._lock:
-            self._start = (sc.start[0], sc.start[1], None)
-            self._start_given = False
-            self._topic_obstacles = sc.obstacles
-
-    def _plan_kwargs(self) -> dict:
-        g = self.get_parameter
-        seed = g("seed").value
-        return dict(algorithm=g("algorithm").value, num_agents=g("num_agents").value,
-                    max_iterations=g("max_iterations").value,
-                    num_middle_points=g("num_middle_points").value or None,
-                    num_interpolation_points=g("num_interpolation_points").value or None,
-                    penalty=float(g("penalty").value), margin=self.margin, seed=None if seed < 0 else seed)
 
     # ------------------------------------------------------------------ inputs
     def _on_start(self, msg) -> None:
+        s = self._settings
         try:
-            x, y, yaw = conv.pose_from_msg("start", msg, self.frame_id)
-            with self._lock:
-                obstacles, grid = self._obstacles, self._map
-            try:
-                self._scene((x, y), (x, y), obstacles, grid).check_clear(self.margin)
-            except SceneError as e:
-                raise conv.error_from_scene(e) from None
-        except conv.InputError as e:
+            self._session.set_start(conv.pose_from_msg("start", msg, s.frame_id), s)
+        except InputError as e:
             self._reject(e, "start")             # the last good start stays
-            return
-        with self._lock:
-            self._start = (x, y, yaw)
-            self._start_given = True
 
     def _on_robot_pose(self, msg) -> None:
         try:
-            pose = conv.pose_from_msg("robot_pose", msg, self.frame_id)
-        except conv.InputError as e:
-            self.get_logger().warn(f"robot pose ignored: {e}", throttle_duration_sec=5.0)
-            return
-        with self._lock:
-            self._robot_pose = pose
+            self._session.set_robot_pose(conv.pose_from_msg("robot_pose", msg, self._settings.frame_id))
+        except InputError as e:
+            self._reject(e, "robot pose", publish=False)
+
+    def _first_delivery(self, kind: str, msg) -> bool:
+        """False for a message of ``kind`` seen a moment ago (through the other durability)."""
+        recent = self._recent[kind]
+        if any(m == msg for m in recent):
+            return False
+        recent.append(msg)
+        del recent[:-RECENT_MESSAGES]
+        return True
 
     def _on_map(self, msg: OccupancyGrid) -> None:
+        if not self._first_delivery("map", msg):
+            return
+        s = self._settings
         try:
-            grid = conv.map_to_grid(
-                msg, self.frame_id, self.get_parameter("map_occupied_threshold").value,
-                self.get_parameter("map_unknown_is_occupied").value, self.get_parameter("max_map_cells").value)
-        except conv.InputError as e:
+            grid = conv.map_to_grid(msg, s.frame_id, s.map_occupied_threshold, s.map_unknown_is_occupied,
+                                    s.max_map_cells)
+        except InputError as e:
             self._reject(e, "map")               # the last good map stays
             return
         grid.clearance_lattice()                 # once per map, not in the first plan
-        with self._lock:
-            self._map = grid
-            self._map_bounds = grid.bounds
+        self._session.set_map(grid)
         self.get_logger().info(f"map {msg.info.width}x{msg.info.height} at {msg.info.resolution} m: "
                                f"{int(grid.occupied.sum())} occupied cells, "
                                f"{len(grid.exposed_squares())} facing free space, bounds {grid.bounds}")
-        self._obstacles_changed()
+        self._world_changed()
 
     def _on_obstacles(self, msg: ObstacleArray) -> None:
+        if not self._first_delivery("obstacles", msg):
+            return
+        s = self._settings
         try:
-            obstacles = conv.obstacles_from_msg(msg, self.frame_id, self.get_parameter("max_obstacles").value)
-        except conv.InputError as e:
+            self._session.set_obstacles(conv.obstacles_from_msg(msg, s.frame_id, s.max_obstacles))
+        except InputError as e:
             self._reject(e, "obstacles")         # the last good obstacles stay
             return
-        with self._lock:
-            self._topic_obstacles = obstacles
-        self._obstacles_changed()
+        self._world_changed()
 
-    def _obstacles_changed(self) -> None:
+    def _world_changed(self) -> None:
         """Markers, and a replan when the last published path no longer keeps the margin."""
         self._publish_markers(None)
-        with self._lock:
-            last_goal, last_path = self._last_goal, self._last_path
-        if not (self.get_parameter("replan_on_obstacles").value and last_goal is not None):
-            return
-        clearance, _ = self._path_clearance(last_path)
-        if clearance >= 0.0:
-            return                               # the published path still keeps the margin
-        self.get_logger().info(f"obstacles changed, last path blocked (clearance {clearance:.3f}): replanning")
         try:
-            self._worker.submit(self._request(last_goal, source="replan"))
-        except conv.InputError as e:
+            req = self._session.replan_request(self._settings)
+        except InputError as e:
             self._reject(e, "replan")
+            return
+        if req is not None:
+            self.get_logger().info("obstacles changed and block the last path: replanning")
+            self._nav.submit(req)
 
     def _on_goal(self, msg: PoseStamped) -> None:
+        s = self._settings
         try:
-            goal = conv.pose_from_msg("goal", msg, self.frame_id)
-            req = self._request(goal, source="topic")
-        except conv.InputError as e:
+            req = self._session.request(conv.pose_from_msg("goal", msg, s.frame_id), s, source="topic")
+        except InputError as e:
             self._reject(e, "goal_pose")
             return
-        self._worker.submit(req)
+        self._nav.submit(req)
 
-    def _request(self, goal, start=None, source="topic", **kw) -> PlanRequest:
-        """A validated PlanRequest from the current state (raises InputError)."""
-        with self._lock:
-            if start is None:
-                use_robot = (self.get_parameter("use_robot_pose").value and not self._start_given
-                             and self._robot_pose is not None)
-                start = self._robot_pose if use_robot else self._start
-            obstacles, grid = self._obstacles, self._map
-        if start is None:
-            raise conv.InputError(PlannerStatus.NO_START, "no start pose yet: publish start_pose or initialpose")
-        try:
-            scene = self._scene(start[:2], goal[:2], obstacles, grid)
-            scene.check_clear(self.margin)
-        except SceneError as e:
-            raise conv.error_from_scene(e) from None
-        return PlanRequest(scene=scene, plan_kwargs=self._plan_kwargs(), goal_yaw=goal[2], source=source,
-                           feedback_every=self.get_parameter("feedback_every").value, **kw)
+    def _reject(self, err: InputError, what: str, publish: bool = True) -> None:
+        """Log a rejected input (the first of a kind at once, then at most one line every few seconds
+        with the count) and publish its status."""
+        held = self._throttle((what, err.code))
+        if held is not None:
+            more = f" ({held} more like it since the last line)" if held else ""
+            self.get_logger().warn(f"{what} rejected: {err}{more}")
+        if publish:
+            self._status_pub.publish(self._status(err.code, str(err)))
 
-    def _reject(self, err: conv.InputError, what: str) -> None:
-        self.get_logger().warn(f"{what} rejected: {err}")
-        self._status_pub.publish(conv.status_msg(self.get_clock().now().to_msg(), self.frame_id, err.code,
-                                                 str(err), algorithm=self.get_parameter("algorithm").value))
+    def _status(self, code: int, message: str, result=None, algorithm: str | None = None):
+        return conv.status_msg(self.get_clock().now().to_msg(), self._settings.frame_id, code, message,
+                               result, algorithm=self._settings.algorithm if algorithm is None else algorithm)
 
     # ----------------------------------------------------------------- results
-    def _code(self, req: PlanRequest) -> tuple[int, str]:
-        if req.outcome == Outcome.SUCCESS:
-            return PlannerStatus.NONE, ""
-        if req.outcome == Outcome.PREEMPTED:
-            return PlannerStatus.PREEMPTED, "preempted by a newer goal"
-        if req.outcome == Outcome.CANCELED:
-            return PlannerStatus.CANCELED, "canceled"
-        if req.outcome == Outcome.INVALID:
-            err = conv.error_from_scene(req.error)
-            return err.code, str(err)
-        res = req.result
-        if res.status == "unreachable":                  # nothing to optimise: no route at this margin
-            return PlannerStatus.NO_VALID_PATH, res.message
-        return PlannerStatus.NO_VALID_PATH, (f"no certified collision-free path found by the optimiser: "
-                                             f"min clearance {res.min_clearance:.4g} < margin {res.margin:.4g}")
-
     def _on_plan_done(self, req: PlanRequest) -> None:
-        """Worker thread: publish the status of every request, the path of a successful one."""
-        code, message = self._code(req)
+        """Worker thread: the status of every request; a navigation plan's path is published."""
+        frame = self._settings.frame_id
         stamp = self.get_clock().now().to_msg()
-        res = req.result if req.outcome in (Outcome.SUCCESS, Outcome.NO_VALID_PATH) else None
-        req.status = conv.status_msg(stamp, self.frame_id, code, message, res,
+        req.status = conv.status_msg(stamp, frame, req.code, req.message, req.result,
                                      algorithm=req.plan_kwargs.get("algorithm", ""))
         req.path = Path()
-        req.path.header.frame_id, req.path.header.stamp = self.frame_id, stamp
-        if code == PlannerStatus.NONE:
-            req.path = conv.path_to_msg(req.result.path, self.frame_id, stamp, req.goal_yaw)
-            with self._lock:
-                self._last_goal = (req.scene.goal[0], req.scene.goal[1], req.goal_yaw)
-                self._last_path = req.result.path
-            self._plan_pub.publish(req.path)
-            self._publish_markers(req.result.middle_points)
+        req.path.header.frame_id, req.path.header.stamp = frame, stamp
+        res = req.result
+        if req.code == Code.NONE:
+            req.path = conv.path_to_msg(res.path, frame, stamp, req.goal_yaw)
+            if req.source != "service":          # a query never replaces the robot's plan
+                self._session.record_success(req)
+                self._plan_pub.publish(req.path)
+                self._publish_markers(res.middle_points)
             self.get_logger().info(
                 f"plan {req.id} ({req.source}): length {res.length:.4f} m, clearance {res.min_clearance:.4f} m, "
                 f"{res.evaluations} evaluations, {1000 * res.wall_time:.1f} ms")
-        elif code != PlannerStatus.PREEMPTED:
-            self.get_logger().warn(f"plan {req.id} ({req.source}) failed: {message}")
+        elif req.code == Code.UNKNOWN:
+            self.get_logger().error(f"plan {req.id} ({req.source}) failed unexpectedly; the node goes on:\n"
+                                    f"{req.traceback}")
+        elif req.code != Code.PREEMPTED:
+            self.get_logger().warn(f"plan {req.id} ({req.source}) failed: {req.message}")
         self._status_pub.publish(req.status)
 
     def _publish_markers(self, middle_points) -> None:
-        if not self.get_parameter("publish_markers").value:
-            return
-        with self._lock:
-            obstacles = self._obstacles
-        self._marker_pub.publish(conv.markers_msg(obstacles, self.margin, middle_points, self.frame_id,
-                                                  self.get_clock().now().to_msg()))
+        s = self._settings
+        if s.publish_markers:
+            self._marker_pub.publish(conv.markers_msg(self._session.obstacles, s.margin, middle_points,
+                                                      s.frame_id, self.get_clock().now().to_msg()))
+
+    def _answer(self, req: PlanRequest):
+        """``(path, status)`` of a finished request (an UNKNOWN status if answering it failed)."""
+        if req.status is None:
+            return self._empty_path(), self._status(Code.UNKNOWN, f"plan {req.id}: no answer was made")
+        return req.path, req.status
+
+    def _empty_path(self) -> Path:
+        path = Path()
+        path.header.frame_id = self._settings.frame_id
+        return path
 
     # ------------------------------------------------------- service / action
-    def _request_from(self, request, **kw) -> PlanRequest:
-        goal = conv.pose_from_msg("goal", request.goal, self.frame_id)
-        start = conv.pose_from_msg("start", request.start, self.frame_id) if request.use_start else None
-        return self._request(goal, start=start, **kw)
+    def _request_from(self, request, source: str, **kw) -> PlanRequest:
+        s = self._settings
+        goal = conv.pose_from_msg("goal", request.goal, s.frame_id)
+        start = conv.pose_from_msg("start", request.start, s.frame_id) if request.use_start else None
+        return self._session.request(goal, s, start=start, source=source, **kw)
 
-    def _immediate(self, err: conv.InputError):
+    def _refused(self, err: InputError):
         self._reject(err, "request")
-        status = conv.status_msg(self.get_clock().now().to_msg(), self.frame_id, err.code, str(err),
-                                 algorithm=self.get_parameter("algorithm").value)
-        path = Path()
-        path.header.frame_id = self.frame_id
-        return path, status
+        return self._empty_path(), self._status(err.code, str(err))
 
     def _on_plan_path(self, request, response):
         try:
-            req = self._request_from(request, source="service")
-        except conv.InputError as e:
-            response.path, response.status = self._immediate(e)
+            req = self._request_from(request, "service")
+        except InputError as e:
+            response.path, response.status = self._refused(e)
             return response
-        self._worker.submit(req)
-        while not req.done.wait(0.05):
+        self._queries.submit(req)
+        while not req.done.wait(SERVICE_POLL):
             if not rclpy.ok(context=self.context):
                 req.cancel.set()
-        response.path, response.status = req.path, req.status
+        response.path, response.status = self._answer(req)
         return response
 
     def _execute_action(self, goal_handle):
         result = ComputePath.Result()
         try:
-            req = self._request_from(goal_handle.request, source="action")
-        except conv.InputError as e:
-            result.path, result.status = self._immediate(e)
+            req = self._request_from(goal_handle.request, "action")
+        except InputError as e:
+            result.path, result.status = self._refused(e)
             goal_handle.abort()
             return result
         updates = queue.SimpleQueue()                 # every feedback_every-th iteration, in order
@@ -401,54 +334,49 @@ class PlannerNode(Node):
                 goal_handle.publish_feedback(ComputePath.Feedback(
                     iteration=int(it), best_cost=float(cost), best_length=length))
 
-        self._worker.submit(req)
-        while not req.done.wait(0.005):
+        self._nav.submit(req)
+        while not req.done.wait(ACTION_POLL):
             if goal_handle.is_cancel_requested or not rclpy.ok(context=self.context):
                 req.cancel.set()
             publish_updates()
         publish_updates()                             # the last ones before the result
-        result.path, result.status = req.path, req.status
-        if req.outcome == Outcome.SUCCESS:
+        result.path, result.status = self._answer(req)
+        if req.code == Code.NONE:
             goal_handle.succeed()
-        elif req.outcome == Outcome.CANCELED and goal_handle.is_cancel_requested:
+        elif req.code == Code.CANCELED and goal_handle.is_cancel_requested:
             goal_handle.canceled()
         else:
             goal_handle.abort()
         return result
 
     def _on_is_path_valid(self, request, response):
+        s = self._settings
+        response.is_valid, response.first_invalid_index = False, -1
         try:
-            pts = conv.path_from_msg(request.path, self.frame_id)
-        except conv.InputError as e:
-            self._reject(e, "is_path_valid")
-            response.is_valid, response.first_invalid_index, response.min_clearance = False, -1, float("nan")
+            pts = conv.path_from_msg(request.path, s.frame_id)
+        except InputError as e:                       # not checked: said so, never "valid"
+            self._reject(e, "is_path_valid", publish=False)
+            response.min_clearance, response.error_code, response.error_msg = float("nan"), e.code, str(e)
             return response
-        if len(pts) == 0:
-            response.is_valid, response.first_invalid_index, response.min_clearance = True, -1, float("inf")
-            return response
-        clearance, per_seg = self._path_clearance(np.vstack([pts, pts[-1:]]) if len(pts) == 1 else pts)
-        bad = np.nonzero(per_seg < 0.0)[0]
-        response.is_valid = len(bad) == 0
-        response.first_invalid_index = int(bad[0]) if len(bad) else -1
-        response.min_clearance = float(clearance)
+        check = self._session.check_path(pts, s.margin)
+        response.is_valid, response.first_invalid_index = check.valid, check.first_invalid
+        response.min_clearance = check.clearance + s.margin
+        response.error_code = Code.NONE
         return response
 
-    def _path_clearance(self, pts: np.ndarray):
-        """Exact clearance beyond the margin (m) of the polyline ``(K, 2)`` to the current obstacles
-        and map cells: ``(minimum, per segment (K - 1,))``, negative where it comes closer."""
-        with self._lock:
-            obstacles, grid = self._obstacles, self._map
-        obs = np.array([o.as_tuple() for o in obstacles], dtype=float).reshape(-1, 3)
-        squares = grid.exposed_squares() if grid is not None else None
-        clearance, per_seg = polyline_clearance(pts[:, 0] + 1j * pts[:, 1], obs, squares=squares)
-        return clearance - self.margin, per_seg - self.margin
+    def executor_threads(self) -> int:
+        """Threads the executor needs: every waiting query and action goal holds one while it waits
+        (queued queries, the running one, an action goal and the one preempting it), and
+        subscriptions, parameters and is_path_valid must still be served beside them."""
+        return self._settings.max_queued_queries + 1 + ACTION_WAITERS + FREE_THREADS
 
     def stop_planning(self) -> None:
-        """Stop the worker: the running plan ends within one iteration and its waiters are answered."""
-        self._worker.stop()
+        """Stop the workers: running plans end within one iteration and their waiters are answered."""
+        self._nav.stop()
+        self._queries.stop()
 
     def destroy_node(self):
-        self._worker.stop()
+        self.stop_planning()
         self._action.destroy()
         return super().destroy_node()
 
@@ -463,10 +391,10 @@ def main(args=None):
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _raise_interrupt)
     signal.signal(signal.SIGTERM, _raise_interrupt)
-    node = None
-    executor = MultiThreadedExecutor(num_threads=4)
+    node = executor = None
     try:
         node = PlannerNode()
+        executor = MultiThreadedExecutor(num_threads=node.executor_threads())
         executor.add_node(node)
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
@@ -477,7 +405,8 @@ def main(args=None):
         signal.signal(signal.SIGTERM, signal.SIG_IGN)
         if node is not None:
             node.stop_planning()
-        executor.shutdown(timeout_sec=1.0)
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()

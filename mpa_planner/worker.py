@@ -1,33 +1,45 @@
-"""The planning thread: one plan at a time, the latest request wins.
+"""Planning threads: a navigation worker (the latest request wins) and a query worker (a queue).
 
-``submit`` never blocks: it hands the request to the thread and asks the
-running plan (if any) to stop; the optimiser checks that flag every
-iteration, so a preempted plan ends within one iteration and reports
-``PREEMPTED``. Results come back through ``on_done(request)`` on the worker
-thread; ``request.done`` is set afterwards, so a service or action callback
-can wait on it. ROS-free (it only calls the core).
+``PlannerWorker(on_done)`` runs one plan at a time on its own thread. In the
+default ``"latest"`` mode (the robot's navigation goals) ``submit`` never
+blocks: it hands the request to the thread and asks the running plan (if any)
+to stop; the optimiser checks that flag every iteration, so a preempted plan
+ends within one iteration and reports ``PREEMPTED``. In ``"queue"`` mode
+(queries: each gets its own plan) requests wait in order, at most
+``max_pending`` of them; one more is answered ``BUSY`` at once.
+
+Results come back through ``on_done(request)`` on the worker thread;
+``request.done`` is set afterwards, so a service or action callback can wait on
+it; ``request.code`` (:class:`~mpa_planner.status.Code`) and ``request.message``
+say how it ended. Whatever a plan raises is caught: a rejected scene is answered
+with its input code, anything else ``UNKNOWN`` (``error`` and ``traceback`` say
+what happened), and the thread goes on with the next request. ROS-free (it only
+calls the core).
 """
 from __future__ import annotations
 
+import collections
 import itertools
+import logging
 import threading
-import time
+import traceback
 from dataclasses import dataclass, field
 from typing import Callable
 
 from .core import SceneError, plan
+from .status import Code, error_from_scene
 
-__all__ = ["PlanRequest", "PlannerWorker", "Outcome"]
+__all__ = ["PlanRequest", "PlannerWorker", "MODES"]
 
+#: ``latest``: a new request preempts the running and the queued one; ``queue``: first come, first served
+MODES = ("latest", "queue")
+#: requests a ``queue`` worker holds besides the running one, unless told otherwise
+DEFAULT_MAX_PENDING = 4
 
-class Outcome:
-    """Outcome kinds (the node maps them to PlannerStatus codes)."""
+PREEMPTED_MESSAGE = "preempted by a newer goal"
+CANCELED_MESSAGE = "canceled"
 
-    SUCCESS = "success"
-    NO_VALID_PATH = "no_valid_path"
-    PREEMPTED = "preempted"
-    CANCELED = "canceled"
-    INVALID = "invalid"
+_log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -44,73 +56,87 @@ class PlanRequest:
     cancel: threading.Event = field(default_factory=threading.Event)    # client asked to cancel
     preempted: threading.Event = field(default_factory=threading.Event)  # a newer request replaced it
     done: threading.Event = field(default_factory=threading.Event)
-    outcome: str | None = None
-    result: object = None
-    error: Exception | None = None
+    code: Code | None = None                  # how it ended (NONE: a certified path)
+    message: str = ""                         # why, when not NONE
+    result: object = None                     # PlanResult of the plan (also when stopped early)
+    error: Exception | None = None            # what the plan raised (INVALID_INPUT..., UNKNOWN)
+    traceback: str = ""                       # of ``error`` when the code is UNKNOWN
     status: object = None                     # set by the node: PlannerStatus of the outcome
     cost: object = None                       # set by the worker: the PathCost of the running plan
     path: object = None                       # set by the node: nav_msgs/Path (empty unless success)
-    submitted: float = field(default_factory=time.monotonic)
 
 
 class PlannerWorker:
-    """Runs :func:`mpa_planner.core.plan` for the latest :class:`PlanRequest` on its own thread."""
+    """Runs :func:`mpa_planner.core.plan` for :class:`PlanRequest` objects on its own thread.
 
-    def __init__(self, on_done: Callable[[PlanRequest], None]):
+    ``mode``: one of :data:`MODES`; ``max_pending``: queued requests a ``queue`` worker holds.
+    ``on_error(text)``: where a failure of ``on_done`` itself is reported (default: logging).
+    """
+
+    def __init__(self, on_done: Callable[[PlanRequest], None], *, mode: str = "latest",
+                 max_pending: int = DEFAULT_MAX_PENDING, on_error: Callable[[str], None] | None = None,
+                 name: str = "mpa_planner_worker"):
+        if mode not in MODES:
+            raise ValueError(f"mode={mode!r}: must be one of {MODES}")
+        if mode == "queue" and max_pending < 0:
+            raise ValueError(f"max_pending={max_pending!r}: must be >= 0")
         self._on_done = on_done
+        self._on_error = on_error or _log.error
+        self.mode, self.max_pending = mode, int(max_pending)
         self._cv = threading.Condition()
-        self._pending: PlanRequest | None = None
+        self._pending: collections.deque[PlanRequest] = collections.deque()
         self._running: PlanRequest | None = None
         self._stopping = False
-        self._thread = threading.Thread(target=self._loop, name="mpa_planner_worker", daemon=True)
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
         self._thread.start()
 
     def submit(self, req: PlanRequest) -> None:
-        """Queue ``req``; the running and any queued request are preempted."""
+        """Queue ``req``. ``latest``: the running and any queued request are preempted.
+        ``queue``: ``req`` waits its turn, or is answered ``BUSY`` at once when the queue is full."""
         with self._cv:
             if self._stopping:
                 raise RuntimeError("worker is stopped")
-            dropped = self._replace_pending(req, "preempted")
-        self._drop(dropped, "preempted", Outcome.PREEMPTED)
-
-    def busy(self) -> bool:
-        with self._cv:
-            return self._running is not None or self._pending is not None
+            dropped, busy = [], False
+            if self.mode == "latest":
+                if self._running is not None:
+                    self._running.preempted.set()
+                dropped = list(self._pending)
+                self._pending.clear()
+            elif len(self._pending) + (self._running is not None) > self.max_pending:
+                busy = True                     # (the thread may not have taken the first one yet)
+            if not busy:
+                self._pending.append(req)
+                self._cv.notify()
+        for old in dropped:
+            old.preempted.set()
+            self._finish(old, Code.PREEMPTED, PREEMPTED_MESSAGE)
+        if busy:
+            self._finish(req, Code.BUSY, f"busy: {self.max_pending} requests already wait for this "
+                                         "planner; try again later")
 
     def stop(self, timeout: float = 2.0) -> None:
         """Stop the thread: the running plan ends within one iteration; queued requests are canceled."""
         with self._cv:
             self._stopping = True
-            dropped = self._replace_pending(None, "cancel")
-        self._drop(dropped, "cancel", Outcome.CANCELED)
+            if self._running is not None:
+                self._running.cancel.set()
+            dropped = list(self._pending)
+            self._pending.clear()
+            self._cv.notify()
+        for old in dropped:
+            old.cancel.set()
+            self._finish(old, Code.CANCELED, CANCELED_MESSAGE)
         self._thread.join(timeout)
-
-    def _replace_pending(self, req: PlanRequest | None, flag: str) -> PlanRequest | None:
-        """With the lock held: set the running request's ``flag`` event (``preempted`` or
-        ``cancel``), queue ``req`` in place of the pending one and wake the thread; returns the
-        pending request it dropped."""
-        if self._running is not None:
-            getattr(self._running, flag).set()
-        dropped, self._pending = self._pending, req
-        self._cv.notify()
-        return dropped
-
-    def _drop(self, req: PlanRequest | None, flag: str, outcome: str) -> None:
-        """Answer a request that never ran (outside the lock)."""
-        if req is not None:
-            getattr(req, flag).set()
-            self._finish(req, outcome)
 
     # ----------------------------------------------------------------- thread
     def _loop(self) -> None:
         while True:
             with self._cv:
-                while self._pending is None and not self._stopping:
+                while not self._pending and not self._stopping:
                     self._cv.wait()
                 if self._stopping:
                     return
-                req, self._pending = self._pending, None
-                self._running = req
+                req = self._running = self._pending.popleft()
             try:
                 self._run(req)
             finally:
@@ -118,8 +144,11 @@ class PlannerWorker:
                     self._running = None
 
     def _run(self, req: PlanRequest) -> None:
-        if req.cancel.is_set() or req.preempted.is_set():
-            self._finish(req, Outcome.CANCELED if req.cancel.is_set() else Outcome.PREEMPTED)
+        if req.cancel.is_set():
+            self._finish(req, Code.CANCELED, CANCELED_MESSAGE)
+            return
+        if req.preempted.is_set():
+            self._finish(req, Code.PREEMPTED, PREEMPTED_MESSAGE)
             return
         every = max(1, int(req.feedback_every))
 
@@ -136,23 +165,30 @@ class PlannerWorker:
             res = plan(req.scene, callback=callback, **req.plan_kwargs)
         except SceneError as e:
             req.error = e
-            self._finish(req, Outcome.INVALID)
+            err = error_from_scene(e)
+            self._finish(req, err.code, str(err))
+            return
+        except Exception as e:                  # any other failure answers this request only
+            req.error, req.traceback = e, traceback.format_exc()
+            self._finish(req, Code.UNKNOWN, f"the plan failed: {type(e).__name__}: {e}")
             return
         req.result = res
-        if self._stopping:
-            self._finish(req, Outcome.CANCELED)
+        if self._stopping or req.cancel.is_set():
+            self._finish(req, Code.CANCELED, CANCELED_MESSAGE)
         elif req.preempted.is_set():
-            self._finish(req, Outcome.PREEMPTED)
-        elif req.cancel.is_set():
-            self._finish(req, Outcome.CANCELED)
+            self._finish(req, Code.PREEMPTED, PREEMPTED_MESSAGE)
         elif res.success:
-            self._finish(req, Outcome.SUCCESS)
-        else:
-            self._finish(req, Outcome.NO_VALID_PATH)
+            self._finish(req, Code.NONE, "")
+        else:                                   # no route at the margin, or none certified
+            self._finish(req, Code.NO_VALID_PATH, res.message)
 
-    def _finish(self, req: PlanRequest, outcome: str) -> None:
-        req.outcome = outcome
+    def _finish(self, req: PlanRequest, code: Code, message: str) -> None:
+        """Answer ``req``: ``on_done`` (whose failure is reported, never raised), then ``done``."""
+        req.code, req.message = code, message
         try:
             self._on_done(req)
+        except Exception:
+            self._on_error(f"answering plan {req.id} ({req.source}, {code.name}) failed:\n"
+                           f"{traceback.format_exc()}")
         finally:
             req.done.set()

@@ -12,6 +12,8 @@ uint16 PREEMPTED=8             # a newer goal replaced this one before it finish
 uint16 CANCELED=9              # the action client canceled
 uint16 TOO_MANY_OBSTACLES=10   # more obstacles than max_obstacles
 uint16 NO_START=11             # no start pose known yet
+uint16 UNKNOWN=12              # the plan failed unexpectedly (the node logs the traceback)
+uint16 BUSY=13                 # plan_path: max_queued_queries calls already wait; try again later
 
 std_msgs/Header header
 bool success

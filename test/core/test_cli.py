@@ -11,7 +11,7 @@ from mpa_planner.core import load_scene
 from mpa_planner.core.cli import main
 from mpa_planner.core.experiments import markdown, table_pso, write_all
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
 def run(*argv):

@@ -15,7 +15,7 @@ from mpa_planner.core.geometry import piece_coefficients
 from mpa_planner.core.maps import rooms
 from mpa_planner.core.route import find_route
 
-MAPS_DIR = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "maps")
+MAPS_DIR = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "maps")
 
 
 def _point_box(px, py, x0, x1, y0, y1):

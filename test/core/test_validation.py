@@ -73,6 +73,7 @@ def test_core_imports_without_ros():
         "            raise ImportError('ROS blocked for this test: ' + name)\n"
         "sys.meta_path.insert(0, Block())\n"
         "from mpa_planner.core import plan, scenes\n"
+        "from mpa_planner import parameters, session, status, throttle, worker\n"
         "r = plan(scenes.get('1a'), seed=0, max_iterations=20)\n"
         "assert not any(m.split('.')[0] in ('rclpy', 'nav_msgs') for m in sys.modules), sorted(sys.modules)\n"
         "try:\n"
@@ -83,7 +84,7 @@ def test_core_imports_without_ros():
         "print('core-ok', r.feasible)\n"
     )
     import os
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120,
                          env={**os.environ, "PYTHONPATH": root})
     assert out.returncode == 0, out.stderr

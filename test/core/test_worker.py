@@ -1,9 +1,11 @@
-"""The planning thread without ROS: latest request wins, preemption within an iteration, clean stop."""
+"""The planning threads without ROS: latest request wins, preemption within an iteration, a query
+queue with a bound, any failure answered without killing the thread, clean stop."""
 import threading
 import time
 
 from mpa_planner.core import scenes
-from mpa_planner.worker import Outcome, PlannerWorker, PlanRequest
+from mpa_planner.status import Code
+from mpa_planner.worker import PlannerWorker, PlanRequest
 
 
 def _collect():
@@ -21,7 +23,7 @@ def test_single_request_succeeds():
     req = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0))
     w.submit(req)
     assert req.done.wait(10)
-    assert req.outcome == Outcome.SUCCESS and req.result.feasible
+    assert req.code == Code.NONE and req.result.feasible
     w.stop()
     assert done == [req]
 
@@ -41,11 +43,11 @@ def test_latest_request_wins_and_preempts_quickly():
     w.submit(queued)
     w.submit(latest)
     assert long.done.wait(2) and queued.done.wait(2)
-    assert long.outcome == Outcome.PREEMPTED and queued.outcome == Outcome.PREEMPTED
+    assert long.code == Code.PREEMPTED and queued.code == Code.PREEMPTED
     assert long.result.status == "stopped" and long.result.iterations < 100000
-    assert latest.done.wait(10) and latest.outcome == Outcome.SUCCESS
+    assert latest.done.wait(10) and latest.code == Code.NONE
     w.stop()
-    assert [r.outcome for r in done][-1] == Outcome.SUCCESS
+    assert [r.code for r in done][-1] == Code.NONE
 
 
 def test_cancel_and_stop():
@@ -55,12 +57,92 @@ def test_cancel_and_stop():
     w.submit(req)
     time.sleep(0.2)
     req.cancel.set()
-    assert req.done.wait(2) and req.outcome == Outcome.CANCELED
+    assert req.done.wait(2) and req.code == Code.CANCELED
     running = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=100000))
     w.submit(running)
     time.sleep(0.2)
     t0 = time.monotonic()
     w.stop()
     assert time.monotonic() - t0 < 1.0
-    assert running.done.is_set() and running.outcome == Outcome.CANCELED
+    assert running.done.is_set() and running.code == Code.CANCELED
     assert running in done
+
+
+def _wait_running(its, timeout=5.0):
+    t0 = time.monotonic()
+    while not its and time.monotonic() - t0 < timeout:
+        time.sleep(0.005)
+    assert its, "the plan never started"
+
+
+def test_a_plan_that_raises_is_answered_and_the_thread_goes_on():
+    errors = []
+    w = PlannerWorker(lambda req: None, on_error=errors.append)
+    bad = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=-5))        # plan() raises on it
+    broken = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, no_such_option=1))
+    w.submit(bad)
+    assert bad.done.wait(5) and bad.code == Code.UNKNOWN
+    assert "seed" in bad.message and "Traceback" in bad.traceback and bad.error is not None
+    w.submit(broken)
+    assert broken.done.wait(5) and broken.code == Code.INVALID_INPUT and "no_such_option" in broken.message
+    good = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0))
+    w.submit(good)
+    assert good.done.wait(10) and good.code == Code.NONE
+    w.stop()
+    assert errors == []
+
+
+def test_a_failing_answer_is_reported_and_the_thread_goes_on():
+    errors, calls = [], []
+
+    def on_done(req):
+        calls.append(req.id)
+        if len(calls) == 1:
+            raise RuntimeError("publisher gone")
+    w = PlannerWorker(on_done, on_error=errors.append)
+    first = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=5, refine=0))
+    second = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=5, refine=0))
+    w.submit(first)
+    assert first.done.wait(5)
+    w.submit(second)
+    assert second.done.wait(5) and second.code == Code.NONE
+    w.stop()
+    assert len(errors) == 1 and "publisher gone" in errors[0] and f"plan {first.id}" in errors[0]
+
+
+def test_queue_mode_runs_every_request_in_order_and_refuses_beyond_its_bound():
+    done, on_done = _collect()
+    w = PlannerWorker(on_done, mode="queue", max_pending=2)
+    its = []
+    first = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=400, refine=0),
+                        feedback=lambda it, c, x: its.append(it), feedback_every=1)
+    w.submit(first)
+    _wait_running(its)
+    queued = [PlanRequest(scene=scenes.get(n), plan_kwargs=dict(seed=0)) for n in ("1b", "1c")]
+    for q in queued:
+        w.submit(q)
+    extra = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0))
+    w.submit(extra)
+    assert extra.done.is_set() and extra.code == Code.BUSY and "2 requests already wait" in extra.message
+    assert extra.result is None                                              # it never ran
+    for r in (first, *queued):
+        assert r.done.wait(20) and r.code == Code.NONE, (r.code, r.message)
+    assert not first.preempted.is_set()
+    assert [r.id for r in done] == [extra.id, first.id, queued[0].id, queued[1].id]
+    w.stop()
+
+
+def test_a_stopped_plan_reports_the_work_it_did():
+    w = PlannerWorker(lambda req: None)
+    its = []
+    req = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=100000),
+                      feedback=lambda it, c, x: its.append(it), feedback_every=1)
+    w.submit(req)
+    _wait_running(its)
+    time.sleep(0.1)
+    req.cancel.set()
+    assert req.done.wait(2) and req.code == Code.CANCELED
+    res = req.result
+    assert res.status == "stopped" and res.iterations >= len(its) > 0
+    assert res.evaluations >= res.iterations and res.wall_time > 0.1
+    w.stop()

@@ -1,0 +1,143 @@
+"""The node's world model and policy, ROS-free: what it knows, what a request plans, when to replan.
+
+:class:`PlannerSession` holds the start (given, or the robot's pose), the topic's
+obstacles, the map, and the last published path; it validates every input before
+it changes anything (bad input raises :class:`~mpa_planner.status.InputError` and
+the last good state stays), builds :class:`~mpa_planner.worker.PlanRequest` objects
+from a :class:`~mpa_planner.parameters.Settings` snapshot, and checks paths exactly
+against what it knows. Thread-safe: ROS callbacks and the worker call it at once.
+"""
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from .core import Scene, SceneError, polyline_clearance, scenes
+from .parameters import Settings
+from .status import Code, InputError, error_from_scene
+from .worker import PlanRequest
+
+__all__ = ["PlannerSession", "PathCheck"]
+
+
+@dataclass(frozen=True)
+class PathCheck:
+    """A polyline checked against the obstacles and map cells: ``clearance`` (m, beyond the margin:
+    negative where it comes closer), ``first_invalid`` (index of the first pose of the first
+    segment that comes closer; -1 when none does)."""
+
+    clearance: float
+    first_invalid: int
+
+    @property
+    def valid(self) -> bool:
+        return self.first_invalid < 0
+
+
+class PlannerSession:
+    """World model: start, robot pose, obstacles, map, last path (see the module docstring)."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self.start = None                       # (x, y, yaw) given by start_pose / initialpose / a scene
+        self.start_given = False                # a start pose was received (it wins over the robot pose)
+        self.robot_pose = None                  # (x, y, yaw) from the robot pose topic
+        self.obstacles: tuple = ()              # CircleObstacle from the obstacles topic (or a scene)
+        self.map = None                         # OccupancyMap: the map's occupied cells, exactly
+        self.last_goal = None                   # (x, y, yaw) of the last successful plan
+        self.last_path = None                   # (K, 2) of the last published path
+
+    # ------------------------------------------------------------------ state
+    def bounds(self, settings: Settings):
+        """``((xmin, xmax), (ymin, ymax))``: the map's extent while ``use_map_bounds``, else the parameter."""
+        with self._lock:
+            grid = self.map
+        if grid is not None and settings.use_map_bounds:
+            return grid.bounds
+        return settings.bounds_pairs
+
+    def apply_scene(self, name: str) -> None:
+        """Start and obstacles of a built-in paper scene (``''``: nothing changes)."""
+        if not name:
+            return
+        sc = scenes.get(name)
+        with self._lock:
+            self.start, self.start_given = (sc.start[0], sc.start[1], None), False
+            self.obstacles = sc.obstacles
+
+    def set_start(self, pose, settings: Settings) -> None:
+        """A start pose ``(x, y, yaw)``; refused (InputError) outside the bounds or within the margin."""
+        try:
+            self._scene(pose, pose, settings).check_clear(settings.margin)
+        except SceneError as e:
+            raise error_from_scene(e) from None
+        with self._lock:
+            self.start, self.start_given = tuple(pose), True
+
+    def set_robot_pose(self, pose) -> None:
+        with self._lock:
+            self.robot_pose = tuple(pose)
+
+    def set_obstacles(self, obstacles: tuple) -> None:
+        with self._lock:
+            self.obstacles = tuple(obstacles)
+
+    def set_map(self, grid) -> None:
+        with self._lock:
+            self.map = grid
+
+    def record_success(self, req: PlanRequest) -> None:
+        """Remember a published plan (its goal is replanned when obstacles block its path)."""
+        with self._lock:
+            self.last_goal = (req.scene.goal[0], req.scene.goal[1], req.goal_yaw)
+            self.last_path = req.result.path
+
+    # --------------------------------------------------------------- requests
+    def _scene(self, start, goal, settings: Settings) -> Scene:
+        with self._lock:
+            obstacles, grid = self.obstacles, self.map
+        bounds = grid.bounds if grid is not None and settings.use_map_bounds else settings.bounds_pairs
+        return Scene(tuple(start[:2]), tuple(goal[:2]), obstacles, bounds, grid=grid)
+
+    def request(self, goal, settings: Settings, start=None, source: str = "topic", **kw) -> PlanRequest:
+        """A validated PlanRequest to ``goal`` ``(x, y, yaw)`` from ``start`` (default: the given
+        start, or the robot pose while ``use_robot_pose`` and none was given); raises InputError."""
+        if start is None:
+            with self._lock:
+                use_robot = settings.use_robot_pose and not self.start_given and self.robot_pose is not None
+                start = self.robot_pose if use_robot else self.start
+        if start is None:
+            raise InputError(Code.NO_START, "no start pose yet: publish start_pose or initialpose")
+        try:
+            scene = self._scene(start, goal, settings)
+            scene.check_clear(settings.margin)
+        except SceneError as e:
+            raise error_from_scene(e) from None
+        return PlanRequest(scene=scene, plan_kwargs=settings.plan_kwargs(), goal_yaw=goal[2], source=source,
+                           feedback_every=settings.feedback_every, **kw)
+
+    def replan_request(self, settings: Settings) -> PlanRequest | None:
+        """After the obstacles or the map changed: a request to the last goal when its published
+        path no longer keeps the margin (None when it does, or when nothing was planned)."""
+        with self._lock:
+            goal, path = self.last_goal, self.last_path
+        if not settings.replan_on_obstacles or goal is None:
+            return None
+        if self.check_path(path, settings.margin).valid:
+            return None
+        return self.request(goal, settings, source="replan")
+
+    def check_path(self, pts: np.ndarray, margin: float) -> PathCheck:
+        """Exact check of the polyline ``(K, 2)`` (K >= 1) against the obstacles and map cells."""
+        pts = np.asarray(pts, dtype=float).reshape(-1, 2)
+        if len(pts) == 1:
+            pts = np.vstack([pts, pts])
+        with self._lock:
+            obstacles, grid = self.obstacles, self.map
+        obs = np.array([o.as_tuple() for o in obstacles], dtype=float).reshape(-1, 3)
+        squares = grid.exposed_squares() if grid is not None else None
+        clearance, per_seg = polyline_clearance(pts[:, 0] + 1j * pts[:, 1], obs, squares=squares)
+        bad = np.flatnonzero(per_seg < margin)
+        return PathCheck(float(clearance) - margin, int(bad[0]) if len(bad) else -1)
