@@ -8,4 +8,6 @@ if [ -f "$_mpa_root/install/setup.bash" ]; then
   # shellcheck disable=SC1091
   COLCON_CURRENT_PREFIX="$_mpa_root/install" source "$_mpa_root/install/setup.bash"
 fi
+# mpa-planner (the core's command line) from the build; pip install . puts it in the venv's bin
+if [ -d "$_mpa_root/install/bin" ]; then export PATH="$_mpa_root/install/bin:$PATH"; fi
 unset _mpa_root

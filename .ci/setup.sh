@@ -60,4 +60,7 @@ colcon --log-base log build --base-paths . mpa_planner_msgs --merge-install \
   --cmake-args -G Ninja -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$VENV/bin/python" \
   --event-handlers console_direct- > log/colcon-build.txt 2>&1 || {
     echo "setup: colcon build failed; see log/colcon-build.txt" >&2; tail -40 log/colcon-build.txt >&2; exit 1; }
+# The command line tool on PATH (env.sh adds install/bin), beside ros2 run's lib/mpa_planner copy.
+mkdir -p install/bin
+ln -sfn ../lib/mpa_planner/mpa-planner install/bin/mpa-planner
 echo "setup: done (source .ci/env.sh to use the build in a shell)"
