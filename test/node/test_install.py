@@ -51,3 +51,13 @@ def test_conversions_accept_every_robot_pose_type_and_reject_bad_frames():
             raise AssertionError("frame mismatch not detected")
         except conv.InputError as e:
             assert e.code == conv.PlannerStatus.FRAME_MISMATCH and "'odom'" in str(e)
+
+
+def test_the_command_line_is_on_path_after_sourcing_env_and_runs_with_ros2_run():
+    import subprocess
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    out = subprocess.run(["bash", "-c", f"source {root}/.ci/env.sh && cd / && mpa-planner scenes"],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and "1a" in out.stdout, out.stderr
+    exe = os.path.join(get_package_prefix("mpa_planner"), "lib", "mpa_planner", "mpa-planner")
+    assert os.access(exe, os.X_OK)                      # where `ros2 run mpa_planner mpa-planner` looks
