@@ -1,4 +1,5 @@
 """ament_python package mpa_planner: the planner node and its ROS-free core (mpa_planner.core)."""
+
 from glob import glob
 
 from setuptools import find_packages, setup

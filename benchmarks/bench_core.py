@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Core benchmarks: plan time, a per-agent MPA for comparison, obstacle scaling, quality over seeds.
+"""
+Core benchmarks: plan time, a per-agent MPA for comparison, obstacle scaling, quality over seeds.
 
 Prints figures; asserts nothing. Run from the repository root:
 
@@ -8,6 +9,7 @@ Prints figures; asserts nothing. Run from the repository root:
 
 The mealpy section needs the optional benchmark dependency ``pip install mealpy``.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,12 +41,14 @@ def section_speed(args):
     print("| configuration | median ms | min ms | runs |")
     print("|---|---|---|---|")
     sc = scenes.get("1a")
-    configs = [("preset=paper, objective=certified", dict(preset="paper")),
-               ("preset=paper, objective=paper", dict(preset="paper", objective="paper")),
-               ("preset=paper, algorithm=pso", dict(preset="paper", algorithm="pso")),
-               ("defaults (plan(scene))", dict())]
+    configs = [
+        ("preset=paper, objective=certified", dict(preset="paper")),
+        ("preset=paper, objective=paper", dict(preset="paper", objective="paper")),
+        ("preset=paper, algorithm=pso", dict(preset="paper", algorithm="pso")),
+        ("defaults (plan(scene))", dict()),
+    ]
     for _, kw in configs:
-        plan(sc, seed=10 ** 6, **kw)
+        plan(sc, seed=10**6, **kw)
     ts = {label: [] for label, _ in configs}
     for i in range(args.runs):
         for label, kw in configs:
@@ -71,23 +75,33 @@ def section_mealpy(args):
         return float(cost.terms(np.asarray(x)[None, :]).cost[0])
 
     def run_mealpy(i):
-        problem = {"obj_func": one, "bounds": FloatVar(lb=cost.lower.tolist(), ub=cost.upper.tolist()),
-                   "minmax": "min", "log_to": None}
+        problem = {
+            "obj_func": one,
+            "bounds": FloatVar(lb=cost.lower.tolist(), ub=cost.upper.tolist()),
+            "minmax": "min",
+            "log_to": None,
+        }
         model = MPA.OriginalMPA(epoch=500, pop_size=25)
         return model.solve(problem, seed=i)
 
-    plan(sc, preset="paper", seed=10 ** 6)                     # warm-up
+    plan(sc, preset="paper", seed=10**6)  # warm-up
     t_ours, t_mealpy = [], []
     per_round = max(1, args.runs // args.mealpy_runs)
-    for i in range(args.mealpy_runs):                          # interleaved, against speed drifts
+    for i in range(args.mealpy_runs):  # interleaved, against speed drifts
         t_mealpy.extend(timed(lambda _: run_mealpy(i), 1))
         t_ours.extend(timed(lambda j: plan(sc, preset="paper", seed=i * per_round + j), per_round))
     best = run_mealpy(0).target.fitness
     print("| implementation | median s | runs |")
     print("|---|---|---|")
     print(f"| mpa_planner, preset=paper | {np.median(t_ours):.4f} | {len(t_ours)} |")
-    print(f"| mealpy OriginalMPA, epoch=500, pop_size=25 | {np.median(t_mealpy):.3f} | {len(t_mealpy)} |")
-    print(f"\nratio: {np.median(t_mealpy) / np.median(t_ours):.1f}x (mealpy best cost seed 0: {best:.5f})\n")
+    print(
+        f"| mealpy OriginalMPA, epoch=500, pop_size=25 | {np.median(t_mealpy):.3f} | "
+        f"{len(t_mealpy)} |"
+    )
+    print(
+        f"\nratio: {np.median(t_mealpy) / np.median(t_ours):.1f}x (mealpy best cost seed 0: "
+        f"{best:.5f})\n"
+    )
 
 
 def random_obstacle_scene(k, rng):
@@ -96,7 +110,9 @@ def random_obstacle_scene(k, rng):
     while len(out) < k:
         xy = rng.uniform(-10, 10, (2 * k, 2))
         r = rng.uniform(0.02, 0.1, 2 * k)
-        ok = (np.hypot(xy[:, 0], xy[:, 1]) > r + 0.3) & (np.hypot(xy[:, 0] - 4, xy[:, 1] - 6) > r + 0.3)
+        ok = (np.hypot(xy[:, 0], xy[:, 1]) > r + 0.3) & (
+            np.hypot(xy[:, 0] - 4, xy[:, 1] - 6) > r + 0.3
+        )
         out.extend(np.column_stack([xy, r])[ok].tolist())
     return Scene((0, 0), (4, 6), [tuple(o) for o in out[:k]])
 
@@ -111,7 +127,7 @@ def section_scaling(args):
     ks = (4, 40, 400, 4000)
     sc = {k: random_obstacle_scene(k, rng) for k in ks}
     for k in ks:
-        plan(sc[k], preset="paper", seed=10 ** 6)
+        plan(sc[k], preset="paper", seed=10**6)
     ts = {k: [] for k in ks}
     feas = {k: [] for k in ks}
     for i in range(args.scaling_runs):
@@ -122,14 +138,26 @@ def section_scaling(args):
     base = np.median(ts[4])
     for k in ks:
         med = np.median(ts[k])
-        print(f"| {k} | {1000 * med:.1f} | {med / base:.2f} | {np.mean(feas[k]) * 100:.0f}% | {args.scaling_runs} |")
+        print(
+            f"| {k} | {1000 * med:.1f} | {med / base:.2f} | {np.mean(feas[k]) * 100:.0f}% | "
+            f"{args.scaling_runs} |"
+        )
     print()
 
 
 def section_quality(args):
-    print(f"## Quality over {args.seeds} seeds a scene (margin 0, certified objective; paper: N = 4, defaults: N from the route)\n")
-    print("Lengths of feasible paths; 'paper' = the paper's Result column, 'exact' = tangent-graph optimum.\n")
-    print("| settings | scene | feasible | best | median | worst | best/paper | median/paper | median/exact | median ms |")
+    print(
+        f"## Quality over {args.seeds} seeds a scene (margin 0, certified objective; paper: N = "
+        "4, defaults: N from the route)\n"
+    )
+    print(
+        "Lengths of feasible paths; 'paper' = the paper's Result column, 'exact' = tangent-graph "
+        "optimum.\n"
+    )
+    print(
+        "| settings | scene | feasible | best | median | worst | best/paper | median/paper | "
+        "median/exact | median ms |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for label, kw in [("preset=paper", dict(preset="paper")), ("defaults", dict())]:
         for name in scenes.names():
@@ -139,9 +167,13 @@ def section_quality(args):
             res = [plan(sc, seed=s, **kw) for s in range(args.seeds)]
             L = np.array([r.length if r.feasible else np.inf for r in res])
             t = np.median([r.wall_time for r in res])
-            print(f"| {label} | {name} | {np.mean([r.feasible for r in res]) * 100:.0f}% | {L.min():.6f} | "
-                  f"{np.median(L):.6f} | {L.max():.6f} | {L.min() / paper:.5f} | {np.median(L) / paper:.5f} | "
-                  f"{np.median(L) / exact:.5f} | {1000 * t:.0f} |")
+            print(
+                f"| {label} | {name} | {np.mean([r.feasible for r in res]) * 100:.0f}% | "
+                f"{L.min():.6f} | "
+                f"{np.median(L):.6f} | {L.max():.6f} | {L.min() / paper:.5f} | "
+                f"{np.median(L) / paper:.5f} | "
+                f"{np.median(L) / exact:.5f} | {1000 * t:.0f} |"
+            )
     print()
 
 
@@ -153,7 +185,10 @@ def main():
     ap.add_argument("--scaling-runs", type=int, default=9)
     ap.add_argument("--seeds", type=int, default=30)
     args = ap.parse_args()
-    print(f"machine: {os.cpu_count()} cores, numpy {np.__version__}, python {sys.version.split()[0]}\n")
+    print(
+        f"machine: {os.cpu_count()} cores, numpy {np.__version__}, python "
+        f"{sys.version.split()[0]}\n"
+    )
     for name in ("speed", "mealpy", "scaling", "quality"):
         if args.only in (None, name):
             globals()[f"section_{name}"](args)

@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Planning on occupancy maps: certified success, clearance against the cells, length, time.
+"""
+Planning on occupancy maps: certified success, clearance against the cells, length, time.
 
 Maps: the two map_server maps of ``../shared/maps`` (when present) and synthetic ones of
 :mod:`mpa_planner.core.maps` (rooms with 1-cell walls and doors, a maze, a warehouse, a forest),
@@ -12,6 +13,7 @@ is not an independent any-angle optimum. Prints figures; asserts nothing.
 
     python benchmarks/bench_maps.py [--pairs 20] [--only rooms,maze]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -35,8 +37,12 @@ SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "s
 
 
 def cell_clearance(path, occupied, res, origin):
-    """Exact distance of the polyline ``(K, 2)`` to every occupied cell's square (a k-d tree of all
-    occupied cell centres picks, for each segment, the cells that can be within 2 m of it)."""
+    """
+    Return the exact distance of the polyline ``(K, 2)`` to every occupied cell's square.
+
+    A k-d tree of all occupied cell centres picks, for each segment, the cells that can be within
+    2 m of it.
+    """
     rows, cols = np.nonzero(occupied)
     centres = np.column_stack([origin[0] + (cols + 0.5) * res, origin[1] + (rows + 0.5) * res])
     tree = cKDTree(centres)
@@ -59,7 +65,12 @@ def map_cases(only):
         if os.path.exists(path):
             data, res, origin = load_map_file(path)
             cases.append((name, data, res, origin[:2], 0.15))
-    for name, margin_cells in (("rooms", 0.25), ("maze", 0.5), ("warehouse", 5.0), ("forest", 3.0)):
+    for name, margin_cells in (
+        ("rooms", 0.25),
+        ("maze", 0.5),
+        ("warehouse", 5.0),
+        ("forest", 3.0),
+    ):
         data, res = synthetic.MAPS[name](0)
         cases.append((name, data, res, (0.0, 0.0), margin_cells * res))
     return [c for c in cases if not only or c[0] in only]
@@ -99,10 +110,21 @@ def run_map(name, data, res, origin, margin, count, seed):
             ratios.append(r.length / route.length)
             if cell_clearance(r.path, grid.occupied, res, origin) < margin - 1e-9:
                 bad_cells += 1
-    return dict(name=name, size=f"{data.shape[1]} x {data.shape[0]}", res=res, margin=margin, n=len(cases),
-                ok=ok, bad=bad_cells, ratio=statistics.median(ratios) if ratios else float("nan"),
-                worst=max(ratios) if ratios else float("nan"), time=statistics.median(times),
-                n_mid=statistics.median(ns), build=build, squares=len(grid.exposed_squares()))
+    return dict(
+        name=name,
+        size=f"{data.shape[1]} x {data.shape[0]}",
+        res=res,
+        margin=margin,
+        n=len(cases),
+        ok=ok,
+        bad=bad_cells,
+        ratio=statistics.median(ratios) if ratios else float("nan"),
+        worst=max(ratios) if ratios else float("nan"),
+        time=statistics.median(times),
+        n_mid=statistics.median(ns),
+        build=build,
+        squares=len(grid.exposed_squares()),
+    )
 
 
 def run_circles(count, seed):
@@ -111,8 +133,10 @@ def run_circles(count, seed):
     for k in range(count):
         obs = np.column_stack([rng.uniform(-10, 10, (4000, 2)), rng.uniform(0.02, 0.1, 4000)])
         s, g = rng.uniform(-9.5, 9.5, 2), rng.uniform(-9.5, 9.5, 2)
-        if np.min(np.hypot(*(obs[:, :2] - s).T) - obs[:, 2]) < 0.05 or \
-                np.min(np.hypot(*(obs[:, :2] - g).T) - obs[:, 2]) < 0.05:
+        if (
+            np.min(np.hypot(*(obs[:, :2] - s).T) - obs[:, 2]) < 0.05
+            or np.min(np.hypot(*(obs[:, :2] - g).T) - obs[:, 2]) < 0.05
+        ):
             continue
         sc = Scene(tuple(s), tuple(g), [tuple(o) for o in obs])
         if not find_route(sc, 0.0).found:
@@ -121,7 +145,9 @@ def run_circles(count, seed):
         r = plan(sc, seed=k)
         times.append(r.wall_time)
         ok += r.success
-    return dict(name="4000 circles", n=n, ok=ok, time=statistics.median(times) if times else float("nan"))
+    return dict(
+        name="4000 circles", n=n, ok=ok, time=statistics.median(times) if times else float("nan")
+    )
 
 
 def circles_200(k):
@@ -146,38 +172,60 @@ def run_circles_200(count):
         if r.success:
             ok += 1
             ratios.append(r.length / best)
-    return dict(n=count, ok=ok, ratio=statistics.median(ratios), worst=max(ratios),
-                time=statistics.median(times), tmax=max(times))
+    return dict(
+        n=count,
+        ok=ok,
+        ratio=statistics.median(ratios),
+        worst=max(ratios),
+        time=statistics.median(times),
+        tmax=max(times),
+    )
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--pairs", type=int, default=20)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--only", default="", help="comma list of map names (and 'circles', 'circles200')")
+    ap.add_argument(
+        "--only", default="", help="comma list of map names (and 'circles', 'circles200')"
+    )
     args = ap.parse_args(argv)
     only = set(filter(None, args.only.split(",")))
     t1c = [plan(scenes.get("1c"), seed=k).wall_time for k in range(10)]
     ref = statistics.median(t1c)
     print(f"scene 1c, defaults: median plan {1000 * ref:.1f} ms (10 seeds)\n")
-    print("| map | cells | m | margin | pairs | certified success | paths closer than the margin (cells) "
-          "| median length / route | worst | median N | median plan ms | / 1c | lattice ms |")
+    print(
+        "| map | cells | m | margin | pairs | certified success | paths closer than the margin "
+        "(cells) "
+        "| median length / route | worst | median N | median plan ms | / 1c | lattice ms |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for case in map_cases(only):
         d = run_map(*case, args.pairs, args.seed)
-        print(f"| {d['name']} | {d['size']} | {d['res']:g} | {d['margin']:.3g} m | {d['n']} "
-              f"| {d['ok']}/{d['n']} ({100 * d['ok'] / max(d['n'], 1):.0f} %) | {d['bad']} "
-              f"| {d['ratio']:.4f} | {d['worst']:.4f} | {d['n_mid']:.0f} | {1000 * d['time']:.0f} "
-              f"| {d['time'] / ref:.1f} | {1000 * d['build']:.0f} |", flush=True)
+        print(
+            f"| {d['name']} | {d['size']} | {d['res']:g} | {d['margin']:.3g} m | {d['n']} "
+            f"| {d['ok']}/{d['n']} ({100 * d['ok'] / max(d['n'], 1):.0f} %) | {d['bad']} "
+            f"| {d['ratio']:.4f} | {d['worst']:.4f} | {d['n_mid']:.0f} | {1000 * d['time']:.0f} "
+            f"| {d['time'] / ref:.1f} | {1000 * d['build']:.0f} |",
+            flush=True,
+        )
     if not only or "circles200" in only:
         d = run_circles_200(min(args.pairs, 10))
-        print(f"\n200 random circles (r 0.1-0.5, (-8, -8) to (8, 8), margin 0), {d['n']} draws: certified "
-              f"success {d['ok']}/{d['n']}, median length / exact optimum {d['ratio']:.4f} (worst "
-              f"{d['worst']:.4f}), median plan {1000 * d['time']:.0f} ms (max {1000 * d['tmax']:.0f})", flush=True)
+        print(
+            f"\n200 random circles (r 0.1-0.5, (-8, -8) to (8, 8), margin 0), {d['n']} draws: "
+            "certified "
+            f"success {d['ok']}/{d['n']}, median length / exact optimum {d['ratio']:.4f} (worst "
+            f"{d['worst']:.4f}), median plan {1000 * d['time']:.0f} ms (max "
+            f"{1000 * d['tmax']:.0f})",
+            flush=True,
+        )
     if not only or "circles" in only:
         d = run_circles(args.pairs, args.seed)
-        print(f"\n4000 random circles (r 0.02-0.1 in [-10, 10]^2, margin 0): certified success {d['ok']}/{d['n']}, "
-              f"median plan {1000 * d['time']:.0f} ms")
+        print(
+            "\n4000 random circles (r 0.02-0.1 in [-10, 10]^2, margin 0): certified success "
+            f"{d['ok']}/{d['n']}, "
+            f"median plan {1000 * d['time']:.0f} ms"
+        )
 
 
 if __name__ == "__main__":

@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
-"""Node latency: from publishing goal_pose to receiving the Path, beside the core's own plan time.
+"""
+Node latency: from publishing goal_pose to receiving the Path, beside the core's own plan time.
 
 Starts the installed planner_node (default parameters, built-in scene 1a) in
 its own process and DDS domain, sends goals from this process one at a time
 and prints medians. Needs the build: ``make bench-node`` (or ``source .ci/env.sh``).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -38,8 +40,14 @@ def main() -> int:
     rclpy.init()
     n = Node("mpa_planner_bench")
     got = {}
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-    n.create_subscription(Path, "plan", lambda m: got.__setitem__("path", (time.perf_counter(), m)), latched)
+    latched = QoSProfile(
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
+    n.create_subscription(
+        Path, "plan", lambda m: got.__setitem__("path", (time.perf_counter(), m)), latched
+    )
     n.create_subscription(PlannerStatus, "plan_status", lambda m: got.__setitem__("status", m), 10)
     pub = n.create_publisher(PoseStamped, "goal_pose", 10)
     latency, plan_time = [], []
@@ -47,7 +55,7 @@ def main() -> int:
         t_end = time.monotonic() + 20
         while pub.get_subscription_count() == 0 and time.monotonic() < t_end:
             rclpy.spin_once(n, timeout_sec=0.1)
-        for i in range(args.goals + 2):                        # two warm-up goals
+        for i in range(args.goals + 2):  # two warm-up goals
             got.clear()
             g = PoseStamped()
             g.header.frame_id = "map"

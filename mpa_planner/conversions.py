@@ -1,9 +1,11 @@
-"""ROS messages <-> core types: the only module that knows both.
+"""
+ROS messages <-> core types: the only module that knows both.
 
 Every function that reads a message validates it and raises :class:`InputError`
 with the matching ``PlannerStatus`` error code and a message naming the field
 and the value.
 """
+
 from __future__ import annotations
 
 import math
@@ -19,8 +21,19 @@ from .core import CircleObstacle, InvalidValueError, SceneError
 from .core.grid import map_from_grid
 from .status import Code, InputError, error_from_scene  # noqa: F401 (re-exported)
 
-__all__ = ["InputError", "pose_from_msg", "obstacles_from_msg", "map_to_grid", "path_to_msg", "path_from_msg",
-           "status_msg", "markers_msg", "error_from_scene", "yaw_from_quaternion", "quaternion_from_yaw"]
+__all__ = [
+    "InputError",
+    "pose_from_msg",
+    "obstacles_from_msg",
+    "map_to_grid",
+    "path_to_msg",
+    "path_from_msg",
+    "status_msg",
+    "markers_msg",
+    "error_from_scene",
+    "yaw_from_quaternion",
+    "quaternion_from_yaw",
+]
 
 
 def yaw_from_quaternion(q: Quaternion) -> float | None:
@@ -37,8 +50,9 @@ def quaternion_from_yaw(yaw: float) -> Quaternion:
 
 def _check_frame(field: str, frame: str, frame_id: str) -> None:
     if frame not in ("", frame_id):
-        raise InputError(Code.FRAME_MISMATCH,
-                         f"{field}.header.frame_id={frame!r}: expected {frame_id!r}")
+        raise InputError(
+            Code.FRAME_MISMATCH, f"{field}.header.frame_id={frame!r}: expected {frame_id!r}"
+        )
 
 
 def pose_from_msg(field: str, msg, frame_id: str) -> tuple[float, float, float | None]:
@@ -46,9 +60,15 @@ def pose_from_msg(field: str, msg, frame_id: str) -> tuple[float, float, float |
     _check_frame(field, msg.header.frame_id, frame_id)
     pose = msg.pose.pose if hasattr(msg.pose, "covariance") else msg.pose
     p, q = pose.position, pose.orientation
-    for name, v in (("position.x", p.x), ("position.y", p.y), ("position.z", p.z),
-                    ("orientation.x", q.x), ("orientation.y", q.y), ("orientation.z", q.z),
-                    ("orientation.w", q.w)):
+    for name, v in (
+        ("position.x", p.x),
+        ("position.y", p.y),
+        ("position.z", p.z),
+        ("orientation.x", q.x),
+        ("orientation.y", q.y),
+        ("orientation.z", q.z),
+        ("orientation.w", q.w),
+    ):
         if not math.isfinite(v):
             raise InputError(Code.INVALID_INPUT, f"{field}.pose.{name}={v!r}: is not finite")
     return float(p.x), float(p.y), yaw_from_quaternion(q)
@@ -59,16 +79,21 @@ def obstacles_from_msg(msg, frame_id: str, max_obstacles: int) -> tuple[CircleOb
     _check_frame("obstacles", msg.header.frame_id, frame_id)
     n = len(msg.circles) + len(msg.polygons)
     if n > max_obstacles:
-        raise InputError(Code.TOO_MANY_OBSTACLES,
-                         f"obstacles: {n} obstacles, more than max_obstacles={max_obstacles}")
+        raise InputError(
+            Code.TOO_MANY_OBSTACLES,
+            f"obstacles: {n} obstacles, more than max_obstacles={max_obstacles}",
+        )
     out = []
     try:
         for i, c in enumerate(msg.circles):
             try:
                 out.append(CircleObstacle(c.center.x, c.center.y, c.radius))
             except SceneError as e:
-                raise InvalidValueError(f"circles[{i}].{'radius' if e.field.endswith('.r') else e.field}",
-                                        e.value, e.reason) from None
+                raise InvalidValueError(
+                    f"circles[{i}].{'radius' if e.field.endswith('.r') else e.field}",
+                    e.value,
+                    e.reason,
+                ) from None
         for i, poly in enumerate(msg.polygons):
             pts = [(p.x, p.y) for p in poly.points]
             if not pts:
@@ -83,28 +108,45 @@ def obstacles_from_msg(msg, frame_id: str, max_obstacles: int) -> tuple[CircleOb
 
 
 def map_to_grid(msg, frame_id: str, threshold: int, unknown_is_occupied: bool, max_cells: int):
-    """The :class:`~mpa_planner.core.grid.OccupancyMap` of a nav_msgs/OccupancyGrid (its occupied
-    cells, exactly; see :func:`mpa_planner.core.scene_from_grid`)."""
+    """
+    Return the :class:`~mpa_planner.core.grid.OccupancyMap` of a nav_msgs/OccupancyGrid.
+
+    Its occupied cells, exactly; see :func:`mpa_planner.core.scene_from_grid`.
+    """
     _check_frame("map", msg.header.frame_id, frame_id)
     info = msg.info
     cells = int(info.width) * int(info.height)
     if cells > max_cells:
-        raise InputError(Code.INVALID_INPUT,
-                         f"map: {info.width}x{info.height} = {cells} cells, more than max_map_cells={max_cells}")
+        raise InputError(
+            Code.INVALID_INPUT,
+            f"map: {info.width}x{info.height} = {cells} cells, more than "
+            f"max_map_cells={max_cells}",
+        )
     if len(msg.data) != cells:
-        raise InputError(Code.INVALID_INPUT,
-                         f"map.data: {len(msg.data)} values, expected width * height = {cells}")
+        raise InputError(
+            Code.INVALID_INPUT,
+            f"map.data: {len(msg.data)} values, expected width * height = {cells}",
+        )
     yaw = yaw_from_quaternion(info.origin.orientation) or 0.0
     try:
         data = np.asarray(msg.data, dtype=np.int8).reshape(int(info.height), int(info.width))
-        return map_from_grid(data, info.resolution, (info.origin.position.x, info.origin.position.y, yaw),
-                             occupied_threshold=threshold, unknown_is_occupied=unknown_is_occupied)
+        return map_from_grid(
+            data,
+            info.resolution,
+            (info.origin.position.x, info.origin.position.y, yaw),
+            occupied_threshold=threshold,
+            unknown_is_occupied=unknown_is_occupied,
+        )
     except SceneError as e:
         raise InputError(Code.INVALID_INPUT, f"map.{e}") from None
 
 
 def path_to_msg(points: np.ndarray, frame_id: str, stamp, goal_yaw: float | None) -> Path:
-    """nav_msgs/Path through ``points`` ``(K, 2)``: each pose faces along the path, the last the goal yaw."""
+    """
+    nav_msgs/Path through ``points`` ``(K, 2)``.
+
+    Each pose faces along the path, the last the goal yaw.
+    """
     pts = np.asarray(points, dtype=float)
     d = np.empty_like(pts)
     if len(pts) > 2:
@@ -135,18 +177,23 @@ def path_to_msg(points: np.ndarray, frame_id: str, stamp, goal_yaw: float | None
 def path_from_msg(msg: Path, frame_id: str) -> np.ndarray:
     """``(K, 2)`` positions of a nav_msgs/Path in ``frame_id`` (validated)."""
     _check_frame("path", msg.header.frame_id, frame_id)
-    pts = np.array([(p.pose.position.x, p.pose.position.y) for p in msg.poses], dtype=float).reshape(-1, 2)
+    pts = np.array(
+        [(p.pose.position.x, p.pose.position.y) for p in msg.poses], dtype=float
+    ).reshape(-1, 2)
     if not len(pts):
         raise InputError(Code.INVALID_INPUT, "path.poses=[]: a path needs at least one pose")
     if not np.all(np.isfinite(pts)):
         i = int(np.nonzero(~np.all(np.isfinite(pts), axis=1))[0][0])
-        raise InputError(Code.INVALID_INPUT, f"path.poses[{i}].pose.position={pts[i].tolist()}: "
-                                                      "is not finite")
+        raise InputError(
+            Code.INVALID_INPUT,
+            f"path.poses[{i}].pose.position={pts[i].tolist()}: " "is not finite",
+        )
     return pts
 
 
-def status_msg(stamp, frame_id: str, code: int, message: str = "", result=None,
-               algorithm: str = "") -> PlannerStatus:
+def status_msg(
+    stamp, frame_id: str, code: int, message: str = "", result=None, algorithm: str = ""
+) -> PlannerStatus:
     st = PlannerStatus()
     st.header.stamp = stamp
     st.header.frame_id = frame_id
@@ -170,15 +217,17 @@ def _color(r, g, b, a):
 
 
 def markers_msg(obstacles, margin: float, middle_points, frame_id: str, stamp) -> MarkerArray:
-    """Obstacles (red cylinders), their inflated margins (translucent) and middle points (blue spheres)."""
+    """Draw obstacles (red cylinders), margins (translucent), middle points (blue spheres)."""
     arr = MarkerArray()
     clear = Marker()
     clear.header.frame_id, clear.header.stamp = frame_id, stamp
     clear.action = Marker.DELETEALL
     arr.markers.append(clear)
     for i, ob in enumerate(obstacles):
-        for ns, r, color, h in (("obstacles", ob.r, _color(0.8, 0.1, 0.1, 0.9), 0.2),
-                                ("margins", ob.r + margin, _color(1.0, 0.6, 0.0, 0.3), 0.1)):
+        for ns, r, color, h in (
+            ("obstacles", ob.r, _color(0.8, 0.1, 0.1, 0.9), 0.2),
+            ("margins", ob.r + margin, _color(1.0, 0.6, 0.0, 0.3), 0.1),
+        ):
             if ns == "margins" and margin <= 0.0:
                 continue
             m = Marker()

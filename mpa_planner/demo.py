@@ -1,9 +1,12 @@
-"""``make demo``: start planner_node as ``ros2 run`` would, send it a goal, print the Path it returns.
+"""
+``make demo``: start planner_node as ``ros2 run`` would, send it a goal, print the Path it returns.
 
-The node plans on the built-in scene it is started with (``-p scene:=1a``: the paper's scene 1a, start (0, 0));
+The node plans on the built-in scene it is started with (``-p scene:=1a``: the paper's
+scene 1a, start (0, 0));
 this process is a separate ROS node that publishes ``goal_pose`` and listens
 on ``plan`` and ``plan_status``. Then the node is stopped with SIGINT.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -25,30 +28,48 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 def node_executable(package: str = "mpa_planner", executable: str = "planner_node") -> str:
     """``<prefix>/lib/<package>/<executable>``, found through the ament index like ``ros2 run``."""
     from ament_index_python.packages import get_package_prefix
+
     return os.path.join(get_package_prefix(package), "lib", package, executable)
 
 
 def start_node(ros_args=(), env=None) -> subprocess.Popen:
-    """Start the installed planner_node in its own process group (so it can be signalled like a terminal)."""
+    """Start the installed planner_node in its own process group (signalled like a terminal)."""
     cmd = [node_executable(), "--ros-args", *ros_args]
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            start_new_session=True)
+    return subprocess.Popen(
+        cmd,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+    )
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--goal", type=float, nargs=2, default=(4.0, 6.0), metavar=("X", "Y"))
-    ap.add_argument("--timeout", type=float, default=20.0, help="s to wait for the node and the path")
+    ap.add_argument(
+        "--timeout", type=float, default=20.0, help="s to wait for the node and the path"
+    )
     args = ap.parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     node_proc = start_node(("-p", "scene:=1a"))
-    print(f"demo: started {node_executable()} (pid {node_proc.pid}) on the built-in scene 1a (scene:=1a)")
+    print(
+        f"demo: started {node_executable()} (pid {node_proc.pid}) on the built-in scene 1a "
+        "(scene:=1a)"
+    )
     rclpy.init()
     client = Node("mpa_planner_demo")
     got = {}
-    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    latched = QoSProfile(
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
     client.create_subscription(Path, "plan", lambda m: got.__setitem__("path", m), latched)
-    client.create_subscription(PlannerStatus, "plan_status", lambda m: got.__setitem__("status", m), 10)
+    client.create_subscription(
+        PlannerStatus, "plan_status", lambda m: got.__setitem__("status", m), 10
+    )
     pub = client.create_publisher(PoseStamped, "goal_pose", 10)
     code = 1
     try:
@@ -66,7 +87,12 @@ def main(argv=None) -> int:
         while "status" not in got and time.monotonic() < deadline:
             rclpy.spin_once(client, timeout_sec=0.05)
         latency = time.monotonic() - t0
-        while "status" in got and got["status"].success and "path" not in got and time.monotonic() < deadline:
+        while (
+            "status" in got
+            and got["status"].success
+            and "path" not in got
+            and time.monotonic() < deadline
+        ):
             rclpy.spin_once(client, timeout_sec=0.05)
         st, path = got.get("status"), got.get("path")
         if st is None:
@@ -76,11 +102,16 @@ def main(argv=None) -> int:
         elif path is not None:
             p = [(q.pose.position.x, q.pose.position.y) for q in path.poses]
             poly = sum(math.dist(a, b) for a, b in zip(p[:-1], p[1:]))
-            print(f"demo: received nav_msgs/Path in frame '{path.header.frame_id}': {len(p)} poses "
-                  f"from ({p[0][0]:.3f}, {p[0][1]:.3f}) to ({p[-1][0]:.3f}, {p[-1][1]:.3f})")
-            print(f"demo: {st.algorithm}: length {st.length:.6f} m (polyline of the poses {poly:.6f} m), "
-                  f"certified clearance {st.min_clearance:.6f} m, {st.evaluations} evaluations, "
-                  f"plan {1000 * st.planning_time:.1f} ms, goal-to-path {1000 * latency:.1f} ms")
+            print(
+                f"demo: received nav_msgs/Path in frame '{path.header.frame_id}': {len(p)} poses "
+                f"from ({p[0][0]:.3f}, {p[0][1]:.3f}) to ({p[-1][0]:.3f}, {p[-1][1]:.3f})"
+            )
+            print(
+                f"demo: {st.algorithm}: length {st.length:.6f} m (polyline of the poses "
+                f"{poly:.6f} m), "
+                f"certified clearance {st.min_clearance:.6f} m, {st.evaluations} evaluations, "
+                f"plan {1000 * st.planning_time:.1f} ms, goal-to-path {1000 * latency:.1f} ms"
+            )
             code = 0
     finally:
         client.destroy_node()

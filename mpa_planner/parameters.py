@@ -1,4 +1,5 @@
-"""The node's parameters: the table, their validation and a typed snapshot. ROS-free.
+"""
+The node's parameters: the table, their validation and a typed snapshot. ROS-free.
 
 :data:`PARAMETERS` lists every parameter of ``planner_node`` (default, type,
 description, range, read-only). :func:`coerce` turns a value as ROS delivers it
@@ -7,6 +8,7 @@ a YAML file's ``penalty: 50`` is) or says in one line what is wrong with it;
 :func:`check_all` does that for a set and also checks the values that depend
 on each other. :class:`Settings` is the typed snapshot the node plans with.
 """
+
 from __future__ import annotations
 
 import math
@@ -22,9 +24,13 @@ ROBOT_POSE_TYPES = ("odometry", "pose_stamped", "pose_with_covariance_stamped")
 
 @dataclass(frozen=True)
 class Spec:
-    """One parameter: ``kind`` is ``str``, ``int``, ``float``, ``bool`` or ``list`` (of floats);
-    ``low``/``high`` an inclusive range of a number; ``choices`` the allowed strings;
-    ``read_only``: read at start-up only (the node declares it read-only)."""
+    """
+    One parameter.
+
+    ``kind`` is ``str``, ``int``, ``float``, ``bool`` or ``list`` (of floats); ``low``/``high`` an
+    inclusive range of a number; ``choices`` the allowed strings; ``read_only``: read at start-up
+    only (the node declares it read-only).
+    """
 
     default: object
     kind: type
@@ -36,43 +42,98 @@ class Spec:
 
 
 PARAMETERS: dict[str, Spec] = {
-    "algorithm": Spec("mpa", str, "optimiser: mpa (Marine Predators Algorithm) or pso (the paper's "
-                      "baseline)", choices=ALGORITHMS),
+    "algorithm": Spec(
+        "mpa",
+        str,
+        "optimiser: mpa (Marine Predators Algorithm) or pso (the paper's " "baseline)",
+        choices=ALGORITHMS,
+    ),
     "num_agents": Spec(20, int, "search agents per population", 2, 10000),
     "max_iterations": Spec(150, int, "optimiser iterations", 1, 100000),
-    "num_middle_points": Spec(0, int, "N, middle points of the spline (the 2N decision variables); "
-                              "0: from the route's turns", 0, 160),
-    "num_interpolation_points": Spec(0, int, "M, samples of the spline for the length and the "
-                                     "violation; 0: from N (and the route's length on a map)", 0, 100000),
-    "penalty": Spec(100.0, float, "rho, weight of the violation in the cost L (1 + rho V)", 0.0, 1e9),
-    "robot_radius": Spec(0.0, float, "m, robot radius; margin = robot_radius + safety_distance", 0.0, 1e6),
+    "num_middle_points": Spec(
+        0,
+        int,
+        "N, middle points of the spline (the 2N decision variables); " "0: from the route's turns",
+        0,
+        160,
+    ),
+    "num_interpolation_points": Spec(
+        0,
+        int,
+        "M, samples of the spline for the length and the "
+        "violation; 0: from N (and the route's length on a map)",
+        0,
+        100000,
+    ),
+    "penalty": Spec(
+        100.0, float, "rho, weight of the violation in the cost L (1 + rho V)", 0.0, 1e9
+    ),
+    "robot_radius": Spec(
+        0.0, float, "m, robot radius; margin = robot_radius + safety_distance", 0.0, 1e6
+    ),
     "safety_distance": Spec(0.0, float, "m, extra clearance kept from every obstacle", 0.0, 1e6),
-    "bounds": Spec([-10.0, 10.0, -10.0, 10.0], list, "m, workspace [xmin, xmax, ymin, ymax] for the "
-                   "middle points (a map's extent replaces it while use_map_bounds)"),
-    "seed": Spec(-1, int, "random seed of each plan, 0 to 2^62; -1: a fresh one every plan", -1, 2 ** 62),
+    "bounds": Spec(
+        [-10.0, 10.0, -10.0, 10.0],
+        list,
+        "m, workspace [xmin, xmax, ymin, ymax] for the "
+        "middle points (a map's extent replaces it while use_map_bounds)",
+    ),
+    "seed": Spec(
+        -1, int, "random seed of each plan, 0 to 2^62; -1: a fresh one every plan", -1, 2**62
+    ),
     "frame_id": Spec("map", str, "frame of poses, obstacles and the published path"),
-    "max_obstacles": Spec(20000, int, "more obstacle circles (topic) are rejected (TOO_MANY_OBSTACLES); "
-                          "map cells are not counted", 1, 10 ** 7),
-    "map_occupied_threshold": Spec(65, int, "map cells with occupancy >= this (percent) are obstacles",
-                                   1, 100),
+    "max_obstacles": Spec(
+        20000,
+        int,
+        "more obstacle circles (topic) are rejected (TOO_MANY_OBSTACLES); "
+        "map cells are not counted",
+        1,
+        10**7,
+    ),
+    "map_occupied_threshold": Spec(
+        65, int, "map cells with occupancy >= this (percent) are obstacles", 1, 100
+    ),
     "map_unknown_is_occupied": Spec(True, bool, "treat unknown map cells (-1) as obstacles"),
     "use_map_bounds": Spec(True, bool, "when a map arrives, its extent becomes the bounds"),
-    "max_map_cells": Spec(4000000, int, "larger maps are rejected (INVALID_INPUT)", 1, 10 ** 9),
-    "use_robot_pose": Spec(False, bool, "take the start from robot_pose_topic when no start pose was "
-                           "given (read at start-up)", read_only=True),
-    "robot_pose_topic": Spec("odom", str, "topic of the robot pose, in frame_id (read at start-up)",
-                             read_only=True),
-    "robot_pose_type": Spec("odometry", str, "type on robot_pose_topic (read at start-up)",
-                            choices=ROBOT_POSE_TYPES, read_only=True),
-    "scene": Spec("", str, "built-in paper scene giving the initial start and obstacles ('' for none)",
-                  choices=("", *scenes.names())),
-    "replan_on_obstacles": Spec(True, bool, "replan the last goal when new obstacles invalidate the "
-                                "last path"),
-    "publish_markers": Spec(True, bool, "publish planner_markers (obstacles, margins, middle points)"),
+    "max_map_cells": Spec(4000000, int, "larger maps are rejected (INVALID_INPUT)", 1, 10**9),
+    "use_robot_pose": Spec(
+        False,
+        bool,
+        "take the start from robot_pose_topic when no start pose was " "given (read at start-up)",
+        read_only=True,
+    ),
+    "robot_pose_topic": Spec(
+        "odom", str, "topic of the robot pose, in frame_id (read at start-up)", read_only=True
+    ),
+    "robot_pose_type": Spec(
+        "odometry",
+        str,
+        "type on robot_pose_topic (read at start-up)",
+        choices=ROBOT_POSE_TYPES,
+        read_only=True,
+    ),
+    "scene": Spec(
+        "",
+        str,
+        "built-in paper scene giving the initial start and obstacles ('' for none)",
+        choices=("", *scenes.names()),
+    ),
+    "replan_on_obstacles": Spec(
+        True, bool, "replan the last goal when new obstacles invalidate the " "last path"
+    ),
+    "publish_markers": Spec(
+        True, bool, "publish planner_markers (obstacles, margins, middle points)"
+    ),
     "feedback_every": Spec(10, int, "action feedback every this many iterations", 1, 100000),
-    "max_queued_queries": Spec(4, int, "plan_path calls that may wait for the query planner besides the "
-                               "running one; more are answered BUSY (read at start-up)", 0, 1000,
-                               read_only=True),
+    "max_queued_queries": Spec(
+        4,
+        int,
+        "plan_path calls that may wait for the query planner besides the "
+        "running one; more are answered BUSY (read at start-up)",
+        0,
+        1000,
+        read_only=True,
+    ),
 }
 
 
@@ -98,9 +159,15 @@ def coerce(name: str, value):
     elif spec.kind is str:
         if not isinstance(value, str):
             raise bad("must be a string")
-    else:                                                            # list of floats
-        items = None if isinstance(value, (str, bytes)) else list(value) if hasattr(value, "__iter__") else None
-        if items is None or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in items):
+    else:  # list of floats
+        items = (
+            None
+            if isinstance(value, (str, bytes))
+            else list(value) if hasattr(value, "__iter__") else None
+        )
+        if items is None or any(
+            isinstance(v, bool) or not isinstance(v, (int, float)) for v in items
+        ):
             raise bad("must be a list of numbers")
         value = [float(v) for v in items]
     if spec.low is not None and not spec.low <= value <= spec.high:
@@ -118,8 +185,11 @@ def coerce(name: str, value):
 
 
 def check_all(values: dict) -> dict:
-    """Every ``name: value`` of ``values`` coerced (see :func:`coerce`); raises ``ValueError``
-    (one line) for the first bad one."""
+    """
+    Every ``name: value`` of ``values`` coerced (see :func:`coerce`).
+
+    Raises ``ValueError`` (one line) for the first bad one.
+    """
     return {name: coerce(name, v) for name, v in values.items()}
 
 
@@ -172,9 +242,13 @@ class Settings:
 
     def plan_kwargs(self) -> dict:
         """Keyword arguments of :func:`mpa_planner.core.plan` (0 for N or M: automatic)."""
-        return dict(algorithm=self.algorithm, num_agents=self.num_agents,
-                    max_iterations=self.max_iterations,
-                    num_middle_points=self.num_middle_points or None,
-                    num_interpolation_points=self.num_interpolation_points or None,
-                    penalty=self.penalty, margin=self.margin,
-                    seed=None if self.seed < 0 else self.seed)
+        return dict(
+            algorithm=self.algorithm,
+            num_agents=self.num_agents,
+            max_iterations=self.max_iterations,
+            num_middle_points=self.num_middle_points or None,
+            num_interpolation_points=self.num_interpolation_points or None,
+            penalty=self.penalty,
+            margin=self.margin,
+            seed=None if self.seed < 0 else self.seed,
+        )

@@ -1,4 +1,5 @@
-"""planner_node: the rclpy face of the planner. Topics, services, action and parameters; no maths.
+"""
+planner_node: the rclpy face of the planner. Topics, services, action and parameters; no maths.
 
 Wiring only: the world model and its policy are :class:`~mpa_planner.session.PlannerSession`,
 the parameters :mod:`~mpa_planner.parameters`, the planning threads
@@ -6,6 +7,7 @@ the parameters :mod:`~mpa_planner.parameters`, the planning threads
 ``compute_path`` action and replanning: the latest wins; ``plan_path`` queries: queued, each
 its own plan). See README.md for topics, parameters and QoS.
 """
+
 from __future__ import annotations
 
 import queue
@@ -18,8 +20,13 @@ from mpa_planner_msgs.action import ComputePath
 from mpa_planner_msgs.msg import ObstacleArray, PlannerStatus
 from mpa_planner_msgs.srv import IsPathValid, PlanPath
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType,
-                                SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
@@ -37,7 +44,9 @@ from .status import Code, InputError
 from .throttle import RepeatThrottle
 from .worker import PlannerWorker, PlanRequest
 
-LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+LATCHED = QoSProfile(
+    depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
+)
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: obstacles and map are taken from latched (transient_local) and ordinary (volatile) publishers
 #: alike: one subscription of each durability; a message both deliver is applied once
@@ -54,11 +63,18 @@ FREE_THREADS = 2
 #: action feedback messages the feedback topic keeps (a fast plan sends them in bursts)
 FEEDBACK_DEPTH = 100
 
-ROBOT_POSE_MSGS = {"odometry": Odometry, "pose_stamped": PoseStamped,
-                   "pose_with_covariance_stamped": PoseWithCovarianceStamped}
-_TYPES = {str: ParameterType.PARAMETER_STRING, int: ParameterType.PARAMETER_INTEGER,
-          float: ParameterType.PARAMETER_DOUBLE, bool: ParameterType.PARAMETER_BOOL,
-          list: ParameterType.PARAMETER_DOUBLE_ARRAY}
+ROBOT_POSE_MSGS = {
+    "odometry": Odometry,
+    "pose_stamped": PoseStamped,
+    "pose_with_covariance_stamped": PoseWithCovarianceStamped,
+}
+_TYPES = {
+    str: ParameterType.PARAMETER_STRING,
+    int: ParameterType.PARAMETER_INTEGER,
+    float: ParameterType.PARAMETER_DOUBLE,
+    bool: ParameterType.PARAMETER_BOOL,
+    list: ParameterType.PARAMETER_DOUBLE_ARRAY,
+}
 
 
 class PlannerNode(Node):
@@ -79,43 +95,69 @@ class PlannerNode(Node):
         self._marker_pub = self.create_publisher(MarkerArray, "planner_markers", LATCHED)
         self.create_subscription(PoseStamped, "goal_pose", self._on_goal, RELIABLE)
         self.create_subscription(PoseStamped, "start_pose", self._on_start, RELIABLE)
-        self.create_subscription(PoseWithCovarianceStamped, "initialpose", self._on_start, RELIABLE)
+        self.create_subscription(
+            PoseWithCovarianceStamped, "initialpose", self._on_start, RELIABLE
+        )
         for qos in WORLD_QOS:
             self.create_subscription(ObstacleArray, "obstacles", self._on_obstacles, qos)
             self.create_subscription(OccupancyGrid, "map", self._on_map, qos)
         s = self._settings
         if s.use_robot_pose:
-            self.create_subscription(ROBOT_POSE_MSGS[s.robot_pose_type], s.robot_pose_topic,
-                                     self._on_robot_pose, RELIABLE)
-        slow = ReentrantCallbackGroup()         # service/action callbacks wait for their plan
+            self.create_subscription(
+                ROBOT_POSE_MSGS[s.robot_pose_type],
+                s.robot_pose_topic,
+                self._on_robot_pose,
+                RELIABLE,
+            )
+        slow = ReentrantCallbackGroup()  # service/action callbacks wait for their plan
         self.create_service(PlanPath, "plan_path", self._on_plan_path, callback_group=slow)
         self.create_service(IsPathValid, "is_path_valid", self._on_is_path_valid)
-        self._action = ActionServer(self, ComputePath, "compute_path", self._execute_action,
-                                    goal_callback=lambda _goal: GoalResponse.ACCEPT,
-                                    cancel_callback=lambda _handle: CancelResponse.ACCEPT,
-                                    callback_group=slow,
-                                    feedback_pub_qos_profile=QoSProfile(depth=FEEDBACK_DEPTH))
+        self._action = ActionServer(
+            self,
+            ComputePath,
+            "compute_path",
+            self._execute_action,
+            goal_callback=lambda _goal: GoalResponse.ACCEPT,
+            cancel_callback=lambda _handle: CancelResponse.ACCEPT,
+            callback_group=slow,
+            feedback_pub_qos_profile=QoSProfile(depth=FEEDBACK_DEPTH),
+        )
         log_error = self.get_logger().error
-        self._nav = PlannerWorker(self._on_plan_done, mode="latest", on_error=log_error,
-                                  name="mpa_planner_navigation")
-        self._queries = PlannerWorker(self._on_plan_done, mode="queue", max_pending=s.max_queued_queries,
-                                      on_error=log_error, name="mpa_planner_queries")
-        self.get_logger().info(f"ready: frame '{s.frame_id}', scene '{s.scene}', "
-                               f"{len(self._session.obstacles)} obstacles, start {self._session.start}")
+        self._nav = PlannerWorker(
+            self._on_plan_done, mode="latest", on_error=log_error, name="mpa_planner_navigation"
+        )
+        self._queries = PlannerWorker(
+            self._on_plan_done,
+            mode="queue",
+            max_pending=s.max_queued_queries,
+            on_error=log_error,
+            name="mpa_planner_queries",
+        )
+        self.get_logger().info(
+            f"ready: frame '{s.frame_id}', scene '{s.scene}', "
+            f"{len(self._session.obstacles)} obstacles, start {self._session.start}"
+        )
 
     # ------------------------------------------------------------ parameters
     def _declare_parameters(self) -> Settings:
-        """Declare every parameter of :data:`PARAMETERS`; a bad start-up value (a parameter file's
-        slip) ends the node with one line naming it (SystemExit, exit code 1)."""
-        overrides = getattr(self, "_parameter_overrides", {})           # --ros-args -p / params file
+        """
+        Declare every parameter of :data:`PARAMETERS`.
+
+        A bad start-up value (a parameter file's slip) ends the node with one line naming it
+        (SystemExit, exit code 1).
+        """
+        overrides = getattr(self, "_parameter_overrides", {})  # --ros-args -p / params file
         values = {}
         for name, spec in PARAMETERS.items():
-            d = ParameterDescriptor(description=spec.description, type=_TYPES[spec.kind],
-                                    read_only=spec.read_only)
+            d = ParameterDescriptor(
+                description=spec.description, type=_TYPES[spec.kind], read_only=spec.read_only
+            )
             if spec.low is not None and spec.kind is int:
                 d.integer_range = [IntegerRange(from_value=spec.low, to_value=spec.high, step=1)]
             elif spec.low is not None:
-                d.floating_point_range = [FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)]
+                d.floating_point_range = [
+                    FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)
+                ]
             value = overrides[name].value if name in overrides else spec.default
             try:
                 value = coerce(name, value)
@@ -135,7 +177,9 @@ class PlannerNode(Node):
             spec = PARAMETERS.get(p.name)
             if spec is not None and spec.kind is float and p.type_ == Parameter.Type.INTEGER:
                 p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-            elif spec is not None and spec.kind is list and p.type_ == Parameter.Type.INTEGER_ARRAY:
+            elif (
+                spec is not None and spec.kind is list and p.type_ == Parameter.Type.INTEGER_ARRAY
+            ):
                 p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in p.value])
             out.append(p)
         return out
@@ -159,16 +203,18 @@ class PlannerNode(Node):
         try:
             self._session.set_start(conv.pose_from_msg("start", msg, s.frame_id), s)
         except InputError as e:
-            self._reject(e, "start")             # the last good start stays
+            self._reject(e, "start")  # the last good start stays
 
     def _on_robot_pose(self, msg) -> None:
         try:
-            self._session.set_robot_pose(conv.pose_from_msg("robot_pose", msg, self._settings.frame_id))
+            self._session.set_robot_pose(
+                conv.pose_from_msg("robot_pose", msg, self._settings.frame_id)
+            )
         except InputError as e:
             self._reject(e, "robot pose", publish=False)
 
     def _first_delivery(self, kind: str, msg) -> bool:
-        """False for a message of ``kind`` seen a moment ago (through the other durability)."""
+        """Return False for a message of ``kind`` seen a moment ago (the other durability)."""
         recent = self._recent[kind]
         if any(m == msg for m in recent):
             return False
@@ -181,16 +227,23 @@ class PlannerNode(Node):
             return
         s = self._settings
         try:
-            grid = conv.map_to_grid(msg, s.frame_id, s.map_occupied_threshold, s.map_unknown_is_occupied,
-                                    s.max_map_cells)
+            grid = conv.map_to_grid(
+                msg,
+                s.frame_id,
+                s.map_occupied_threshold,
+                s.map_unknown_is_occupied,
+                s.max_map_cells,
+            )
         except InputError as e:
-            self._reject(e, "map")               # the last good map stays
+            self._reject(e, "map")  # the last good map stays
             return
-        grid.clearance_lattice()                 # once per map, not in the first plan
+        grid.clearance_lattice()  # once per map, not in the first plan
         self._session.set_map(grid)
-        self.get_logger().info(f"map {msg.info.width}x{msg.info.height} at {msg.info.resolution} m: "
-                               f"{int(grid.occupied.sum())} occupied cells, "
-                               f"{len(grid.exposed_squares())} facing free space, bounds {grid.bounds}")
+        self.get_logger().info(
+            f"map {msg.info.width}x{msg.info.height} at {msg.info.resolution} m: "
+            f"{int(grid.occupied.sum())} occupied cells, "
+            f"{len(grid.exposed_squares())} facing free space, bounds {grid.bounds}"
+        )
         self._world_changed()
 
     def _on_obstacles(self, msg: ObstacleArray) -> None:
@@ -200,7 +253,7 @@ class PlannerNode(Node):
         try:
             self._session.set_obstacles(conv.obstacles_from_msg(msg, s.frame_id, s.max_obstacles))
         except InputError as e:
-            self._reject(e, "obstacles")         # the last good obstacles stay
+            self._reject(e, "obstacles")  # the last good obstacles stay
             return
         self._world_changed()
 
@@ -219,15 +272,20 @@ class PlannerNode(Node):
     def _on_goal(self, msg: PoseStamped) -> None:
         s = self._settings
         try:
-            req = self._session.request(conv.pose_from_msg("goal", msg, s.frame_id), s, source="topic")
+            req = self._session.request(
+                conv.pose_from_msg("goal", msg, s.frame_id), s, source="topic"
+            )
         except InputError as e:
             self._reject(e, "goal_pose")
             return
         self._nav.submit(req)
 
     def _reject(self, err: InputError, what: str, publish: bool = True) -> None:
-        """Log a rejected input (the first of a kind at once, then at most one line every few seconds
-        with the count) and publish its status."""
+        """
+        Log a rejected input and publish its status.
+
+        The first of a kind at once, then at most one line every few seconds with the count.
+        """
         held = self._throttle((what, err.code))
         if held is not None:
             more = f" ({held} more like it since the last line)" if held else ""
@@ -236,31 +294,47 @@ class PlannerNode(Node):
             self._status_pub.publish(self._status(err.code, str(err)))
 
     def _status(self, code: int, message: str, result=None, algorithm: str | None = None):
-        return conv.status_msg(self.get_clock().now().to_msg(), self._settings.frame_id, code, message,
-                               result, algorithm=self._settings.algorithm if algorithm is None else algorithm)
+        return conv.status_msg(
+            self.get_clock().now().to_msg(),
+            self._settings.frame_id,
+            code,
+            message,
+            result,
+            algorithm=self._settings.algorithm if algorithm is None else algorithm,
+        )
 
     # ----------------------------------------------------------------- results
     def _on_plan_done(self, req: PlanRequest) -> None:
         """Worker thread: the status of every request; a navigation plan's path is published."""
         frame = self._settings.frame_id
         stamp = self.get_clock().now().to_msg()
-        req.status = conv.status_msg(stamp, frame, req.code, req.message, req.result,
-                                     algorithm=req.plan_kwargs.get("algorithm", ""))
+        req.status = conv.status_msg(
+            stamp,
+            frame,
+            req.code,
+            req.message,
+            req.result,
+            algorithm=req.plan_kwargs.get("algorithm", ""),
+        )
         req.path = Path()
         req.path.header.frame_id, req.path.header.stamp = frame, stamp
         res = req.result
         if req.code == Code.NONE:
             req.path = conv.path_to_msg(res.path, frame, stamp, req.goal_yaw)
-            if req.source != "service":          # a query never replaces the robot's plan
+            if req.source != "service":  # a query never replaces the robot's plan
                 self._session.record_success(req)
                 self._plan_pub.publish(req.path)
                 self._publish_markers(res.middle_points)
             self.get_logger().info(
-                f"plan {req.id} ({req.source}): length {res.length:.4f} m, clearance {res.min_clearance:.4f} m, "
-                f"{res.evaluations} evaluations, {1000 * res.wall_time:.1f} ms")
+                f"plan {req.id} ({req.source}): length {res.length:.4f} m, clearance "
+                f"{res.min_clearance:.4f} m, "
+                f"{res.evaluations} evaluations, {1000 * res.wall_time:.1f} ms"
+            )
         elif req.code == Code.UNKNOWN:
-            self.get_logger().error(f"plan {req.id} ({req.source}) failed unexpectedly; the node goes on:\n"
-                                    f"{req.traceback}")
+            self.get_logger().error(
+                f"plan {req.id} ({req.source}) failed unexpectedly; the node goes on:\n"
+                f"{req.traceback}"
+            )
         elif req.code != Code.PREEMPTED:
             self.get_logger().warn(f"plan {req.id} ({req.source}) failed: {req.message}")
         self._status_pub.publish(req.status)
@@ -268,13 +342,22 @@ class PlannerNode(Node):
     def _publish_markers(self, middle_points) -> None:
         s = self._settings
         if s.publish_markers:
-            self._marker_pub.publish(conv.markers_msg(self._session.obstacles, s.margin, middle_points,
-                                                      s.frame_id, self.get_clock().now().to_msg()))
+            self._marker_pub.publish(
+                conv.markers_msg(
+                    self._session.obstacles,
+                    s.margin,
+                    middle_points,
+                    s.frame_id,
+                    self.get_clock().now().to_msg(),
+                )
+            )
 
     def _answer(self, req: PlanRequest):
         """``(path, status)`` of a finished request (an UNKNOWN status if answering it failed)."""
         if req.status is None:
-            return self._empty_path(), self._status(Code.UNKNOWN, f"plan {req.id}: no answer was made")
+            return self._empty_path(), self._status(
+                Code.UNKNOWN, f"plan {req.id}: no answer was made"
+            )
         return req.path, req.status
 
     def _empty_path(self) -> Path:
@@ -286,7 +369,9 @@ class PlannerNode(Node):
     def _request_from(self, request, source: str, **kw) -> PlanRequest:
         s = self._settings
         goal = conv.pose_from_msg("goal", request.goal, s.frame_id)
-        start = conv.pose_from_msg("start", request.start, s.frame_id) if request.use_start else None
+        start = (
+            conv.pose_from_msg("start", request.start, s.frame_id) if request.use_start else None
+        )
         return self._session.request(goal, s, start=start, source=source, **kw)
 
     def _refused(self, err: InputError):
@@ -314,9 +399,9 @@ class PlannerNode(Node):
             result.path, result.status = self._refused(e)
             goal_handle.abort()
             return result
-        updates = queue.SimpleQueue()                 # every feedback_every-th iteration, in order
+        updates = queue.SimpleQueue()  # every feedback_every-th iteration, in order
         req.feedback = lambda it, cost, x: updates.put((it, cost, np.array(x, dtype=float)))
-        lengths = {}                                  # the running plan's PathCost, once it is known
+        lengths = {}  # the running plan's PathCost, once it is known
 
         def publish_updates():
             while True:
@@ -327,19 +412,27 @@ class PlannerNode(Node):
                 cost_fn = req.cost
                 if cost_fn is not None and "fn" not in lengths:
                     # a copy of the plan's cost for this thread (PathCost is one per thread)
-                    lengths["fn"] = PathCost(req.scene, cost_fn.num_middle_points, cost_fn.num_samples,
-                                             margin=cost_fn.margin, knots_t=cost_fn.basis.knots_t)
+                    lengths["fn"] = PathCost(
+                        req.scene,
+                        cost_fn.num_middle_points,
+                        cost_fn.num_samples,
+                        margin=cost_fn.margin,
+                        knots_t=cost_fn.basis.knots_t,
+                    )
                 fn = lengths.get("fn")
                 length = float(fn.terms(x[None, :]).length[0]) if fn is not None else float("nan")
-                goal_handle.publish_feedback(ComputePath.Feedback(
-                    iteration=int(it), best_cost=float(cost), best_length=length))
+                goal_handle.publish_feedback(
+                    ComputePath.Feedback(
+                        iteration=int(it), best_cost=float(cost), best_length=length
+                    )
+                )
 
         self._nav.submit(req)
         while not req.done.wait(ACTION_POLL):
             if goal_handle.is_cancel_requested or not rclpy.ok(context=self.context):
                 req.cancel.set()
             publish_updates()
-        publish_updates()                             # the last ones before the result
+        publish_updates()  # the last ones before the result
         result.path, result.status = self._answer(req)
         if req.code == Code.NONE:
             goal_handle.succeed()
@@ -354,9 +447,13 @@ class PlannerNode(Node):
         response.is_valid, response.first_invalid_index = False, -1
         try:
             pts = conv.path_from_msg(request.path, s.frame_id)
-        except InputError as e:                       # not checked: said so, never "valid"
+        except InputError as e:  # not checked: said so, never "valid"
             self._reject(e, "is_path_valid", publish=False)
-            response.min_clearance, response.error_code, response.error_msg = float("nan"), e.code, str(e)
+            response.min_clearance, response.error_code, response.error_msg = (
+                float("nan"),
+                e.code,
+                str(e),
+            )
             return response
         check = self._session.check_path(pts, s.margin)
         response.is_valid, response.first_invalid_index = check.valid, check.first_invalid
@@ -365,13 +462,17 @@ class PlannerNode(Node):
         return response
 
     def executor_threads(self) -> int:
-        """Threads the executor needs: every waiting query and action goal holds one while it waits
-        (queued queries, the running one, an action goal and the one preempting it), and
-        subscriptions, parameters and is_path_valid must still be served beside them."""
+        """
+        Threads the executor needs.
+
+        Every waiting query and action goal holds one while it waits (queued queries, the running
+        one, an action goal and the one preempting it), and subscriptions, parameters and
+        is_path_valid must still be served beside them.
+        """
         return self._settings.max_queued_queries + 1 + ACTION_WAITERS + FREE_THREADS
 
     def stop_planning(self) -> None:
-        """Stop the workers: running plans end within one iteration and their waiters are answered."""
+        """Stop the workers: running plans end within one iteration; their waiters are answered."""
         self._nav.stop()
         self._queries.stop()
 
@@ -386,7 +487,11 @@ def _raise_interrupt(signum, frame):
 
 
 def main(args=None):
-    """Entry point. Ctrl-C and SIGTERM stop the plan, let waiting callbacks answer, then close cleanly."""
+    """
+    Entry point.
+
+    Ctrl-C and SIGTERM stop the plan, let waiting callbacks answer, then close cleanly.
+    """
     # Our own handlers, so the context stays valid until the callbacks have finished.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     signal.signal(signal.SIGINT, _raise_interrupt)

@@ -1,4 +1,5 @@
-"""The node's world model and policy, ROS-free: what it knows, what a request plans, when to replan.
+"""
+The node's world model and policy, ROS-free: what it knows, what a request plans, when to replan.
 
 :class:`PlannerSession` holds the start (given, or the robot's pose), the topic's
 obstacles, the map, and the last published path; it validates every input before
@@ -7,6 +8,7 @@ the last good state stays), builds :class:`~mpa_planner.worker.PlanRequest` obje
 from a :class:`~mpa_planner.parameters.Settings` snapshot, and checks paths exactly
 against what it knows. Thread-safe: ROS callbacks and the worker call it at once.
 """
+
 from __future__ import annotations
 
 import threading
@@ -24,9 +26,12 @@ __all__ = ["PlannerSession", "PathCheck"]
 
 @dataclass(frozen=True)
 class PathCheck:
-    """A polyline checked against the obstacles and map cells: ``clearance`` (m, beyond the margin:
-    negative where it comes closer), ``first_invalid`` (index of the first pose of the first
-    segment that comes closer; -1 when none does)."""
+    """
+    A polyline checked against the obstacles and map cells.
+
+    ``clearance`` (m, beyond the margin: negative where it comes closer), ``first_invalid`` (index
+    of the first pose of the first segment that comes closer; -1 when none does).
+    """
 
     clearance: float
     first_invalid: int
@@ -41,17 +46,21 @@ class PlannerSession:
 
     def __init__(self):
         self._lock = threading.Lock()
-        self.start = None                       # (x, y, yaw) given by start_pose / initialpose / a scene
-        self.start_given = False                # a start pose was received (it wins over the robot pose)
-        self.robot_pose = None                  # (x, y, yaw) from the robot pose topic
-        self.obstacles: tuple = ()              # CircleObstacle from the obstacles topic (or a scene)
-        self.map = None                         # OccupancyMap: the map's occupied cells, exactly
-        self.last_goal = None                   # (x, y, yaw) of the last successful plan
-        self.last_path = None                   # (K, 2) of the last published path
+        self.start = None  # (x, y, yaw) given by start_pose / initialpose / a scene
+        self.start_given = False  # a start pose was received (it wins over the robot pose)
+        self.robot_pose = None  # (x, y, yaw) from the robot pose topic
+        self.obstacles: tuple = ()  # CircleObstacle from the obstacles topic (or a scene)
+        self.map = None  # OccupancyMap: the map's occupied cells, exactly
+        self.last_goal = None  # (x, y, yaw) of the last successful plan
+        self.last_path = None  # (K, 2) of the last published path
 
     # ------------------------------------------------------------------ state
     def bounds(self, settings: Settings):
-        """``((xmin, xmax), (ymin, ymax))``: the map's extent while ``use_map_bounds``, else the parameter."""
+        """
+        ``((xmin, xmax), (ymin, ymax))``.
+
+        The map's extent while ``use_map_bounds``, else the parameter.
+        """
         with self._lock:
             grid = self.map
         if grid is not None and settings.use_map_bounds:
@@ -68,7 +77,7 @@ class PlannerSession:
             self.obstacles = sc.obstacles
 
     def set_start(self, pose, settings: Settings) -> None:
-        """A start pose ``(x, y, yaw)``; refused (InputError) outside the bounds or within the margin."""
+        """Set the start ``(x, y, yaw)``; InputError outside the bounds or within the margin."""
         try:
             self._scene(pose, pose, settings).check_clear(settings.margin)
         except SceneError as e:
@@ -98,15 +107,27 @@ class PlannerSession:
     def _scene(self, start, goal, settings: Settings) -> Scene:
         with self._lock:
             obstacles, grid = self.obstacles, self.map
-        bounds = grid.bounds if grid is not None and settings.use_map_bounds else settings.bounds_pairs
+        bounds = (
+            grid.bounds if grid is not None and settings.use_map_bounds else settings.bounds_pairs
+        )
         return Scene(tuple(start[:2]), tuple(goal[:2]), obstacles, bounds, grid=grid)
 
-    def request(self, goal, settings: Settings, start=None, source: str = "topic", **kw) -> PlanRequest:
-        """A validated PlanRequest to ``goal`` ``(x, y, yaw)`` from ``start`` (default: the given
-        start, or the robot pose while ``use_robot_pose`` and none was given); raises InputError."""
+    def request(
+        self, goal, settings: Settings, start=None, source: str = "topic", **kw
+    ) -> PlanRequest:
+        """
+        Return a validated PlanRequest to ``goal`` ``(x, y, yaw)``, or raise InputError.
+
+        ``start`` defaults to the given start, or the robot pose while ``use_robot_pose`` and none
+        was given.
+        """
         if start is None:
             with self._lock:
-                use_robot = settings.use_robot_pose and not self.start_given and self.robot_pose is not None
+                use_robot = (
+                    settings.use_robot_pose
+                    and not self.start_given
+                    and self.robot_pose is not None
+                )
                 start = self.robot_pose if use_robot else self.start
         if start is None:
             raise InputError(Code.NO_START, "no start pose yet: publish start_pose or initialpose")
@@ -115,12 +136,22 @@ class PlannerSession:
             scene.check_clear(settings.margin)
         except SceneError as e:
             raise error_from_scene(e) from None
-        return PlanRequest(scene=scene, plan_kwargs=settings.plan_kwargs(), goal_yaw=goal[2], source=source,
-                           feedback_every=settings.feedback_every, **kw)
+        return PlanRequest(
+            scene=scene,
+            plan_kwargs=settings.plan_kwargs(),
+            goal_yaw=goal[2],
+            source=source,
+            feedback_every=settings.feedback_every,
+            **kw,
+        )
 
     def replan_request(self, settings: Settings) -> PlanRequest | None:
-        """After the obstacles or the map changed: a request to the last goal when its published
-        path no longer keeps the margin (None when it does, or when nothing was planned)."""
+        """
+        After the obstacles or the map changed.
+
+        A request to the last goal when its published path no longer keeps the margin (None when it
+        does, or when nothing was planned).
+        """
         with self._lock:
             goal, path = self.last_goal, self.last_path
         if not settings.replan_on_obstacles or goal is None:

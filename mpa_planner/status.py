@@ -1,9 +1,11 @@
-"""One status vocabulary from the worker to the node: :class:`Code`. ROS-free.
+"""
+One status vocabulary from the worker to the node: :class:`Code`. ROS-free.
 
 ``Code`` has the numbers of ``mpa_planner_msgs/msg/PlannerStatus`` (a test
 checks that they agree); :class:`InputError` is bad input with its code and a
 message naming the field and the value.
 """
+
 from __future__ import annotations
 
 import enum
@@ -16,20 +18,20 @@ __all__ = ["Code", "InputError", "error_from_scene"]
 class Code(enum.IntEnum):
     """How a request ended, or why it was refused (``PlannerStatus.error_code``)."""
 
-    NONE = 0                    # a certified collision-free path
-    INVALID_INPUT = 1           # NaN/inf in a pose, a bad radius or polygon, a bad request
-    FRAME_MISMATCH = 2          # header.frame_id differs from the frame_id parameter
+    NONE = 0  # a certified collision-free path
+    INVALID_INPUT = 1  # NaN/inf in a pose, a bad radius or polygon, a bad request
+    FRAME_MISMATCH = 2  # header.frame_id differs from the frame_id parameter
     START_OUTSIDE_BOUNDS = 3
     GOAL_OUTSIDE_BOUNDS = 4
-    START_OCCUPIED = 5          # start inside an obstacle inflated by the margin
+    START_OCCUPIED = 5  # start inside an obstacle inflated by the margin
     GOAL_OCCUPIED = 6
-    NO_VALID_PATH = 7           # no route at the margin, or the optimiser found none certified
-    PREEMPTED = 8               # a newer goal replaced this one before it finished
-    CANCELED = 9                # the client canceled, or the node stopped
-    TOO_MANY_OBSTACLES = 10     # more obstacles than max_obstacles
-    NO_START = 11               # no start pose known yet
-    UNKNOWN = 12                # the plan failed unexpectedly (the node logs the traceback)
-    BUSY = 13                   # plan_path: max_queued_queries calls already wait
+    NO_VALID_PATH = 7  # no route at the margin, or the optimiser found none certified
+    PREEMPTED = 8  # a newer goal replaced this one before it finished
+    CANCELED = 9  # the client canceled, or the node stopped
+    TOO_MANY_OBSTACLES = 10  # more obstacles than max_obstacles
+    NO_START = 11  # no start pose known yet
+    UNKNOWN = 12  # the plan failed unexpectedly (the node logs the traceback)
+    BUSY = 13  # plan_path: max_queued_queries calls already wait
 
 
 class InputError(ValueError):
@@ -41,7 +43,7 @@ class InputError(ValueError):
 
 
 def error_from_scene(exc: SceneError) -> InputError:
-    """The :class:`InputError` of a core validation error (field and value in its message)."""
+    """Return the :class:`InputError` of a core validation error (same field and value)."""
     if isinstance(exc, OccupiedError):
         code = Code.START_OCCUPIED if exc.field == "start" else Code.GOAL_OCCUPIED
     elif isinstance(exc, OutsideBoundsError):

@@ -1,4 +1,5 @@
 """Rate limit for repeated log lines (a flood of bad messages must not flood the log). ROS-free."""
+
 from __future__ import annotations
 
 import threading
@@ -11,15 +12,19 @@ DEFAULT_PERIOD = 5.0
 
 
 class RepeatThrottle:
-    """``throttle(key)``: ``None`` to hold a line back, else how many lines of ``key`` were held
-    back since the last one let through (0 for the first). The first line of a key passes at
-    once, later ones at most once every ``period`` seconds (``clock`` gives seconds)."""
+    """
+    ``throttle(key)``.
+
+    ``None`` to hold a line back, else how many lines of ``key`` were held back since the last one
+    let through (0 for the first). The first line of a key passes at once, later ones at most once
+    every ``period`` seconds (``clock`` gives seconds).
+    """
 
     def __init__(self, period: float = DEFAULT_PERIOD, clock=time.monotonic):
         self.period, self._clock = float(period), clock
         self._lock = threading.Lock()
-        self._last: dict = {}                  # key -> time of the last line let through
-        self._held: dict = {}                  # key -> lines held back since
+        self._last: dict = {}  # key -> time of the last line let through
+        self._held: dict = {}  # key -> lines held back since
 
     def __call__(self, key) -> int | None:
         now = self._clock()

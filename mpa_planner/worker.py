@@ -1,4 +1,5 @@
-"""Planning threads: a navigation worker (the latest request wins) and a query worker (a queue).
+"""
+Planning threads: a navigation worker (the latest request wins) and a query worker (a queue).
 
 ``PlannerWorker(on_done)`` runs one plan at a time on its own thread. In the
 default ``"latest"`` mode (the robot's navigation goals) ``submit`` never
@@ -16,6 +17,7 @@ with its input code, anything else ``UNKNOWN`` (``error`` and ``traceback`` say
 what happened), and the thread goes on with the next request. ROS-free (it only
 calls the core).
 """
+
 from __future__ import annotations
 
 import collections
@@ -31,7 +33,8 @@ from .status import Code, error_from_scene
 
 __all__ = ["PlanRequest", "PlannerWorker", "MODES"]
 
-#: ``latest``: a new request preempts the running and the queued one; ``queue``: first come, first served
+#: ``latest``: a new request preempts the running and the queued one; ``queue``: first come, first
+#: served
 MODES = ("latest", "queue")
 #: requests a ``queue`` worker holds besides the running one, unless told otherwise
 DEFAULT_MAX_PENDING = 4
@@ -50,32 +53,41 @@ class PlanRequest:
     plan_kwargs: dict
     goal_yaw: float | None = None
     source: str = "topic"
-    feedback: Callable | None = None          # feedback(iteration, best_cost, best_x)
+    feedback: Callable | None = None  # feedback(iteration, best_cost, best_x)
     feedback_every: int = 10
     id: int = field(default_factory=itertools.count(1).__next__)
-    cancel: threading.Event = field(default_factory=threading.Event)    # client asked to cancel
-    preempted: threading.Event = field(default_factory=threading.Event)  # a newer request replaced it
+    cancel: threading.Event = field(default_factory=threading.Event)  # client asked to cancel
+    preempted: threading.Event = field(
+        default_factory=threading.Event
+    )  # a newer request replaced it
     done: threading.Event = field(default_factory=threading.Event)
-    code: Code | None = None                  # how it ended (NONE: a certified path)
-    message: str = ""                         # why, when not NONE
-    result: object = None                     # PlanResult of the plan (also when stopped early)
-    error: Exception | None = None            # what the plan raised (INVALID_INPUT..., UNKNOWN)
-    traceback: str = ""                       # of ``error`` when the code is UNKNOWN
-    status: object = None                     # set by the node: PlannerStatus of the outcome
-    cost: object = None                       # set by the worker: the PathCost of the running plan
-    path: object = None                       # set by the node: nav_msgs/Path (empty unless success)
+    code: Code | None = None  # how it ended (NONE: a certified path)
+    message: str = ""  # why, when not NONE
+    result: object = None  # PlanResult of the plan (also when stopped early)
+    error: Exception | None = None  # what the plan raised (INVALID_INPUT..., UNKNOWN)
+    traceback: str = ""  # of ``error`` when the code is UNKNOWN
+    status: object = None  # set by the node: PlannerStatus of the outcome
+    cost: object = None  # set by the worker: the PathCost of the running plan
+    path: object = None  # set by the node: nav_msgs/Path (empty unless success)
 
 
 class PlannerWorker:
-    """Runs :func:`mpa_planner.core.plan` for :class:`PlanRequest` objects on its own thread.
+    """
+    Runs :func:`mpa_planner.core.plan` for :class:`PlanRequest` objects on its own thread.
 
     ``mode``: one of :data:`MODES`; ``max_pending``: queued requests a ``queue`` worker holds.
     ``on_error(text)``: where a failure of ``on_done`` itself is reported (default: logging).
     """
 
-    def __init__(self, on_done: Callable[[PlanRequest], None], *, mode: str = "latest",
-                 max_pending: int = DEFAULT_MAX_PENDING, on_error: Callable[[str], None] | None = None,
-                 name: str = "mpa_planner_worker"):
+    def __init__(
+        self,
+        on_done: Callable[[PlanRequest], None],
+        *,
+        mode: str = "latest",
+        max_pending: int = DEFAULT_MAX_PENDING,
+        on_error: Callable[[str], None] | None = None,
+        name: str = "mpa_planner_worker",
+    ):
         if mode not in MODES:
             raise ValueError(f"mode={mode!r}: must be one of {MODES}")
         if mode == "queue" and max_pending < 0:
@@ -91,8 +103,12 @@ class PlannerWorker:
         self._thread.start()
 
     def submit(self, req: PlanRequest) -> None:
-        """Queue ``req``. ``latest``: the running and any queued request are preempted.
-        ``queue``: ``req`` waits its turn, or is answered ``BUSY`` at once when the queue is full."""
+        """
+        Queue ``req``.
+
+        ``latest``: the running and any queued request are preempted. ``queue``: ``req`` waits its
+        turn, or is answered ``BUSY`` at once when the queue is full.
+        """
         with self._cv:
             if self._stopping:
                 raise RuntimeError("worker is stopped")
@@ -103,7 +119,7 @@ class PlannerWorker:
                 dropped = list(self._pending)
                 self._pending.clear()
             elif len(self._pending) + (self._running is not None) > self.max_pending:
-                busy = True                     # (the thread may not have taken the first one yet)
+                busy = True  # (the thread may not have taken the first one yet)
             if not busy:
                 self._pending.append(req)
                 self._cv.notify()
@@ -111,11 +127,15 @@ class PlannerWorker:
             old.preempted.set()
             self._finish(old, Code.PREEMPTED, PREEMPTED_MESSAGE)
         if busy:
-            self._finish(req, Code.BUSY, f"busy: {self.max_pending} requests already wait for this "
-                                         "planner; try again later")
+            self._finish(
+                req,
+                Code.BUSY,
+                f"busy: {self.max_pending} requests already wait for this "
+                "planner; try again later",
+            )
 
     def stop(self, timeout: float = 2.0) -> None:
-        """Stop the thread: the running plan ends within one iteration; queued requests are canceled."""
+        """Stop: the running plan ends within one iteration; queued ones are canceled."""
         with self._cv:
             self._stopping = True
             if self._running is not None:
@@ -156,11 +176,11 @@ class PlannerWorker:
             if req.feedback is not None and it % every == 0:
                 try:
                     req.feedback(it, best_cost, best_x)
-                except Exception:               # feedback must never kill the plan
+                except Exception:  # feedback must never kill the plan
                     pass
             return req.cancel.is_set() or req.preempted.is_set() or self._stopping
 
-        callback.on_cost = lambda cost: setattr(req, "cost", cost)       # what best_x is measured by
+        callback.on_cost = lambda cost: setattr(req, "cost", cost)  # what best_x is measured by
         try:
             res = plan(req.scene, callback=callback, **req.plan_kwargs)
         except SceneError as e:
@@ -168,7 +188,7 @@ class PlannerWorker:
             err = error_from_scene(e)
             self._finish(req, err.code, str(err))
             return
-        except Exception as e:                  # any other failure answers this request only
+        except Exception as e:  # any other failure answers this request only
             req.error, req.traceback = e, traceback.format_exc()
             self._finish(req, Code.UNKNOWN, f"the plan failed: {type(e).__name__}: {e}")
             return
@@ -179,7 +199,7 @@ class PlannerWorker:
             self._finish(req, Code.PREEMPTED, PREEMPTED_MESSAGE)
         elif res.success:
             self._finish(req, Code.NONE, "")
-        else:                                   # no route at the margin, or none certified
+        else:  # no route at the margin, or none certified
             self._finish(req, Code.NO_VALID_PATH, res.message)
 
     def _finish(self, req: PlanRequest, code: Code, message: str) -> None:
@@ -188,7 +208,9 @@ class PlannerWorker:
         try:
             self._on_done(req)
         except Exception:
-            self._on_error(f"answering plan {req.id} ({req.source}, {code.name}) failed:\n"
-                           f"{traceback.format_exc()}")
+            self._on_error(
+                f"answering plan {req.id} ({req.source}, {code.name}) failed:\n"
+                f"{traceback.format_exc()}"
+            )
         finally:
             req.done.set()

@@ -1,4 +1,5 @@
 """Shared test setup: make the repository importable without installing it."""
+
 import os
 import sys
 

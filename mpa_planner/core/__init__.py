@@ -1,4 +1,5 @@
-"""ROS-free planning core: numpy and scipy only; never imports rclpy.
+"""
+ROS-free planning core: numpy and scipy only; never imports rclpy.
 
 Maps: ``plan(scene_from_grid(data, resolution, origin, start=..., goal=...), margin=m)``.
 
@@ -7,21 +8,50 @@ Maps: ``plan(scene_from_grid(data, resolution, origin, start=..., goal=...), mar
 >>> res.feasible
 True
 """
+
 from . import scenes
 from .geometry import Clearance, polyline_clearance, spline_clearance
 from .grid import OccupancyMap, load_map_file, map_from_grid, scene_from_grid
 from .objective import PathCost
 from .optimizers import minimize_mpa, minimize_pso
 from .planner import ALGORITHMS, PRESETS, PlanResult, evaluate, plan
-from .scene import (CircleObstacle, InvalidValueError, OccupiedError, OutsideBoundsError, Scene,
-                    SceneError, minimum_enclosing_circle)
+from .scene import (
+    CircleObstacle,
+    InvalidValueError,
+    OccupiedError,
+    OutsideBoundsError,
+    Scene,
+    SceneError,
+    minimum_enclosing_circle,
+)
 from .scene_io import load_scene
 from .shortest_path import ShortestPath, shortest_path
 
 __all__ = [
-    "Scene", "CircleObstacle", "SceneError", "InvalidValueError", "OutsideBoundsError",
-    "OccupiedError", "minimum_enclosing_circle", "plan", "evaluate", "PlanResult", "PRESETS",
-    "ALGORITHMS", "PathCost", "minimize_mpa", "minimize_pso", "scenes", "spline_clearance",
-    "polyline_clearance", "Clearance", "shortest_path", "ShortestPath", "load_scene",
-    "scene_from_grid", "map_from_grid", "OccupancyMap", "load_map_file",
+    "Scene",
+    "CircleObstacle",
+    "SceneError",
+    "InvalidValueError",
+    "OutsideBoundsError",
+    "OccupiedError",
+    "minimum_enclosing_circle",
+    "plan",
+    "evaluate",
+    "PlanResult",
+    "PRESETS",
+    "ALGORITHMS",
+    "PathCost",
+    "minimize_mpa",
+    "minimize_pso",
+    "scenes",
+    "spline_clearance",
+    "polyline_clearance",
+    "Clearance",
+    "shortest_path",
+    "ShortestPath",
+    "load_scene",
+    "scene_from_grid",
+    "map_from_grid",
+    "OccupancyMap",
+    "load_map_file",
 ]

@@ -1,4 +1,5 @@
 """python -m mpa_planner.core: the mpa-planner command line."""
+
 import sys
 
 from .cli import main

@@ -1,9 +1,11 @@
-"""``mpa-planner`` (also ``python -m mpa_planner.core``): plan, evaluate, bench, scenes.
+"""
+``mpa-planner`` (also ``python -m mpa_planner.core``): plan, evaluate, bench, scenes.
 
 Exit codes: 0 success; 1 planned but no certified collision-free path (or a
 failed figure); 2 bad input (scene file, arguments), with a message naming
 the field and the value.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -52,10 +54,16 @@ def _scene(args):
         if args.start is None or args.goal is None:
             raise SceneError("--start/--goal", None, "a map needs --start X Y and --goal X Y")
         data, res, origin = load_map_file(args.map)
-        return scene_from_grid(data, res, origin, start=args.start, goal=args.goal,
-                               occupied_threshold=args.occupied_threshold,
-                               unknown_is_occupied=not args.unknown_free,
-                               name=os.path.splitext(os.path.basename(args.map))[0])
+        return scene_from_grid(
+            data,
+            res,
+            origin,
+            start=args.start,
+            goal=args.goal,
+            occupied_threshold=args.occupied_threshold,
+            unknown_is_occupied=not args.unknown_free,
+            name=os.path.splitext(os.path.basename(args.map))[0],
+        )
     if args.scene_file:
         scene = load_scene(args.scene_file)
     elif not args.scene:
@@ -76,59 +84,119 @@ def _json_value(v):
 
 
 def _summary(res, scene, exact):
-    d = dict(scene=scene.name, algorithm=res.algorithm, objective=res.objective, margin=res.margin,
-             feasible=res.feasible, success=res.success, status=res.status, message=res.message, length=res.length, cost=res.cost,
-             violation=res.violation, min_clearance=res.min_clearance, path_clearance=res.path_clearance,
-             evaluations=res.evaluations, iterations=res.iterations, wall_time=res.wall_time, seed=res.seed,
-             middle_points=res.middle_points, exact_length=exact,
-             gap_to_exact=(res.length / exact - 1.0) if (exact and math.isfinite(exact)) else None,
-             paper_length=scenes.paper_length(scene.name) if scene.name in scenes.names() else None,
-             start=list(scene.start), goal=list(scene.goal), path=res.path, settings=res.settings)
+    d = dict(
+        scene=scene.name,
+        algorithm=res.algorithm,
+        objective=res.objective,
+        margin=res.margin,
+        feasible=res.feasible,
+        success=res.success,
+        status=res.status,
+        message=res.message,
+        length=res.length,
+        cost=res.cost,
+        violation=res.violation,
+        min_clearance=res.min_clearance,
+        path_clearance=res.path_clearance,
+        evaluations=res.evaluations,
+        iterations=res.iterations,
+        wall_time=res.wall_time,
+        seed=res.seed,
+        middle_points=res.middle_points,
+        exact_length=exact,
+        gap_to_exact=(res.length / exact - 1.0) if (exact and math.isfinite(exact)) else None,
+        paper_length=scenes.paper_length(scene.name) if scene.name in scenes.names() else None,
+        start=list(scene.start),
+        goal=list(scene.goal),
+        path=res.path,
+        settings=res.settings,
+    )
     return {k: _json_value(v) for k, v in d.items()}
 
 
 def _print_summary(d, out):
     w = out.write
     w(f"scene {d['scene'] or '(file)'}: start {tuple(d['start'])} -> goal {tuple(d['goal'])}\n")
-    w(f"  {d['algorithm']} ({d['objective']} objective, margin {d['margin']}): "
-      f"{'feasible' if d['feasible'] else 'NOT FEASIBLE'}\n")
+    w(
+        f"  {d['algorithm']} ({d['objective']} objective, margin {d['margin']}): "
+        f"{'feasible' if d['feasible'] else 'NOT FEASIBLE'}\n"
+    )
     if d.get("message") and not d["feasible"]:
         w(f"  {d['status']}: {d['message']}\n")
-    w(f"  length {d['length']:.6f}   cost {float(d['cost']):.6f}   violation {d['violation']:.3g}\n")
-    w(f"  certified min clearance {float(d['min_clearance']):.6g}   path polyline clearance "
-      f"{float(d['path_clearance']):.6g}\n")
+    w(
+        f"  length {d['length']:.6f}   cost {float(d['cost']):.6f}   violation "
+        f"{d['violation']:.3g}\n"
+    )
+    w(
+        f"  certified min clearance {float(d['min_clearance']):.6g}   path polyline clearance "
+        f"{float(d['path_clearance']):.6g}\n"
+    )
     if d.get("exact_length") not in (None, "inf"):
-        w(f"  exact shortest path {d['exact_length']:.6f}  (gap {100 * d['gap_to_exact']:+.3f}%)\n")
+        w(
+            f"  exact shortest path {d['exact_length']:.6f}  (gap "
+            f"{100 * d['gap_to_exact']:+.3f}%)\n"
+        )
     if d.get("paper_length"):
         w(f"  paper's Result {d['paper_length']:.6f}\n")
     if d["evaluations"] > 1:
-        w(f"  {d['evaluations']} evaluations, {d['iterations']} iterations, {1000 * d['wall_time']:.1f} ms, "
-          f"seed {d['seed']}\n")
+        w(
+            f"  {d['evaluations']} evaluations, {d['iterations']} iterations, "
+            f"{1000 * d['wall_time']:.1f} ms, "
+            f"seed {d['seed']}\n"
+        )
     if d["middle_points"]:
-        w(f"  {len(d['middle_points'])} middle points " + ", ".join(f"({x:.6f}, {y:.6f})" for x, y in d["middle_points"][:8])
-          + (" ..." if len(d["middle_points"]) > 8 else "") + "\n")
+        w(
+            f"  {len(d['middle_points'])} middle points "
+            + ", ".join(f"({x:.6f}, {y:.6f})" for x, y in d["middle_points"][:8])
+            + (" ..." if len(d["middle_points"]) > 8 else "")
+            + "\n"
+        )
 
 
 def cmd_scenes(args, out):
     for name in scenes.names():
         sc = scenes.get(name)
-        out.write(f"{name}: goal {sc.goal}, {len(sc.obstacles)} obstacles, paper Result "
-                  f"{scenes.paper_length(name):.6f}\n")
+        out.write(
+            f"{name}: goal {sc.goal}, {len(sc.obstacles)} obstacles, paper Result "
+            f"{scenes.paper_length(name):.6f}\n"
+        )
     return 0
 
 
 def cmd_plan(args, out):
     scene = _scene(args)
-    kw = {k: getattr(args, k) for k in ("num_agents", "max_iterations", "num_middle_points",
-                                        "num_interpolation_points", "penalty") if getattr(args, k) is not None}
-    total = (args.max_iterations or PRESETS[args.preset]["max_iterations"]) + PRESETS[args.preset]["refine"]
+    kw = {
+        k: getattr(args, k)
+        for k in (
+            "num_agents",
+            "max_iterations",
+            "num_middle_points",
+            "num_interpolation_points",
+            "penalty",
+        )
+        if getattr(args, k) is not None
+    }
+    total = (args.max_iterations or PRESETS[args.preset]["max_iterations"]) + PRESETS[args.preset][
+        "refine"
+    ]
     bar = Progress(total, "planning", enabled=None if args.progress is None else args.progress)
-    res = plan(scene, args.algorithm, preset=args.preset, seed=args.seed, margin=args.margin,
-               objective=args.objective, callback=lambda it, f, x: bar.update(it + 1) and False, **kw)
+    res = plan(
+        scene,
+        args.algorithm,
+        preset=args.preset,
+        seed=args.seed,
+        margin=args.margin,
+        objective=args.objective,
+        callback=lambda it, f, x: bar.update(it + 1) and False,
+        **kw,
+    )
     bar.close()
     try:
-        exact = (shortest_path(scene, margin=args.margin).length
-                 if len(scene.obstacles) <= 200 and scene.grid is None else None)
+        exact = (
+            shortest_path(scene, margin=args.margin).length
+            if len(scene.obstacles) <= 200 and scene.grid is None
+            else None
+        )
     except SceneError:
         exact = None
     d = _summary(res, scene, exact)
@@ -139,9 +207,14 @@ def cmd_plan(args, out):
         _print_summary(d, out)
     if args.plot:
         from .plotting import plot_path
+
         try:
-            plot_path(scene, res, args.plot, shortest=shortest_path(scene, margin=args.margin)
-                      if exact is not None else None)
+            plot_path(
+                scene,
+                res,
+                args.plot,
+                shortest=shortest_path(scene, margin=args.margin) if exact is not None else None,
+            )
         except RuntimeError as e:
             sys.stderr.write(f"mpa-planner: {e}\n")
             return 1
@@ -169,13 +242,28 @@ def cmd_evaluate(args, out):
     elif args.middle_points:
         pts = _parse_points(args.middle_points)
     else:
-        raise SceneError("middle_points", None, "give --middle-points 'x1,y1 x2,y2 ...' or --paper")
-    res = evaluate(scene, pts, num_interpolation_points=args.num_interpolation_points or 100,
-                   penalty=args.penalty if args.penalty is not None else 100.0, margin=args.margin,
-                   objective=args.objective)
+        raise SceneError(
+            "middle_points", None, "give --middle-points 'x1,y1 x2,y2 ...' or --paper"
+        )
+    res = evaluate(
+        scene,
+        pts,
+        num_interpolation_points=args.num_interpolation_points or 100,
+        penalty=args.penalty if args.penalty is not None else 100.0,
+        margin=args.margin,
+        objective=args.objective,
+    )
     d = _summary(res, scene, None)
-    for k in ("evaluations", "iterations", "wall_time", "seed", "settings", "exact_length", "gap_to_exact",
-              "algorithm"):
+    for k in (
+        "evaluations",
+        "iterations",
+        "wall_time",
+        "seed",
+        "settings",
+        "exact_length",
+        "gap_to_exact",
+        "algorithm",
+    ):
         d.pop(k, None)
     if args.json:
         json.dump(d, out, indent=2)
@@ -188,6 +276,7 @@ def cmd_evaluate(args, out):
 
 def cmd_bench(args, out):
     from .experiments import write_all
+
     tables = [t.strip() for t in args.tables.split(",") if t.strip()]
     bad = [t for t in tables if t not in ("1", "2", "3", "4")]
     if bad:
@@ -195,18 +284,33 @@ def cmd_bench(args, out):
     runs_per = {"1": 6, "2": 7, "3": 6, "4": 28}
     total = args.seeds * sum(runs_per[t] for t in tables) * len(args.objectives)
     bar = Progress(total, "bench", enabled=None if args.progress is None else args.progress)
-    paths = write_all(args.out, seeds=args.seeds, objectives=tuple(args.objectives), tables=tuple(tables),
-                      progress=bar.update, header=f"Written by `mpa-planner bench --seeds {args.seeds}`.\n")
+    paths = write_all(
+        args.out,
+        seeds=args.seeds,
+        objectives=tuple(args.objectives),
+        tables=tuple(tables),
+        progress=bar.update,
+        header=f"Written by `mpa-planner bench --seeds {args.seeds}`.\n",
+    )
     bar.close()
     if args.convergence_plot:
         from .experiments import run_config
         from .plotting import plot_convergence
+
         sc = scenes.get("1a")
         ex = shortest_path(sc).length
-        hist = {lbl: run_config(lbl, sc, args.seeds, ex, keep_history=True, preset="paper", algorithm=alg).histories
-                for lbl, alg in (("MPA", "mpa"), ("PSO", "pso"))}
-        plot_convergence(hist, args.convergence_plot, reference=ex,
-                         title=f"scene 1a, 25 agents, 500 iterations, {args.seeds} seeds")
+        hist = {
+            lbl: run_config(
+                lbl, sc, args.seeds, ex, keep_history=True, preset="paper", algorithm=alg
+            ).histories
+            for lbl, alg in (("MPA", "mpa"), ("PSO", "pso"))
+        }
+        plot_convergence(
+            hist,
+            args.convergence_plot,
+            reference=ex,
+            title=f"scene 1a, 25 agents, 500 iterations, {args.seeds} seeds",
+        )
         paths.append(args.convergence_plot)
     for p in paths:
         out.write(f"wrote {p}\n")
@@ -214,22 +318,39 @@ def cmd_bench(args, out):
 
 
 def build_parser():
-    ap = argparse.ArgumentParser(prog="mpa-planner", description="Marine Predators Algorithm path planning "
-                                                                 "(the paper's method, certified collision-free).")
+    ap = argparse.ArgumentParser(
+        prog="mpa-planner",
+        description="Marine Predators Algorithm path planning "
+        "(the paper's method, certified collision-free).",
+    )
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("scenes", help="list the built-in scenes")
 
     def scene_args(p):
         p.add_argument("scene", nargs="?", help=f"built-in scene: {', '.join(scenes.names())}")
-        p.add_argument("--scene-file", help="scene file (.json, .yaml): start, goal, obstacles, bounds")
-        p.add_argument("--map", metavar="FILE.yaml", help="a map_server map (YAML + PGM): its occupied "
-                       "cells are the obstacles, its extent the bounds (needs --start and --goal)")
+        p.add_argument(
+            "--scene-file", help="scene file (.json, .yaml): start, goal, obstacles, bounds"
+        )
+        p.add_argument(
+            "--map",
+            metavar="FILE.yaml",
+            help="a map_server map (YAML + PGM): its occupied "
+            "cells are the obstacles, its extent the bounds (needs --start and --goal)",
+        )
         p.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), help="start (m)")
         p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="goal (m)")
-        p.add_argument("--occupied-threshold", type=int, default=65,
-                       help="map cells with occupancy >= this (percent) are obstacles")
-        p.add_argument("--unknown-free", action="store_true", help="unknown map cells (-1) are free")
-        p.add_argument("--margin", type=float, default=0.0, help="clearance kept from obstacles (m)")
+        p.add_argument(
+            "--occupied-threshold",
+            type=int,
+            default=65,
+            help="map cells with occupancy >= this (percent) are obstacles",
+        )
+        p.add_argument(
+            "--unknown-free", action="store_true", help="unknown map cells (-1) are free"
+        )
+        p.add_argument(
+            "--margin", type=float, default=0.0, help="clearance kept from obstacles (m)"
+        )
         p.add_argument("--objective", choices=OBJECTIVES, default="certified")
         p.add_argument("--num-interpolation-points", type=int)
         p.add_argument("--penalty", type=float)
@@ -244,8 +365,12 @@ def build_parser():
     p.add_argument("--max-iterations", type=int)
     p.add_argument("--num-middle-points", type=int)
     p.add_argument("--plot", metavar="FILE", help="write a figure of the path (needs matplotlib)")
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="progress bar (default: only on a terminal)")
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar (default: only on a terminal)",
+    )
     p = sub.add_parser("evaluate", help="evaluate given middle points")
     scene_args(p)
     p.add_argument("--middle-points", help="'x1,y1 x2,y2 ...'")
@@ -255,7 +380,9 @@ def build_parser():
     p.add_argument("--out", default="docs")
     p.add_argument("--tables", default="1,2,3,4", help="comma list of 1 (Tables 1 and 5), 2, 3, 4")
     p.add_argument("--objectives", nargs="+", choices=OBJECTIVES, default=list(OBJECTIVES))
-    p.add_argument("--convergence-plot", metavar="FILE", help="also draw Fig. 4 (MPA vs PSO on 1a)")
+    p.add_argument(
+        "--convergence-plot", metavar="FILE", help="also draw Fig. 4 (MPA vs PSO on 1a)"
+    )
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
     return ap
 
@@ -264,8 +391,12 @@ def main(argv=None, out=None) -> int:
     out = out or sys.stdout
     args = build_parser().parse_args(argv)
     try:
-        return {"scenes": cmd_scenes, "plan": cmd_plan, "evaluate": cmd_evaluate,
-                "bench": cmd_bench}[args.command](args, out)
+        return {
+            "scenes": cmd_scenes,
+            "plan": cmd_plan,
+            "evaluate": cmd_evaluate,
+            "bench": cmd_bench,
+        }[args.command](args, out)
     except SceneError as e:
         sys.stderr.write(f"mpa-planner: error: {e}\n")
         return 2

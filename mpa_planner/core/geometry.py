@@ -1,4 +1,5 @@
-"""Exact clearances of polylines and cubic spline paths to circles.
+"""
+Exact clearances of polylines and cubic spline paths to circles.
 
 Clearance is the signed distance to the nearest obstacle edge:
 ``min_j (dist(curve, centre_j) - r_j)``; negative means the curve enters an
@@ -12,6 +13,7 @@ the curve at the chord's closest point an upper bound; intervals that cannot
 hold the minimum are pruned and the rest halved until the two bounds meet
 within ``tol``.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -31,13 +33,14 @@ __all__ = [
 
 
 def segment_distances(a: np.ndarray, b: np.ndarray, o: np.ndarray):
-    """Distance from points ``o`` to segments ``[a, b]`` (broadcast complex arrays).
+    """
+    Distance from points ``o`` to segments ``[a, b]`` (broadcast complex arrays).
 
     Returns ``(distance, tau)``: ``tau`` in [0, 1] locates the closest point ``a + tau (b - a)``.
     """
     e = b - a
     w = o - a
-    ee = (e.real * e.real + e.imag * e.imag)
+    ee = e.real * e.real + e.imag * e.imag
     dot = w.real * e.real + w.imag * e.imag
     with np.errstate(invalid="ignore", divide="ignore"):
         tau = np.where(ee > 0, dot / np.where(ee > 0, ee, 1.0), 0.0)
@@ -51,7 +54,7 @@ class _Circles:
     def __init__(self, obs: np.ndarray):
         self.obs = obs
         self.centres = obs[:, 0] + 1j * obs[:, 1]
-        self.outer = self.inner = obs[:, 2]              # every point within / a point of the edge within
+        self.outer = self.inner = obs[:, 2]  # every point within / a point of the edge within
 
     def take(self, index):
         return _Circles(self.obs[index])
@@ -84,7 +87,7 @@ class _Squares(_Circles):
 
 
 def _box_signed(w, h):
-    """Signed distance of points ``w`` (complex, relative to a square's centre) to squares of half side ``h``."""
+    """Return the signed distance of points ``w`` (from a square's centre) to squares ``h``."""
     dx = np.abs(w.real) - h
     dy = np.abs(w.imag) - h
     out = np.hypot(np.maximum(dx, 0.0), np.maximum(dy, 0.0))
@@ -92,11 +95,15 @@ def _box_signed(w, h):
 
 
 def segment_box_distances(a, b, h):
-    """Exact signed distance from segments ``[a, b]`` (complex, relative to the square's centre) to
-    axis-aligned squares of half side ``h`` (broadcast): the distance when apart, minus the
-    largest depth reached inside when the segment enters the square.
     """
-    a, b, h = np.broadcast_arrays(np.asarray(a, complex), np.asarray(b, complex), np.asarray(h, float))
+    Return the exact signed distance from segments ``[a, b]`` to axis-aligned squares.
+
+    ``a``, ``b`` complex, relative to the square's centre; half side ``h`` (broadcast): the
+    distance when apart, minus the largest depth reached inside when the segment enters the square.
+    """
+    a, b, h = np.broadcast_arrays(
+        np.asarray(a, complex), np.asarray(b, complex), np.asarray(h, float)
+    )
     e = b - a
     da, db = _box_signed(a, h), _box_signed(b, h)
     best = np.minimum(da, db)
@@ -104,9 +111,13 @@ def segment_box_distances(a, b, h):
         d, _ = segment_distances(a, b, corner * h)
         best = np.minimum(best, d)
     ax, ay, ex, ey = a.real, a.imag, e.real, e.imag
-    overlap = ((np.minimum(ax, ax + ex) <= h) & (np.maximum(ax, ax + ex) >= -h)
-               & (np.minimum(ay, ay + ey) <= h) & (np.maximum(ay, ay + ey) >= -h)
-               & (np.abs(ex * ay - ey * ax) <= h * (np.abs(ex) + np.abs(ey))))
+    overlap = (
+        (np.minimum(ax, ax + ex) <= h)
+        & (np.maximum(ax, ax + ex) >= -h)
+        & (np.minimum(ay, ay + ey) <= h)
+        & (np.maximum(ay, ay + ey) >= -h)
+        & (np.abs(ex * ay - ey * ax) <= h * (np.abs(ex) + np.abs(ey)))
+    )
     meets = overlap | (da <= 0) | (db <= 0)
     if not meets.any():
         return best
@@ -127,10 +138,14 @@ def _kinds(obstacles, squares):
     return [k for k in (_Circles(obs), _Squares(sq)) if len(k.obs)]
 
 
-def candidate_obstacles(points: np.ndarray, reach: float, obstacles: np.ndarray, dense_below: int = 64,
-                        kind=None):
-    """Indices of the obstacles ``(K, 3)`` that can come within ``max(U, 0)`` of a curve lying within
-    ``reach`` of the points ``(S,)`` complex (each on the curve), or None for all of them.
+def candidate_obstacles(
+    points: np.ndarray, reach: float, obstacles: np.ndarray, dense_below: int = 64, kind=None
+):
+    """
+    Return the indices of the obstacles ``(K, 3)`` that can come within ``max(U, 0)`` of a curve.
+
+    The curve lies within ``reach`` of the points ``(S,)`` complex (each on the curve); None
+    stands for all of them.
 
     ``U`` is an upper bound of the curve's clearance from the points (nearest centre
     by a k-d tree, minus the obstacle's inner radius), so the kept obstacles hold the
@@ -150,9 +165,13 @@ def candidate_obstacles(points: np.ndarray, reach: float, obstacles: np.ndarray,
     return np.unique(np.fromiter((j for lst in lists for j in lst), dtype=np.intp))
 
 
-def polyline_clearance(points: np.ndarray, obstacles: np.ndarray, chunk: int = 1 << 20, squares=None):
-    """Exact clearance of the polyline through ``points`` ``(S,)`` complex to circles ``(K, 3)``
-    (and squares ``(Q, 3)`` (cx, cy, half side), if given).
+def polyline_clearance(
+    points: np.ndarray, obstacles: np.ndarray, chunk: int = 1 << 20, squares=None
+):
+    """
+    Return the exact clearance of the polyline through ``points`` ``(S,)`` complex.
+
+    Obstacles: circles ``(K, 3)`` and squares ``(Q, 3)`` (cx, cy, half side), if given.
 
     Returns ``(clearance, per_segment)``: the minimum over segments and
     obstacles of the signed distance (``inf`` without obstacles) and the per-segment
@@ -168,7 +187,9 @@ def polyline_clearance(points: np.ndarray, obstacles: np.ndarray, chunk: int = 1
     for kind in _kinds(obstacles, squares):
         if nseg > 1:
             seg = np.abs(b - a)
-            near = candidate_obstacles(pts, 0.5 * float(seg.max()), None, kind=kind)  # within half a segment of an end
+            near = candidate_obstacles(
+                pts, 0.5 * float(seg.max()), None, kind=kind
+            )  # within half a segment of an end
             if near is not None:
                 kind = kind.take(near)
         step = max(1, chunk // max(nseg, 1))
@@ -180,7 +201,8 @@ def polyline_clearance(points: np.ndarray, obstacles: np.ndarray, chunk: int = 1
 
 
 def spline_extent(coef: np.ndarray, breaks: np.ndarray):
-    """Exact bounding box ``((xmin, xmax), (ymin, ymax))`` of a piecewise-cubic path.
+    """
+    Exact bounding box ``((xmin, xmax), (ymin, ymax))`` of a piecewise-cubic path.
 
     Extremes of each cubic coordinate lie at a piece's ends or where its derivative
     ``3 c3 u^2 + 2 c2 u + c1`` vanishes inside the piece.
@@ -197,20 +219,21 @@ def spline_extent(coef: np.ndarray, breaks: np.ndarray):
             for r in ((-b + sq) / (2 * a), (-b - sq) / (2 * a), -c / np.where(b != 0, b, np.nan)):
                 ok = np.isfinite(r) & (r > 0) & (r < widths)
                 cand.append(np.where(ok, r, 0.0))
-        u = np.stack(cand)                                  # (5, P)
+        u = np.stack(cand)  # (5, P)
         v = ((c3 * u + c2) * u + c1) * u + c0
         out.append((float(v.min()), float(v.max())))
     return tuple(out)
 
 
 def piece_coefficients(basis, knots: np.ndarray) -> np.ndarray:
-    """Complex power-basis coefficients ``(4, P)`` of the path through ``knots`` ``(K,)`` complex."""
+    """Return the power-basis coefficients ``(4, P)`` of the path through ``knots`` ``(K,)``."""
     return np.tensordot(basis.coefficients, knots, axes=([2], [0]))
 
 
 @dataclass(frozen=True)
 class Clearance:
-    """Certified clearance: ``lower <= true minimum <= upper``, ``upper - lower <= tol``.
+    """
+    Certified clearance: ``lower <= true minimum <= upper``, ``upper - lower <= tol``.
 
     ``t`` is the path parameter (0..1) of the closest approach and ``obstacle``
     the index of the obstacle there (-1 without obstacles).
@@ -229,9 +252,17 @@ def _eval(coef, piece, u):
     return z, acc
 
 
-def spline_clearance(coef: np.ndarray, breaks: np.ndarray, obstacles: np.ndarray,
-                     tol: float = 1e-9, initial: int = 32, max_iter: int = 80, squares=None) -> Clearance:
-    """Certified clearance of a piecewise-cubic path to circles ``(K, 3)`` and squares ``(Q, 3)``.
+def spline_clearance(
+    coef: np.ndarray,
+    breaks: np.ndarray,
+    obstacles: np.ndarray,
+    tol: float = 1e-9,
+    initial: int = 32,
+    max_iter: int = 80,
+    squares=None,
+) -> Clearance:
+    """
+    Certified clearance of a piecewise-cubic path to circles ``(K, 3)`` and squares ``(Q, 3)``.
 
     ``coef`` ``(4, P)`` complex power-basis coefficients per piece in the local
     variable ``u = t - breaks[p]``; ``breaks`` ``(P + 1,)``. ``Clearance.obstacle``
@@ -261,18 +292,24 @@ def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
     zb, ab = _eval(coef, piece, b)
     dev = (b - a) ** 2 / 8.0 * np.maximum(aa, ab)
     mid = 0.5 * (za + zb)
-    reach = 0.5 * np.abs(zb - za) + dev                      # curve within this of mid
+    reach = 0.5 * np.abs(zb - za) + dev  # curve within this of mid
     # Many obstacles: only those that can hold the minimum (the ends lie on the curve,
     # every curve point within reach of an end + half its chord).
-    near = candidate_obstacles(np.concatenate([za, zb]), float(np.max(reach + 0.5 * np.abs(zb - za))),
-                               None, kind=kind)
+    near = candidate_obstacles(
+        np.concatenate([za, zb]), float(np.max(reach + 0.5 * np.abs(zb - za))), None, kind=kind
+    )
     index = np.arange(len(kind.obs)) if near is None else near
     kind = kind.take(index)
     # First pass: every interval against every (remaining) obstacle, pruned by a cheap disc test.
     allk = np.arange(len(kind.obs))
     dmid = np.abs(mid[:, None] - kind.centres[None, :]) - kind.outer[None, :]
-    upper0 = float(np.min(np.minimum(kind.point(za[:, None], allk[None, :]),
-                                     kind.point(zb[:, None], allk[None, :]))))
+    upper0 = float(
+        np.min(
+            np.minimum(
+                kind.point(za[:, None], allk[None, :]), kind.point(zb[:, None], allk[None, :])
+            )
+        )
+    )
     ii, kk = np.nonzero(dmid - reach[:, None] <= upper0)
     piece, a, b, k = piece[ii], a[ii], b[ii], kk
     best_upper, best_t, best_k = np.inf, 0.0, -1

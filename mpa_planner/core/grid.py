@@ -1,4 +1,5 @@
-"""Occupancy grids as the planner's obstacles: free space exactly as the map says.
+"""
+Occupancy grids as the planner's obstacles: free space exactly as the map says.
 
 An :class:`OccupancyMap` keeps the map's occupied cells as squares. The
 planner's obstacles are the *exposed* squares (occupied cells with a free
@@ -21,6 +22,7 @@ occupied squares: the closest point of a square to a lattice point is itself
 on the lattice, so a Euclidean distance transform of the lattice points that
 occupied squares cover gives it exactly.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,13 +36,15 @@ from .scene import InvalidValueError, Scene
 
 __all__ = ["OccupancyMap", "scene_from_grid", "load_map_file", "map_from_grid"]
 
-#: maps with more cells are refused: a memory guard (the clearance lattice of 25 M cells takes ~0.8 GB
+#: maps with more cells are refused: a memory guard (the clearance lattice of 25 M cells takes ~0.8
+#: GB
 #: while it is built); a 1000 x 1700 warehouse map has 1.7 M
 MAX_CELLS = 25_000_000
 
 
 class OccupancyMap:
-    """The occupied cells of a grid (read-only), with the derived data the planner needs.
+    """
+    The occupied cells of a grid (read-only), with the derived data the planner needs.
 
     ``occupied`` ``(H, W)`` bool; ``resolution`` m per cell; ``origin`` (x, y) of the
     lower-left corner of cell (0, 0). Derived data is computed on first use and kept.
@@ -49,10 +53,13 @@ class OccupancyMap:
     def __init__(self, occupied: np.ndarray, resolution: float, origin=(0.0, 0.0)):
         occ = np.array(occupied, dtype=bool)
         if occ.ndim != 2 or occ.shape[0] < 1 or occ.shape[1] < 1:
-            raise InvalidValueError("map.data", f"shape {occ.shape}", "must be a non-empty (H, W) grid")
+            raise InvalidValueError(
+                "map.data", f"shape {occ.shape}", "must be a non-empty (H, W) grid"
+            )
         if occ.size > MAX_CELLS:
-            raise InvalidValueError("map.data", f"{occ.shape[0]}x{occ.shape[1]} cells",
-                                    f"more than {MAX_CELLS} cells")
+            raise InvalidValueError(
+                "map.data", f"{occ.shape[0]}x{occ.shape[1]} cells", f"more than {MAX_CELLS} cells"
+            )
         occ.setflags(write=False)
         self.occupied = occ
         self.resolution = float(resolution)
@@ -77,8 +84,12 @@ class OccupancyMap:
     def cell_centres(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """World coordinates ``(n, 2)`` of the centres of cells ``(rows, cols)``."""
         res = self.resolution
-        return np.column_stack([self.origin[0] + (np.asarray(cols) + 0.5) * res,
-                                self.origin[1] + (np.asarray(rows) + 0.5) * res])
+        return np.column_stack(
+            [
+                self.origin[0] + (np.asarray(cols) + 0.5) * res,
+                self.origin[1] + (np.asarray(rows) + 0.5) * res,
+            ]
+        )
 
     def _cached(self, key, build):
         with self._lock:
@@ -87,44 +98,61 @@ class OccupancyMap:
             return self._cache[key]
 
     def exposed_squares(self) -> np.ndarray:
-        """``(K, 3)`` (cx, cy, half side) of the occupied cells with a free 4-neighbour in the map."""
+        """Return ``(K, 3)`` (cx, cy, half side) of the occupied cells with a free 4-neighbour."""
+
         def build():
             occ = self.occupied
-            pad = np.pad(occ, 1, constant_values=True)       # outside the map: nothing to face
+            pad = np.pad(occ, 1, constant_values=True)  # outside the map: nothing to face
             free_nb = ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
             rows, cols = np.nonzero(occ & free_nb)
-            sq = np.column_stack([self.cell_centres(rows, cols), np.full(len(rows), 0.5 * self.resolution)])
+            sq = np.column_stack(
+                [self.cell_centres(rows, cols), np.full(len(rows), 0.5 * self.resolution)]
+            )
             sq.setflags(write=False)
             return sq
+
         return self._cached("squares", build)
 
     def square_tree(self):
-        """A k-d tree (scipy) of the exposed squares' centres."""
+        """Return a k-d tree (scipy) of the exposed squares' centres."""
         from scipy.spatial import cKDTree
+
         return self._cached("square_tree", lambda: cKDTree(self.exposed_squares()[:, :2]))
 
     def clearance_lattice(self) -> np.ndarray:
-        """``(2H + 1, 2W + 1)`` float32: exact distance (m) from each point of the half-cell lattice
-        (point ``(a, b)`` at ``origin + (b, a) * res / 2``) to the occupied squares (inf if none)."""
+        """
+        ``(2H + 1, 2W + 1)`` float32.
+
+        Exact distance (m) from each point of the half-cell lattice (point ``(a, b)`` at ``origin +
+        (b, a) * res / 2``) to the occupied squares (inf if none).
+        """
+
         def build():
             occ = self.occupied
             h, w = occ.shape
             if not occ.any():
                 out = np.full((2 * h + 1, 2 * w + 1), np.inf, dtype=np.float32)
             else:
-                lat = np.zeros((2 * h + 1, 2 * w + 1), dtype=bool)    # covered by an occupied square
+                lat = np.zeros((2 * h + 1, 2 * w + 1), dtype=bool)  # covered by an occupied square
                 for di in (0, 1, 2):
                     for dj in (0, 1, 2):
                         lat[di:di + 2 * h:2, dj:dj + 2 * w:2] |= occ
-                out = ndimage.distance_transform_edt(~lat, sampling=0.5 * self.resolution).astype(np.float32)
+                out = ndimage.distance_transform_edt(~lat, sampling=0.5 * self.resolution).astype(
+                    np.float32
+                )
             out.setflags(write=False)
             return out
+
         return self._cached("lattice", build)
 
     def clearance_bounds(self, pts: np.ndarray):
-        """Lower and upper bounds ``(P,)`` (m) of the distance from points ``(P, 2)`` to the occupied
-        squares: the exact lattice value at the nearest lattice point, minus / plus the distance
-        to it (1-Lipschitz; points off the map are bounded from the lattice point nearest them)."""
+        """
+        Return bounds ``(P,)`` (m) of the distance from points ``(P, 2)`` to the occupied squares.
+
+        The exact distance to the occupied squares at the nearest lattice point, minus / plus the
+        distance to it (1-Lipschitz; points off the map are bounded from the lattice point nearest
+        them).
+        """
         lat, step = self.clearance_lattice(), 0.5 * self.resolution
         u = (pts[:, 0] - self.origin[0]) / step
         v = (pts[:, 1] - self.origin[1]) / step
@@ -135,7 +163,11 @@ class OccupancyMap:
         return D - r, D + r
 
     def centre_clearance(self) -> np.ndarray:
-        """``(H, W)`` float32: exact distance (m) from each cell centre to the occupied squares (inf if none)."""
+        """
+        ``(H, W)`` float32.
+
+        Exact distance (m) from each cell centre to the occupied squares (inf if none).
+        """
         return self.clearance_lattice()[1::2, 1::2]
 
 
@@ -143,7 +175,9 @@ def _occupancy_mask(data, occupied_threshold, unknown_is_occupied) -> np.ndarray
     try:
         grid = np.asarray(data)
     except (TypeError, ValueError):
-        raise InvalidValueError("data", type(data).__name__, "must be an (H, W) array of -1..100") from None
+        raise InvalidValueError(
+            "data", type(data).__name__, "must be an (H, W) array of -1..100"
+        ) from None
     if grid.ndim != 2 or grid.size == 0:
         raise InvalidValueError("data", f"shape {grid.shape}", "must be a non-empty (H, W) array")
     if not np.issubdtype(grid.dtype, np.integer):
@@ -163,9 +197,15 @@ def _occupancy_mask(data, occupied_threshold, unknown_is_occupied) -> np.ndarray
     return occ
 
 
-def map_from_grid(data, resolution, origin=(0.0, 0.0), *, occupied_threshold: int = 65,
-                  unknown_is_occupied: bool = True) -> OccupancyMap:
-    """The :class:`OccupancyMap` of ``data`` ``(H, W)`` (see :func:`scene_from_grid`)."""
+def map_from_grid(
+    data,
+    resolution,
+    origin=(0.0, 0.0),
+    *,
+    occupied_threshold: int = 65,
+    unknown_is_occupied: bool = True,
+) -> OccupancyMap:
+    """Return the :class:`OccupancyMap` of ``data`` ``(H, W)`` (see :func:`scene_from_grid`)."""
     try:
         res = float(resolution)
     except (TypeError, ValueError):
@@ -179,13 +219,26 @@ def map_from_grid(data, resolution, origin=(0.0, 0.0), *, occupied_threshold: in
     if len(o) not in (2, 3) or not all(math.isfinite(v) for v in o):
         raise InvalidValueError("origin", origin, "must be finite (x, y) or (x, y, yaw)")
     if len(o) == 3 and abs(o[2]) > 1e-9:
-        raise InvalidValueError("origin.yaw", o[2], "rotated maps are not supported (Nav2 ignores it too)")
+        raise InvalidValueError(
+            "origin.yaw", o[2], "rotated maps are not supported (Nav2 ignores it too)"
+        )
     return OccupancyMap(_occupancy_mask(data, occupied_threshold, unknown_is_occupied), res, o[:2])
 
 
-def scene_from_grid(data, resolution, origin=(0.0, 0.0), *, start, goal, occupied_threshold: int = 65,
-                    unknown_is_occupied: bool = True, obstacles=(), name: str = "") -> Scene:
-    """A :class:`Scene` on an occupancy grid; ``plan(scene, margin=m)`` takes it.
+def scene_from_grid(
+    data,
+    resolution,
+    origin=(0.0, 0.0),
+    *,
+    start,
+    goal,
+    occupied_threshold: int = 65,
+    unknown_is_occupied: bool = True,
+    obstacles=(),
+    name: str = "",
+) -> Scene:
+    """
+    Return a :class:`Scene` on an occupancy grid; ``plan(scene, margin=m)`` takes it.
 
     ``data`` ``(H, W)`` integers -1..100 (row 0 at ``y = origin[1]``, as
     nav_msgs/OccupancyGrid), ``resolution`` m per cell, ``origin`` (x, y[, yaw = 0]).
@@ -193,13 +246,19 @@ def scene_from_grid(data, resolution, origin=(0.0, 0.0), *, start, goal, occupie
     ``unknown_is_occupied``). The map's extent is the scene's bounds; extra circles
     (``obstacles``) may be added.
     """
-    grid = map_from_grid(data, resolution, origin, occupied_threshold=occupied_threshold,
-                         unknown_is_occupied=unknown_is_occupied)
+    grid = map_from_grid(
+        data,
+        resolution,
+        origin,
+        occupied_threshold=occupied_threshold,
+        unknown_is_occupied=unknown_is_occupied,
+    )
     return Scene(start, goal, obstacles, grid.bounds, name, grid=grid)
 
 
 def load_map_file(path: str):
-    """Read a map_server map (YAML + PGM/PNM): ``(data (H, W) int8, resolution, origin (x, y, yaw))``.
+    """
+    Read a map_server map (YAML + PGM/PNM): ``(data (H, W) int8, resolution, origin (x, y, yaw))``.
 
     Modes ``trinary`` (default), ``scale`` and ``raw`` as map_server reads them;
     ``negate``, ``occupied_thresh``, ``free_thresh``. Row 0 of ``data`` is the
@@ -264,7 +323,7 @@ def _read_pnm(path: str) -> np.ndarray:
         dtype = np.uint8 if maxval < 256 else np.dtype(">u2")
         img = np.frombuffer(raw, dtype=dtype, count=w * h, offset=pos + 1).reshape(h, w)
     elif magic == b"P2":
-        img = np.array(raw[pos:].split()[:w * h], dtype=int).reshape(h, w)
+        img = np.array(raw[pos:].split()[: w * h], dtype=int).reshape(h, w)
     else:
         raise InvalidValueError("image", path, f"unsupported format {magic!r} (PGM P5 or P2)")
     if maxval != 255:

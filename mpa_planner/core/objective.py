@@ -1,4 +1,5 @@
-"""The path cost of the paper (Eqs 7-13) and its certified variant, vectorised.
+"""
+The path cost of the paper (Eqs 7-13) and its certified variant, vectorised.
 
 A population ``X`` has shape ``(n, 2N)``: row ``i`` holds the middle points
 of agent ``i`` as ``[x1, y1, ..., xN, yN]``. Both objectives share the
@@ -43,6 +44,7 @@ as the paper does). A sample's term there uses its distance to the squares'
 union (see :meth:`PathCost._square_terms`): bounded from the map's exact
 lattice clearance and computed exactly only where the bounds leave it open.
 """
+
 from __future__ import annotations
 
 import threading
@@ -57,13 +59,15 @@ from .spline import spline_basis
 __all__ = ["PathCost", "CostTerms", "OBJECTIVES"]
 
 OBJECTIVES = ("certified", "paper")
-PAD_FACTOR = 1.0   # finest grid cell = PAD_FACTOR x the straight chord length (span / (M - 1)), measured best
+# finest grid cell = PAD_FACTOR x the straight chord length (span / (M - 1)), measured best
+PAD_FACTOR = 1.0
 LEVEL_RATIO = 2.0  # pad ratio of consecutive grids in the hierarchy, measured best
 PAD_FLOOR = 0.005  # finest pad at least this fraction of the bounds diagonal
-CELL_RATIO = 1.0   # grid cell edge / pad
-_SLACK = 1e-9      # m added to the certified radii, so rounding never breaks "V == 0 => clear"
+CELL_RATIO = 1.0  # grid cell edge / pad
+_SLACK = 1e-9  # m added to the certified radii, so rounding never breaks "V == 0 => clear"
 NEAREST_SQUARES = 8  # squares a point's exact distance looks at first (by their centres)
-REACH_CAP_LEVELS = 2  # reaches above the pad REACH_CAP_LEVELS below the top (scene-wide) one are charged, not paired
+# reaches above the pad REACH_CAP_LEVELS below the top (scene-wide) one are charged, not paired
+REACH_CAP_LEVELS = 2
 
 
 @dataclass
@@ -77,7 +81,8 @@ class CostTerms:
 
 
 class PathCost:
-    """Callable cost ``X (n, 2N) -> (n,)`` of a scene; see the module docstring.
+    """
+    Callable cost ``X (n, 2N) -> (n,)`` of a scene; see the module docstring.
 
     Attributes: ``lower``, ``upper`` ``(2N,)`` bounds of the decision vector,
     ``basis`` (:class:`~mpa_planner.core.spline.SplineBasis`), ``evaluations``
@@ -85,9 +90,17 @@ class PathCost:
     (``evaluations``); make one per thread.
     """
 
-    def __init__(self, scene: Scene, num_middle_points: int = 4, num_interpolation_points: int = 100,
-                 penalty: float = 100.0, margin: float = 0.0, objective: str = "certified",
-                 grid_threshold: int = 64, knots_t=None):
+    def __init__(
+        self,
+        scene: Scene,
+        num_middle_points: int = 4,
+        num_interpolation_points: int = 100,
+        penalty: float = 100.0,
+        margin: float = 0.0,
+        objective: str = "certified",
+        grid_threshold: int = 64,
+        knots_t=None,
+    ):
         if objective not in OBJECTIVES:
             raise InvalidValueError("objective", objective, f"must be one of {OBJECTIVES}")
         penalty = float(penalty)
@@ -104,10 +117,14 @@ class PathCost:
         try:
             b = spline_basis(int(num_middle_points), int(num_interpolation_points), knots_t)
         except ValueError as e:
-            field = ("knots_t" if "knots_t" in str(e) else
-                     "num_middle_points" if "middle" in str(e) else "num_interpolation_points")
+            field = (
+                "knots_t"
+                if "knots_t" in str(e)
+                else "num_middle_points" if "middle" in str(e) else "num_interpolation_points"
+            )
             value = {"knots_t": knots_t, "num_middle_points": num_middle_points}.get(
-                field, num_interpolation_points)
+                field, num_interpolation_points
+            )
             raise InvalidValueError(field, value, str(e).split(": ", 1)[-1]) from None
         self.basis = b
         n, m = b.num_middle_points, b.num_samples
@@ -120,7 +137,7 @@ class PathCost:
         self._build_maps(scene, b)
         obs = scene.obstacle_array
         sq = scene.square_array
-        if not self.certified and len(sq):                                # the paper: circumscribed circles
+        if not self.certified and len(sq):  # the paper: circumscribed circles
             obs = np.vstack([obs, np.column_stack([sq[:, :2], np.sqrt(2.0) * sq[:, 2]])])
             sq = sq[:0]
         self.num_obstacles = len(obs)
@@ -161,7 +178,8 @@ class PathCost:
         self._local = threading.local()
 
     def _build_maps(self, scene: Scene, b) -> None:
-        """Row layout of the buffer ``A`` ``(R, n)`` (rows: quantities, columns: agents).
+        """
+        Row layout of the buffer ``A`` ``(R, n)`` (rows: quantities, columns: agents).
 
         Five blocks of ``B = Q + (M + 1) [+ (N + 2)]`` rows each: ``QQ`` (filled:
         ``|q|^2`` of the ``Q = M + N`` query points — samples, then middle points —,
@@ -178,23 +196,25 @@ class PathCost:
         """
         n, m = b.num_middle_points, b.num_samples
         s, g = np.array(scene.start), np.array(scene.goal)
-        vals = b.values                                                   # (M, N+2)
+        vals = b.values  # (M, N+2)
         half = np.zeros((m + 1, n + 2))
         half[1:-1] = 0.5 * np.diff(vals, axis=0)
-        qmap = np.vstack([vals, np.eye(n + 2)[1:-1]])                    # (Q, N+2)
+        qmap = np.vstack([vals, np.eye(n + 2)[1:-1]])  # (Q, N+2)
         nq = qmap.shape[0]
         hh = (1.0 / (m - 1)) ** 2 / 8.0 * (1.0 + 1e-9)
         x0, x1, y0, y1 = (v - self._centre[i // 2] for i, v in enumerate(np.ravel(scene.bounds)))
-        inv_bscale = 1.0 / (0.01 * float(np.hypot(x1 - x0, y1 - y0)))    # excursions per 1 % of the diagonal
-        ctrl = self._inner_control_points(b)                             # (2 (N+1), N+2)
-        parts = [(qmap, 1.0, True), (half, 1.0, False)]                   # (map, scale, a point map)
+        inv_bscale = 1.0 / (
+            0.01 * float(np.hypot(x1 - x0, y1 - y0))
+        )  # excursions per 1 % of the diagonal
+        ctrl = self._inner_control_points(b)  # (2 (N+1), N+2)
+        parts = [(qmap, 1.0, True), (half, 1.0, False)]  # (map, scale, a point map)
         if self.certified:
             parts.append((b.second_at_knots, hh, False))
-        B = sum(p[0].shape[0] for p in parts)                             # rows of a block
+        B = sum(p[0].shape[0] for p in parts)  # rows of a block
         nb = 5 if self.certified else 4
         x_block = (nb - 2) * B
         self._B, self._nq, self._n_in = B, nq, nb
-        self._lin0 = x_block                                              # first row of W @ [X.T; 1]
+        self._lin0 = x_block  # first row of W @ [X.T; 1]
         r = {"qq": slice(0, nq), "e": slice(nq, nq + m + 1), "one": slice(B, B + nq)}
         if self.certified:
             r["c2"] = slice(nq + m + 1, B)
@@ -204,7 +224,7 @@ class PathCost:
             w = np.zeros((blk.shape[0], 2 * n + 1))
             w[:, comp:2 * n:2] = blk[:, 1:-1]
             w[:, -1] = blk[:, 0] * s[comp] + blk[:, -1] * g[comp]
-            if point:                                                     # rows sum to 1: centre them
+            if point:  # rows sum to 1: centre them
                 w[:, -1] -= self._centre[comp]
             return w * scale
 
@@ -218,33 +238,39 @@ class PathCost:
         pos = x_block + 2 * B
         if self.certified:
             sc = inv_bscale
-            for name, comp, sign, edge in (("bx0", 0, -1, x0), ("bx1", 0, 1, x1),
-                                           ("by0", 1, -1, y0), ("by1", 1, 1, y1)):
+            for name, comp, sign, edge in (
+                ("bx0", 0, -1, x0),
+                ("bx1", 0, 1, x1),
+                ("by0", 1, -1, y0),
+                ("by1", 1, 1, y1),
+            ):
                 w = rows_of(ctrl, comp, sign * sc, True)
-                w[:, -1] -= sign * sc * edge                             # sc * (edge - c) or sc * (c - edge)
+                w[:, -1] -= sign * sc * edge  # sc * (edge - c) or sc * (c - edge)
                 W.append(w)
                 r[name] = slice(pos, pos + len(ctrl))
                 pos += len(ctrl)
         self._rows = r
-        self._W = np.ascontiguousarray(np.vstack(W))                      # (R - lin0, 2N+1)
-        self._R = pos                                                     # rows of A
-        self._z0 = r["bx0"].start if self.certified else pos              # first row summed at the end
+        self._W = np.ascontiguousarray(np.vstack(W))  # (R - lin0, 2N+1)
+        self._R = pos  # rows of A
+        self._z0 = r["bx0"].start if self.certified else pos  # first row summed at the end
 
     @staticmethod
     def _inner_control_points(b) -> np.ndarray:
-        """Maps ``(2 P, N+2)`` from the knots to the inner Bezier control points of the ``P`` pieces.
+        """
+        Map ``(2 P, N+2)`` from the knots to the inner Bezier control points of the ``P`` pieces.
 
         A piece ``a0 + a1 s + a2 s^2 + a3 s^3`` (``s`` in [0, 1]) has control points
         ``a0``, ``a0 + a1/3``, ``a0 + 2 a1/3 + a2/3``, ``a0 + a1 + a2 + a3`` and lies in
         their convex hull; the outer two are knots, inside the bounds already.
         """
-        c = b.coefficients                                                # (4, P, K), highest power first
+        c = b.coefficients  # (4, P, K), highest power first
         w = np.diff(b.knots_t)[:, None]
-        a2, a1, a0 = c[1] * w ** 2, c[2] * w, c[3]                       # (a3 is not needed)
+        a2, a1, a0 = c[1] * w**2, c[2] * w, c[3]  # (a3 is not needed)
         return np.vstack([a0 + a1 / 3.0, a0 + 2.0 * a1 / 3.0 + a2 / 3.0])
 
     def _build_pair_rows(self, dense: bool) -> None:
-        """Rows of the second product, one per obstacle, and the weights that sum its terms.
+        """
+        Rows of the second product, one per obstacle, and the weights that sum its terms.
 
         Certified: ``[-1, (r^2 - |o|^2), 2r, 2ox, 2oy] / r^2`` applied to
         ``[|q|^2 - l^2, 1, e', qx, qy]`` gives ``(r^2 + 2 r e' + l^2 - |q - o|^2) / r^2``,
@@ -267,17 +293,17 @@ class PathCost:
             rows = np.column_stack([np.ones_like(r), oo, -2 * ox, -2 * oy])
         self._O = np.ascontiguousarray(rows / r2[:, None])
         m, nq, k = self.num_samples, self._nq, self.num_obstacles if dense else 0
-        nb = self._R - self._z0                                           # box rows ahead of P
+        nb = self._R - self._z0  # box rows ahead of P
         terms = np.zeros((k, nq))
         terms[:, :m] = 1.0
         knots = np.zeros((k, nq))
         knots[:, m:] = 1.0
         self._sum = np.zeros((2, nb + k * nq + 1))
-        if self.certified:                                                # terms max(value, 0)
+        if self.certified:  # terms max(value, 0)
             self._sum[0, :nb] = 1.0
             self._sum[0, nb:-1] = terms.ravel()
             self._sum[1, nb:-1] = knots.ravel()
-        else:                                                             # terms min(d / r, 1): sum 1 - term
+        else:  # terms min(d / r, 1): sum 1 - term
             self._sum[0, nb:-1] = -terms.ravel()
             self._sum[0, -1] = k * m
             self._sum[1, nb:-1] = -knots.ravel()
@@ -297,7 +323,8 @@ class PathCost:
         return z @ vals[:, 1:-1].T + vals[:, 0] * s + vals[:, -1] * g
 
     def terms(self, X: np.ndarray) -> CostTerms:
-        """Length, violation, middle-point-inside flag and cost of each agent of ``X`` ``(n, 2N)``.
+        """
+        Length, violation, middle-point-inside flag and cost of each agent of ``X`` ``(n, 2N)``.
 
         Also keeps the shortest agent seen with ``V == 0`` (certified objective):
         :attr:`best_feasible` ``(2N,)`` or None, and its length :attr:`best_feasible_length`.
@@ -320,9 +347,9 @@ class PathCost:
         self.evaluations += n
         w = self._workspace(n)
         w.xa[:-1] = X.T
-        np.matmul(self._W, w.xa, out=w.lin)                              # X, Y (and box) blocks
+        np.matmul(self._W, w.xa, out=w.lin)  # X, Y (and box) blocks
         np.square(w.xy, out=w.sq)
-        np.add(w.sq_x, w.sq_y, out=w.QQ)                                  # |q|^2, (half chord)^2 (, |c''|^2)
+        np.add(w.sq_x, w.sq_y, out=w.QQ)  # |q|^2, (half chord)^2 (, |c''|^2)
         np.sqrt(w.e, out=w.es)
         length = self._twos @ w.es
         if self.num_obstacles == 0 and not self.certified:
@@ -331,30 +358,32 @@ class PathCost:
         if self.certified:
             # deviation bound of the curve from its chords: h^2/8 max|c''|; c'' is
             # piecewise linear in t, so its norm peaks at a knot
-            e2 = np.maximum.reduce(w.c2, axis=0)                           # (n,) e^2
+            e2 = np.maximum.reduce(w.c2, axis=0)  # (n,) e^2
             dev = np.sqrt(e2)
             e = dev.copy() if self.num_squares else None
             # (r + e)^2 <= r^2 + 2 r e' for every r >= r_min, with e' = e + e^2 / (2 r_min)
             e2 *= self._half_inv_r_min
             dev += e2
-            np.maximum(w.e_lo, w.e_hi, out=w.ll)                          # (M, n) (longer half chord)^2
+            np.maximum(w.e_lo, w.e_hi, out=w.ll)  # (M, n) (longer half chord)^2
             if self.use_pairs:
-                return self._grid_terms(w.A, w.ll, dev, e, length, np.maximum(w.box, 0.0).sum(axis=0))
+                return self._grid_terms(
+                    w.A, w.ll, dev, e, length, np.maximum(w.box, 0.0).sum(axis=0)
+                )
             np.subtract(w.qq_m, w.ll, out=w.qq_m)
             w.dev_m[...] = dev
         elif self.use_pairs:
             return self._grid_terms(w.A, None, None, None, length, None)
-        np.matmul(self._O, w.aq, out=w.P)                                 # (K, Q n)
+        np.matmul(self._O, w.aq, out=w.P)  # (K, Q n)
         if self.certified:
-            np.maximum(w.Z, 0.0, out=w.Z)                                 # box excursions and terms
+            np.maximum(w.Z, 0.0, out=w.Z)  # box excursions and terms
         else:
-            np.clip(w.P, 0.0, 1.0, out=w.P)                               # (d / r)^2, rounding kept >= 0
-            np.sqrt(w.P, out=w.P)                                         # min(d / r, 1)
-        s = self._sum @ w.Z                                               # (2, n): V, inside
+            np.clip(w.P, 0.0, 1.0, out=w.P)  # (d / r)^2, rounding kept >= 0
+            np.sqrt(w.P, out=w.P)  # min(d / r, 1)
+        s = self._sum @ w.Z  # (2, n): V, inside
         return self._finish(length, s[0], s[1] > 0.0)
 
     def _workspace(self, n: int) -> "_Workspace":
-        """This thread's buffers for ``n`` agents (a few sizes kept)."""
+        """Return this thread's buffers for ``n`` agents (a few sizes kept)."""
         spaces = getattr(self._local, "spaces", None)
         if spaces is None:
             spaces = self._local.spaces = {}
@@ -375,12 +404,18 @@ class PathCost:
         return CostTerms(length, violation, inside, cost)
 
     def _grid_terms(self, A, ll, dev, e, length, bounds_v) -> CostTerms:
-        """The same terms from the grid indexes. ``A`` as in :meth:`terms`; certified:
-        ``ll`` ``(M, n)`` squared longer half chord, ``dev`` ``(n,)`` e', ``e`` ``(n,)`` the
-        deviation bound (with squares), ``bounds_v`` ``(n,)``."""
+        """
+        Return the same terms from the grid indexes.
+
+        ``A`` as in :meth:`terms`; certified: ``ll`` ``(M, n)`` squared longer half chord, ``dev``
+        ``(n,)`` e', ``e`` ``(n,)`` the deviation bound (with squares), ``bounds_v`` ``(n,)``.
+        """
         m, n = self.num_samples, A.shape[1]
-        x, y = A[self._rows["qx"]].ravel(), A[self._rows["qy"]].ravel()  # centred; index = point * n + agent
-        ms = m * n                                                        # samples first, then middle points
+        x, y = (
+            A[self._rows["qx"]].ravel(),
+            A[self._rows["qy"]].ravel(),
+        )  # centred; index = point * n + agent
+        ms = m * n  # samples first, then middle points
         z = np.empty(len(x), dtype=complex)
         z.real, z.imag = x, y
         violation = np.zeros(n) if bounds_v is None else bounds_v
@@ -412,7 +447,7 @@ class PathCost:
         r2 = r * r
         knot = pid >= ms
         inside = np.zeros(n, dtype=bool)
-        inside[pid[knot & (d2 < r2)] % n] = True                         # middle point strictly within r
+        inside[pid[knot & (d2 < r2)] % n] = True  # middle point strictly within r
         s = np.flatnonzero(~knot)
         pid, k, d2, r, r2 = pid.take(s), k.take(s), d2.take(s), r.take(s), r2.take(s)
         a = pid % n
@@ -426,10 +461,14 @@ class PathCost:
         else:
             v = 1.0 - np.sqrt(d2) / r
         np.maximum(v, 0.0, out=v)
-        return np.bincount(a, weights=v, minlength=n) + self.grid.over_terms(over, reach, n), inside
+        return (
+            np.bincount(a, weights=v, minlength=n) + self.grid.over_terms(over, reach, n),
+            inside,
+        )
 
     def _square_terms(self, z, ll, e, ms, n):
-        """Per-agent V ``(n,)`` and middle point inside ``(n,)`` of the map's squares (certified only).
+        """
+        Per-agent V ``(n,)`` and middle point inside ``(n,)`` of the map's squares (certified).
 
         A sample keeps the margin ``mm`` along its chords, and the curve within ``e`` of
         them, when its distance to the squares' union is at least
@@ -437,18 +476,19 @@ class PathCost:
         convex sets drops at most by ``l^2`` below its smaller end value, as it does to a
         point. Its term is ``max(T^2 - d^2, 0) / (h + mm)^2``, ``d`` that distance: bounded
         from the map's exact clearance at the nearest lattice point (or, where that
-        leaves it open, the four around the sample; 1-Lipschitz); a sample whose lower bound reaches ``T`` keeps it, one whose upper
+        leaves it open, the four around the sample; 1-Lipschitz); a sample whose lower bound
+        reaches ``T`` keeps it, one whose upper
         bound ``d`` stays below ``T`` does not (``d`` is used), and for the others ``d`` is
         computed exactly (the nearest square, by pairs). Middle points within ``mm`` are inside.
         """
         m, mm = self.num_samples, self._sq_m
-        need = np.empty(len(z))                                           # T for samples, mm for knots
+        need = np.empty(len(z))  # T for samples, mm for knots
         t = need[:ms].reshape(m, n)
         np.add(ll, ((mm + e) ** 2)[None, :], out=t)
         np.sqrt(t, out=t)
         need[ms:] = mm
         lo, d = self._lattice_bounds(z, need)
-        amb = np.flatnonzero((lo < need) & (d >= need))                   # only these need the squares
+        amb = np.flatnonzero((lo < need) & (d >= need))  # only these need the squares
         if len(amb):
             d[amb] = self._square_distance(z.take(amb), need.take(amb))
         inside = np.zeros(n, dtype=bool)
@@ -459,14 +499,20 @@ class PathCost:
         return np.bincount(bad % n, weights=v, minlength=n), inside
 
     def _square_distance(self, z, need):
-        """Exact distance ``(P,)`` from points ``z`` (centred) to the nearest exposed square, where it
-        is below ``need`` (else some value >= ``need``): the :data:`NEAREST_SQUARES` squares with the
-        nearest centres (k-d tree of the map), and all squares near the few points whose list is full."""
+        """
+        Return the exact distance ``(P,)`` from points ``z`` (centred) to the exposed squares.
+
+        Exact where it is below ``need`` (else some value >= ``need``): the :data:`NEAREST_SQUARES`
+        squares with the nearest centres (k-d tree of the map), and all squares near the few points
+        whose list is full.
+        """
         tree, sq = self._sq_tree, self.scene.square_array
         h = self._sq_h
         hmax = float(h.max())
         xy = np.column_stack([z.real + self._centre[0], z.imag + self._centre[1]])
-        dist, idx = tree.query(xy, k=NEAREST_SQUARES, distance_upper_bound=float(need.max()) + np.sqrt(2.0) * hmax)
+        dist, idx = tree.query(
+            xy, k=NEAREST_SQUARES, distance_upper_bound=float(need.max()) + np.sqrt(2.0) * hmax
+        )
         valid = idx < len(sq)
         j = np.where(valid, idx, 0)
         dx = np.maximum(np.abs(xy[:, :1] - sq[j, 0]) - h[j], 0.0)
@@ -486,9 +532,13 @@ class PathCost:
         return out
 
     def _lattice_bounds(self, z, need):
-        """Lower and upper bounds ``(P,)`` of the distance from points ``z`` (centred, complex) to
-        the occupied squares (1-Lipschitz from the exact lattice clearance): from the nearest
-        lattice point, and for the points whose bounds straddle ``need`` from the 4 around them."""
+        """
+        Return lower and upper bounds ``(P,)`` of the distance from points ``z`` to the squares.
+
+        ``z`` centred, complex; 1-Lipschitz from the exact lattice clearance: from the nearest
+        lattice
+        point, and for the points whose bounds straddle ``need`` from the 4 around them.
+        """
         lat, step = self._lat, self._lat_step
         u = z.real - self._lat_x0
         u /= step
@@ -525,8 +575,12 @@ class PathCost:
 
 
 class _PairIndex:
-    """A hierarchy of :class:`~mpa_planner.core.spatial.ObstacleGrid` over discs ``(centres, radii)``
-    (centred coordinates): the (point, disc) pairs near a set of points, each once."""
+    """
+    A hierarchy of :class:`~mpa_planner.core.spatial.ObstacleGrid` over discs.
+
+    Discs ``(centres, radii)`` in centred coordinates; it gives the (point, disc) pairs near a set
+    of points, each once.
+    """
 
     def __init__(self, centres: np.ndarray, radii: np.ndarray, pad: float, diag: float):
         self.centres, self.radii = centres, radii
@@ -542,16 +596,24 @@ class _PairIndex:
         self.reach_cap = float(self._pads[self._top])
 
     def _level(self, k: int) -> ObstacleGrid:
-        """Grid ``k`` of the hierarchy: pad and cell ``LEVEL_RATIO^k`` times level 0's, built on first use."""
+        """
+        Grid ``k`` of the hierarchy.
+
+        Pad and cell ``LEVEL_RATIO^k`` times level 0's, built on first use.
+        """
         while len(self._grids) <= k:
             pad = self.pad * LEVEL_RATIO ** len(self._grids)
-            self._grids.append(ObstacleGrid(self.centres, self.radii, pad=pad, cell=CELL_RATIO * pad))
+            self._grids.append(
+                ObstacleGrid(self.centres, self.radii, pad=pad, cell=CELL_RATIO * pad)
+            )
         return self._grids[k]
 
     def near(self, z, reach):
-        """Pairs ``(point, disc, |p - o|^2)`` for flat points ``z`` ``(P,)`` complex, each pair once:
-        all with ``|p - o| < r + reach``, and some more (the filter uses the largest ``r``); and the
-        points whose reach is beyond :attr:`reach_cap` (not paired: the caller charges them).
+        """
+        Pairs ``(point, disc, |p - o|^2)`` for flat points ``z`` ``(P,)`` complex, each pair once.
+
+        All with ``|p - o| < r + reach``, and some more (the filter uses the largest ``r``); and
+        the points whose reach is beyond :attr:`reach_cap` (not paired: the caller charges them).
 
         A point looks in its own cell of the finest grid whose pad covers its
         reach (grids of growing pads, :data:`LEVEL_RATIO` apart).
@@ -560,7 +622,7 @@ class _PairIndex:
         if not len(reach) or reach.max() <= self.pad:
             found = [self._grids[0].pairs(z.real, z.imag)]
         else:
-            level = np.searchsorted(self._pads, reach)                   # first pad >= reach
+            level = np.searchsorted(self._pads, reach)  # first pad >= reach
             top = int(level.max())
             found = []
             order = np.argsort(level, kind="stable")
@@ -582,22 +644,26 @@ class _PairIndex:
         w -= self.centres.take(k)
         d2 = w.real * w.real
         d2 += w.imag * w.imag
-        lim = self.r_max + reach                                          # one bound a point, for every radius
+        lim = self.r_max + reach  # one bound a point, for every radius
         lim *= lim
         hit = np.flatnonzero(d2 < lim.take(pid))
         return pid.take(hit), k.take(hit), d2.take(hit), over
 
     def over_terms(self, over, reach, n):
-        """Per-agent charge ``(n,)`` of the points beyond the cap: ``1 + reach / cap`` each (> 0,
-        so ``V = 0`` still proves clearance; such a curve swings wider than a quarter of the scene
-        between two samples)."""
+        """
+        Per-agent charge ``(n,)`` of the points beyond the cap.
+
+        ``1 + reach / cap`` each (> 0, so ``V = 0`` still proves clearance; such a curve swings
+        wider than a quarter of the scene between two samples).
+        """
         if not len(over):
             return 0.0
         return np.bincount(over % n, weights=1.0 + reach.take(over) / self.reach_cap, minlength=n)
 
 
 class _Workspace:
-    """Buffers of :meth:`PathCost.terms` for ``n`` agents, with their fixed views.
+    """
+    Buffers of :meth:`PathCost.terms` for ``n`` agents, with their fixed views.
 
     One buffer holds ``A`` ``(R, n)`` (layout: :meth:`PathCost._build_maps`)
     followed by the second product's terms ``(K Q, n)`` and a row of ones; its
@@ -608,7 +674,7 @@ class _Workspace:
 
     def __init__(self, cost: PathCost, n: int):
         rows, nq, m, B, R = cost._rows, cost._nq, cost.num_samples, cost._B, cost._R
-        k = 0 if cost.use_pairs else cost.num_obstacles                   # the pair path has no dense terms
+        k = 0 if cost.use_pairs else cost.num_obstacles  # the pair path has no dense terms
         self.xa = np.empty((cost.dim + 1, n))
         self.xa[-1] = 1.0
         self.buf = np.zeros((R + k * nq + 1, n))
@@ -617,7 +683,7 @@ class _Workspace:
         self.buf[-1] = 1.0
         x0 = cost._lin0
         self.lin = A[x0:]
-        self.xy = A[x0:x0 + 2 * B]                                        # the X and Y blocks
+        self.xy = A[x0:x0 + 2 * B]  # the X and Y blocks
         self.sq = np.empty(self.xy.shape)
         self.sq_x, self.sq_y = self.sq[:B], self.sq[B:]
         self.QQ = A[:B]
@@ -631,7 +697,7 @@ class _Workspace:
             self.dev_m = A[rows["dev"].start:rows["dev"].start + m]
             self.box = A[rows["bx0"].start:]
         # the second product's inputs: the first Q rows of the first n_in blocks, B rows apart
-        self.aq = A[:cost._n_in * B].reshape(cost._n_in, B, n)[:, :nq].reshape(cost._n_in, nq * n)
+        self.aq = A[: cost._n_in * B].reshape(cost._n_in, B, n)[:, :nq].reshape(cost._n_in, nq * n)
         assert np.shares_memory(self.aq, A)
         self.P = self.buf[R:R + k * nq].reshape(k, nq * n)
         self.Z = self.buf[cost._z0:]

@@ -1,9 +1,11 @@
-"""``plan()`` and ``evaluate()``: the public entry points of the core.
+"""
+``plan()`` and ``evaluate()``: the public entry points of the core.
 
 ``plan`` builds the cost of a scene (:class:`~mpa_planner.core.objective.PathCost`),
 runs an optimiser (MPA or PSO) over the middle points and returns a
 :class:`PlanResult` whose clearance is certified on the continuous spline.
 """
+
 from __future__ import annotations
 
 import time
@@ -17,8 +19,15 @@ from .optimizers import minimize_mpa, minimize_pso
 from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
 from .route import Route, find_route
-from .seeding import (SAMPLES_PER_PIECE, chord_parameters, clearance_estimate, grid_route_points,
-                      middle_points_for, route_guess, seed_points)
+from .seeding import (
+    SAMPLES_PER_PIECE,
+    chord_parameters,
+    clearance_estimate,
+    grid_route_points,
+    middle_points_for,
+    route_guess,
+    seed_points,
+)
 from .scene import InvalidValueError, Scene, points_array
 
 __all__ = ["plan", "evaluate", "PlanResult", "PRESETS", "ALGORITHMS"]
@@ -31,14 +40,30 @@ ALGORITHMS = ("mpa", "pso")
 #: ``"default"`` is what :func:`plan` uses unless told otherwise
 #: (``None``: N from the route's turns, M from N).
 PRESETS: dict[str, dict] = {
-    "paper": dict(algorithm="mpa", num_agents=25, max_iterations=500, num_middle_points=4,
-                  num_interpolation_points=100, penalty=100.0,
-                  options=dict(variant="original", num_populations=1, init="uniform"),
-                  refine=0, route_seed=False, safeguards=False),
-    "default": dict(algorithm="mpa", num_agents=20, max_iterations=150, num_middle_points=None,
-                    num_interpolation_points=None, penalty=100.0,
-                    options=dict(variant="original", num_populations=2, init="lhs"),
-                    refine=100, route_seed=True, safeguards=True),
+    "paper": dict(
+        algorithm="mpa",
+        num_agents=25,
+        max_iterations=500,
+        num_middle_points=4,
+        num_interpolation_points=100,
+        penalty=100.0,
+        options=dict(variant="original", num_populations=1, init="uniform"),
+        refine=0,
+        route_seed=False,
+        safeguards=False,
+    ),
+    "default": dict(
+        algorithm="mpa",
+        num_agents=20,
+        max_iterations=150,
+        num_middle_points=None,
+        num_interpolation_points=None,
+        penalty=100.0,
+        options=dict(variant="original", num_populations=2, init="lhs"),
+        refine=100,
+        route_seed=True,
+        safeguards=True,
+    ),
 }
 
 #: the certified objective plans with the margin grown by this fraction of the bounds' diagonal
@@ -70,7 +95,8 @@ _PSO_OPTIONS = {"inertia", "inertia_damping", "c1", "c2", "alpha", "init"}
 
 @dataclass
 class PlanResult:
-    """Outcome of :func:`plan` or :func:`evaluate`.
+    """
+    Outcome of :func:`plan` or :func:`evaluate`.
 
     - ``length``: L, length of the M-point polyline (paper Eq. 8), m.
     - ``cost``, ``violation``: the objective's value and its V (see ``objective``).
@@ -110,7 +136,7 @@ class PlanResult:
 
     @property
     def success(self) -> bool:
-        """True only for a finished plan whose path is certified collision-free."""
+        """Return True only for a finished plan whose path is certified collision-free."""
         return self.feasible and self.status == "ok"
 
 
@@ -119,9 +145,23 @@ def _spline_knots(scene: Scene, middle: np.ndarray) -> np.ndarray:
     return pts[:, 0] + 1j * pts[:, 1]
 
 
-def _build_result(scene, cost: PathCost, x, *, history, evaluations, iterations, wall_time, seed,
-                  algorithm, status="ok", message="", settings=None, path_density=2,
-                  margin=None) -> PlanResult:
+def _build_result(
+    scene,
+    cost: PathCost,
+    x,
+    *,
+    history,
+    evaluations,
+    iterations,
+    wall_time,
+    seed,
+    algorithm,
+    status="ok",
+    message="",
+    settings=None,
+    path_density=2,
+    margin=None,
+) -> PlanResult:
     margin = cost.margin if margin is None else margin
     terms = cost.terms(np.asarray(x, float)[None, :])
     basis = cost.basis
@@ -141,7 +181,7 @@ def _build_result(scene, cost: PathCost, x, *, history, evaluations, iterations,
     t = np.linspace(0.0, 1.0, (m - 1) * path_density + 1)
     piece = np.clip(np.searchsorted(basis.knots_t, t, side="right") - 1, 0, basis.num_pieces - 1)
     u = t - basis.knots_t[piece]
-    c3, c2, c1, c0 = coef[:, piece]                                   # the pieces, by Horner's rule
+    c3, c2, c1, c0 = coef[:, piece]  # the pieces, by Horner's rule
     dense = ((c3 * u + c2) * u + c1) * u + c0
     path_clr, _ = polyline_clearance(dense, obs, squares=sq)
     if feasible and path_clr < margin:
@@ -152,28 +192,59 @@ def _build_result(scene, cost: PathCost, x, *, history, evaluations, iterations,
     path = np.column_stack([dense.real, dense.imag])
     path[0], path[-1] = scene.start, scene.goal
     return PlanResult(
-        length=float(terms.length[0]), cost=float(terms.cost[0]), violation=float(terms.violation[0]),
-        feasible=bool(feasible), min_clearance=float(clr.lower),
-        middle_points=np.asarray(x, float).reshape(-1, 2).copy(), path=path,
-        path_clearance=float(path_clr), inside_bounds=bool(in_bounds), history=np.asarray(history, float), evaluations=int(evaluations),
-        iterations=int(iterations), wall_time=float(wall_time), seed=seed, algorithm=algorithm,
-        objective=cost.objective, margin=float(margin), status=status, message=message,
-        settings=dict(settings or {}))
+        length=float(terms.length[0]),
+        cost=float(terms.cost[0]),
+        violation=float(terms.violation[0]),
+        feasible=bool(feasible),
+        min_clearance=float(clr.lower),
+        middle_points=np.asarray(x, float).reshape(-1, 2).copy(),
+        path=path,
+        path_clearance=float(path_clr),
+        inside_bounds=bool(in_bounds),
+        history=np.asarray(history, float),
+        evaluations=int(evaluations),
+        iterations=int(iterations),
+        wall_time=float(wall_time),
+        seed=seed,
+        algorithm=algorithm,
+        objective=cost.objective,
+        margin=float(margin),
+        status=status,
+        message=message,
+        settings=dict(settings or {}),
+    )
 
 
 def _check_int(name, value, low):
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < low:
+    if (
+        isinstance(value, (bool, np.bool_))
+        or not isinstance(value, (int, np.integer))
+        or value < low
+    ):
         raise InvalidValueError(name, value, f"must be an integer >= {low}")
     return int(value)
 
 
-def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default", seed=None,
-         num_agents: int | None = None, max_iterations: int | None = None,
-         num_middle_points: int | None = None, num_interpolation_points: int | None = None,
-         penalty: float | None = None, margin: float = 0.0, objective: str = "certified",
-         refine: int | None = None, route_seed: bool | None = None, callback=None,
-         **options) -> PlanResult:
-    """Plan a path through ``scene``; explicit arguments override the ``preset``.
+def plan(
+    scene: Scene,
+    algorithm: str | None = None,
+    *,
+    preset: str = "default",
+    seed=None,
+    num_agents: int | None = None,
+    max_iterations: int | None = None,
+    num_middle_points: int | None = None,
+    num_interpolation_points: int | None = None,
+    penalty: float | None = None,
+    margin: float = 0.0,
+    objective: str = "certified",
+    refine: int | None = None,
+    route_seed: bool | None = None,
+    callback=None,
+    **options,
+) -> PlanResult:
+    """
+    Plan a path through ``scene``; explicit arguments override the ``preset``.
 
     ``algorithm``: ``"mpa"`` or ``"pso"``. ``objective``: ``"certified"`` (default:
     plans against the obstacles inflated by ``margin`` with a proof that the whole
@@ -206,11 +277,16 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     if objective not in OBJECTIVES:
         raise InvalidValueError("objective", objective, f"must be one of {OBJECTIVES}")
     num_agents = _check_int("num_agents", p["num_agents"] if num_agents is None else num_agents, 2)
-    max_iterations = _check_int("max_iterations",
-                                p["max_iterations"] if max_iterations is None else max_iterations, 1)
+    max_iterations = _check_int(
+        "max_iterations", p["max_iterations"] if max_iterations is None else max_iterations, 1
+    )
     n_mid = p["num_middle_points"] if num_middle_points is None else num_middle_points
     n_mid = None if n_mid is None else _check_int("num_middle_points", n_mid, 1)
-    n_int = p["num_interpolation_points"] if num_interpolation_points is None else num_interpolation_points
+    n_int = (
+        p["num_interpolation_points"]
+        if num_interpolation_points is None
+        else num_interpolation_points
+    )
     n_int = None if n_int is None else _check_int("num_interpolation_points", n_int, 2)
     refine_given = refine
     refine = _check_int("refine", p["refine"] if refine is None else refine, 0)
@@ -218,7 +294,9 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     allowed = _MPA_OPTIONS if algorithm == "mpa" else _PSO_OPTIONS
     unknown = set(options) - allowed
     if unknown:
-        raise InvalidValueError("options", sorted(unknown), f"not options of {algorithm}: {sorted(allowed)}")
+        raise InvalidValueError(
+            "options", sorted(unknown), f"not options of {algorithm}: {sorted(allowed)}"
+        )
     opts = {k: v for k, v in p["options"].items() if k in allowed}
     if algorithm != p["algorithm"]:
         opts = {k: v for k, v in opts.items() if k == "init"}
@@ -250,29 +328,46 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
         else:
             n_mid = middle_points_for(route) if route is not None else 4
     if n_int is None:
-        if grid_points is not None:                                         # a grid route: by its length
+        if grid_points is not None:  # a grid route: by its length
             circles = scene.obstacle_array
-            bend = margin + (float(circles[:, 2].min()) if scene.grid is None and len(circles) else 0.0)
+            bend = margin + (
+                float(circles[:, 2].min()) if scene.grid is None and len(circles) else 0.0
+            )
             spacing = _sample_spacing(bend, route.resolution)
-            n_int = max(MIN_GRID_SAMPLES, MIN_SAMPLES_PER_PIECE * (n_mid + 1) + 1,
-                        int(np.ceil(route.length / spacing)) + 1)
+            n_int = max(
+                MIN_GRID_SAMPLES,
+                MIN_SAMPLES_PER_PIECE * (n_mid + 1) + 1,
+                int(np.ceil(route.length / spacing)) + 1,
+            )
         else:
             n_int = max(100, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
     knots_t, starts = None, None
     if route_seed:
-        starts = [grid_points] if grid_points is not None else seed_points(scene, route, n_mid, plan_margin)
-        if route.method == "grid":                                       # legs and turns: chord-length knots
+        starts = (
+            [grid_points]
+            if grid_points is not None
+            else seed_points(scene, route, n_mid, plan_margin)
+        )
+        if route.method == "grid":  # legs and turns: chord-length knots
             knots_t = chord_parameters(scene, starts[-1])
-    cost = PathCost(scene, n_mid, n_int, penalty=penalty, margin=plan_margin, objective=objective,
-                    knots_t=knots_t)
+    cost = PathCost(
+        scene,
+        n_mid,
+        n_int,
+        penalty=penalty,
+        margin=plan_margin,
+        objective=objective,
+        knots_t=knots_t,
+    )
     if route_seed:
         guess = route_guess(cost, starts, rng)
         on_grid = route.method == "grid"
         if on_grid and algorithm == "mpa" and "num_populations" not in options:
-            opts["num_populations"] = 1                                  # see GRID_SEED_NOISE
+            opts["num_populations"] = 1  # see GRID_SEED_NOISE
         pops = opts.get("num_populations", 1) if algorithm == "mpa" else 1
-        init = initial_population(opts.get("init", "uniform"), pops * num_agents, cost.lower,
-                                  cost.upper, rng)
+        init = initial_population(
+            opts.get("init", "uniform"), pops * num_agents, cost.lower, cost.upper, rng
+        )
         spread = GRID_SEED_NOISE if on_grid else SEED_NOISE
         noise = rng.normal(0.0, spread, (num_agents - 1, cost.dim)) * (cost.upper - cost.lower)
         init[0] = guess
@@ -281,17 +376,32 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
     if callback is not None and callable(getattr(callback, "on_cost", None)):
         callback.on_cost(cost)
     minimize = minimize_mpa if algorithm == "mpa" else minimize_pso
-    res = minimize(cost, cost.lower, cost.upper, num_agents=num_agents, max_iterations=max_iterations,
-                   seed=rng, callback=callback, **opts)
+    res = minimize(
+        cost,
+        cost.lower,
+        cost.upper,
+        num_agents=num_agents,
+        max_iterations=max_iterations,
+        seed=rng,
+        callback=callback,
+        **opts,
+    )
     x, history, nfev = res.x, res.history, res.nfev
     status = "stopped" if res.status == 1 else "ok"
     if refine and status == "ok":
         starts = res.get("population_best", res.x[None, :])
-        if grid_points is not None and refine_given is None:              # a winding grid route: more to mend
+        if grid_points is not None and refine_given is None:  # a winding grid route: more to mend
             turns = len(route.corners) - 2
             refine = max(refine, GRID_REFINE_PER_TURN * turns)
-        ref = refine_population(cost, starts, rng, iterations=refine, callback=callback,
-                                iteration_offset=res.nit, sigma0=0.002)
+        ref = refine_population(
+            cost,
+            starts,
+            rng,
+            iterations=refine,
+            callback=callback,
+            iteration_offset=res.nit,
+            sigma0=0.002,
+        )
         if ref.fun < res.fun:
             x = ref.x
         history = np.concatenate([history, np.minimum(ref.history, res.fun)])
@@ -304,32 +414,60 @@ def plan(scene: Scene, algorithm: str | None = None, *, preset: str = "default",
         fx = cost.terms(np.asarray(x, float)[None, :])
         if not (fx.violation[0] == 0.0 and np.isfinite(fx.cost[0])):
             x = cost.best_feasible
-    settings = dict(preset=preset, num_agents=num_agents, max_iterations=max_iterations,
-                    num_middle_points=n_mid, num_interpolation_points=n_int, penalty=float(penalty),
-                    refine=refine, route_seed=route_seed, route=route.method if route else "none",
-                    **{k: (v if isinstance(v, (str, int, float)) else "array") for k, v in opts.items()})
-    out = _build_result(scene, cost, x, history=history, evaluations=nfev, iterations=len(history),
-                        wall_time=time.perf_counter() - t0, seed=seed_used, algorithm=algorithm,
-                        status=status, message=res.message if status == "ok" else "stopped by callback",
-                        settings=settings, margin=margin)
+    settings = dict(
+        preset=preset,
+        num_agents=num_agents,
+        max_iterations=max_iterations,
+        num_middle_points=n_mid,
+        num_interpolation_points=n_int,
+        penalty=float(penalty),
+        refine=refine,
+        route_seed=route_seed,
+        route=route.method if route else "none",
+        **{k: (v if isinstance(v, (str, int, float)) else "array") for k, v in opts.items()},
+    )
+    out = _build_result(
+        scene,
+        cost,
+        x,
+        history=history,
+        evaluations=nfev,
+        iterations=len(history),
+        wall_time=time.perf_counter() - t0,
+        seed=seed_used,
+        algorithm=algorithm,
+        status=status,
+        message=res.message if status == "ok" else "stopped by callback",
+        settings=settings,
+        margin=margin,
+    )
     if status == "ok" and not out.feasible:
-        out.message = (f"the optimiser found no certified collision-free path (best: min clearance "
-                       f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)")
+        out.message = (
+            f"the optimiser found no certified collision-free path (best: min clearance "
+            f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)"
+        )
     return out
 
 
 def _sample_spacing(bend: float, cell: float) -> float:
-    """Spacing (m) of the samples along a grid route that bends round obstacles of radius ``bend``
-    (the margin on a map, margin + smallest radius among circles): half chords l with
-    ``sqrt(b^2 + l^2) <= b + SAMPLE_SLACK * max(cell, b)``, between 0.1 and 2 cells."""
+    """
+    Return the spacing (m) of the samples along a grid route that bends round radius ``bend``.
+
+    ``bend``: the margin on a map, margin + smallest radius among circles; half chords l with
+    ``sqrt(b^2 + l^2) <= b + SAMPLE_SLACK * max(cell, b)``, between 0.1 and 2 cells.
+    """
     d = SAMPLE_SLACK * max(cell, bend)
     return float(np.clip(2.0 * np.sqrt(2.0 * bend * d + d * d), 0.1 * cell, 2.0 * cell))
 
 
 def _planning_slack(scene, margin: float) -> float:
-    """How much wider than the margin the certified objective plans (m): ``PLANNING_SLACK`` of
-    the bounds' diagonal, on a map at least ``PLANNING_SLACK_CELLS`` of a cell; at most half the
-    room that start and goal have beyond the margin (the path must leave them)."""
+    """
+    How much wider than the margin the certified objective plans (m).
+
+    ``PLANNING_SLACK`` of the bounds' diagonal, on a map at least ``PLANNING_SLACK_CELLS`` of a
+    cell; at most half the room that start and goal have beyond the margin (the path must leave
+    them).
+    """
     slack = PLANNING_SLACK * float(np.hypot(*(scene.upper - scene.lower)))
     if scene.grid is not None:
         slack = max(slack, PLANNING_SLACK_CELLS * scene.grid.resolution)
@@ -339,35 +477,87 @@ def _planning_slack(scene, margin: float) -> float:
 
 
 def _unreachable(scene, route: Route, margin, objective, algorithm, seed, t0) -> PlanResult:
-    """The answer when no route exists: nothing optimised, ``status="unreachable"``."""
+    """Return the answer when no route exists: nothing optimised, ``status="unreachable"``."""
     return PlanResult(
-        length=np.inf, cost=np.inf, violation=np.inf, feasible=False, min_clearance=-np.inf,
-        middle_points=np.zeros((0, 2)), path=np.zeros((0, 2)), path_clearance=-np.inf,
-        inside_bounds=False, history=np.zeros(0), evaluations=0, iterations=0,
-        wall_time=time.perf_counter() - t0, seed=seed, algorithm=algorithm, objective=objective,
-        margin=float(margin), status="unreachable", message=route.message,
-        settings=dict(route=route.method))
+        length=np.inf,
+        cost=np.inf,
+        violation=np.inf,
+        feasible=False,
+        min_clearance=-np.inf,
+        middle_points=np.zeros((0, 2)),
+        path=np.zeros((0, 2)),
+        path_clearance=-np.inf,
+        inside_bounds=False,
+        history=np.zeros(0),
+        evaluations=0,
+        iterations=0,
+        wall_time=time.perf_counter() - t0,
+        seed=seed,
+        algorithm=algorithm,
+        objective=objective,
+        margin=float(margin),
+        status="unreachable",
+        message=route.message,
+        settings=dict(route=route.method),
+    )
 
 
 def _at_goal(scene, margin, objective, algorithm, seed, t0) -> PlanResult:
-    """The answer when start and goal coincide (and keep the margin): the two-pose path there."""
+    """Return the answer when start and goal coincide: the two-pose path there."""
     path = np.array([scene.start, scene.goal], dtype=float)
     z = path[:, 0] + 1j * path[:, 1]
     clr, _ = polyline_clearance(z, scene.obstacle_array, squares=scene.square_array)
     return PlanResult(
-        length=0.0, cost=0.0, violation=0.0, feasible=True, min_clearance=float(clr),
-        middle_points=np.zeros((0, 2)), path=path, path_clearance=float(clr), inside_bounds=True,
-        history=np.zeros(0), evaluations=0, iterations=0, wall_time=time.perf_counter() - t0, seed=seed,
-        algorithm=algorithm, objective=objective, margin=float(margin), status="ok",
-        message="start and goal coincide: nothing to plan", settings=dict(route="none"))
+        length=0.0,
+        cost=0.0,
+        violation=0.0,
+        feasible=True,
+        min_clearance=float(clr),
+        middle_points=np.zeros((0, 2)),
+        path=path,
+        path_clearance=float(clr),
+        inside_bounds=True,
+        history=np.zeros(0),
+        evaluations=0,
+        iterations=0,
+        wall_time=time.perf_counter() - t0,
+        seed=seed,
+        algorithm=algorithm,
+        objective=objective,
+        margin=float(margin),
+        status="ok",
+        message="start and goal coincide: nothing to plan",
+        settings=dict(route="none"),
+    )
 
 
-def evaluate(scene: Scene, middle_points, num_interpolation_points: int = 100, penalty: float = 100.0,
-             margin: float = 0.0, objective: str = "certified") -> PlanResult:
+def evaluate(
+    scene: Scene,
+    middle_points,
+    num_interpolation_points: int = 100,
+    penalty: float = 100.0,
+    margin: float = 0.0,
+    objective: str = "certified",
+) -> PlanResult:
     """Evaluate given middle points ``(N, 2)`` without optimising (same fields as :func:`plan`)."""
     t0 = time.perf_counter()
     mid = points_array("middle_points", middle_points)
-    cost = PathCost(scene, len(mid), num_interpolation_points, penalty=penalty, margin=margin,
-                    objective=objective)
-    return _build_result(scene, cost, mid.ravel(), history=np.zeros(0), evaluations=1, iterations=0,
-                         wall_time=time.perf_counter() - t0, seed=None, algorithm="none")
+    cost = PathCost(
+        scene,
+        len(mid),
+        num_interpolation_points,
+        penalty=penalty,
+        margin=margin,
+        objective=objective,
+    )
+    return _build_result(
+        scene,
+        cost,
+        mid.ravel(),
+        history=np.zeros(0),
+        evaluations=1,
+        iterations=0,
+        wall_time=time.perf_counter() - t0,
+        seed=None,
+        algorithm="none",
+    )

@@ -1,4 +1,5 @@
-"""Final local refinement: a vectorised (1 + lambda) evolution strategy.
+"""
+Final local refinement: a vectorised (1 + lambda) evolution strategy.
 
 Several starting points (e.g. the elites of several MPA populations) are
 refined together: each iteration draws ``lam`` Gaussian perturbations of
@@ -9,6 +10,7 @@ perturbation moves only a random run of ``WINDOW_POINTS`` consecutive ones
 (a long path is mended where it is wrong without shaking it elsewhere).
 Every draw comes from the caller's generator.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -20,10 +22,19 @@ __all__ = ["refine_population", "WINDOW_POINTS"]
 WINDOW_POINTS = 6
 
 
-def refine_population(fun, starts: np.ndarray, rng: np.random.Generator, *, iterations: int = 60,
-                      lam: int = 8, sigma0: float = 0.02, callback=None,
-                      iteration_offset: int = 0) -> OptimizeResult:
-    """Refine ``starts`` ``(S, d)`` under ``fun(X (n, d)) -> (n,)`` within ``fun.lower/upper``.
+def refine_population(
+    fun,
+    starts: np.ndarray,
+    rng: np.random.Generator,
+    *,
+    iterations: int = 60,
+    lam: int = 8,
+    sigma0: float = 0.02,
+    callback=None,
+    iteration_offset: int = 0,
+) -> OptimizeResult:
+    """
+    Refine ``starts`` ``(S, d)`` under ``fun(X (n, d)) -> (n,)`` within ``fun.lower/upper``.
 
     ``sigma0`` is the initial step as a fraction of each variable's range.
     Returns ``OptimizeResult`` with ``x``, ``fun``, ``nfev``, ``nit``, ``history``, ``status``.
@@ -39,7 +50,7 @@ def refine_population(fun, starts: np.ndarray, rng: np.random.Generator, *, iter
     status, it = 0, -1
     for it in range(iterations):
         z = rng.standard_normal((S, lam, d))
-        if d > 2 * WINDOW_POINTS:                                          # a run of points each
+        if d > 2 * WINDOW_POINTS:  # a run of points each
             first = 2 * rng.integers(0, d // 2 - WINDOW_POINTS + 1, size=(S, lam, 1))
             col = np.arange(d)[None, None, :]
             z *= (col >= first) & (col < first + 2 * WINDOW_POINTS)
@@ -60,5 +71,11 @@ def refine_population(fun, starts: np.ndarray, rng: np.random.Generator, *, iter
             status = 1
             break
     b = int(np.argmin(f))
-    return OptimizeResult(x=x[b].copy(), fun=float(f[b]), nfev=nfev, nit=it + 1,
-                          history=history[:it + 1].copy(), status=status)
+    return OptimizeResult(
+        x=x[b].copy(),
+        fun=float(f[b]),
+        nfev=nfev,
+        nit=it + 1,
+        history=history[: it + 1].copy(),
+        status=status,
+    )

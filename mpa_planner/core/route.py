@@ -1,4 +1,5 @@
-"""The route seed: a near-shortest collision-free polyline, and whether any exists (fail fast).
+"""
+The route seed: a near-shortest collision-free polyline, and whether any exists (fail fast).
 
 - Circle scenes with at most :data:`EXACT_ROUTE_MAX_CIRCLES` circles: the exact
   tangent-graph shortest path (:func:`~mpa_planner.core.shortest_path.shortest_path`).
@@ -17,6 +18,7 @@ Every segment of a returned route keeps the margin: the shortcuts by an exact
 segment test, a grid step because a step between two adjacent cell centres that
 keep the margin from every square of the lattice keeps it all along.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -33,7 +35,14 @@ from .grid import OccupancyMap
 from .shortest_path import shortest_path
 from .spatial import disc_box_cells
 
-__all__ = ["Route", "find_route", "simplify", "SegmentChecker", "EXACT_ROUTE_MAX_CIRCLES", "RASTER_CELLS"]
+__all__ = [
+    "Route",
+    "find_route",
+    "simplify",
+    "SegmentChecker",
+    "EXACT_ROUTE_MAX_CIRCLES",
+    "RASTER_CELLS",
+]
 
 #: circle scenes up to this many circles get the exact tangent-graph route (O(K^3))
 EXACT_ROUTE_MAX_CIRCLES = 30
@@ -56,11 +65,16 @@ CORRIDOR_BLOCKS = 3
 
 @dataclass(frozen=True)
 class Route:
-    """``path`` ``(K, 2)`` start..goal (empty when none), ``length`` m (inf when none),
-    ``status`` ``"ok"`` or ``"unreachable"``, ``message``, ``method`` (``tangent-graph``, ``grid``),
+    """
+    A route from start to goal, or why there is none.
+
+    ``path`` ``(K, 2)`` start..goal (empty when none), ``length`` m (inf when none),
+    ``status`` ``"ok"`` or ``"unreachable"``, ``message``, ``method`` (``tangent-graph``,
+    ``grid``),
     ``tolerance`` m: how far a simplification of the path may stray to count its turns (the
     tangent graph's arcs are finely sampled; a grid route is taut already); ``resolution`` m:
-    the grid's cell (0 for the tangent graph)."""
+    the grid's cell (0 for the tangent graph).
+    """
 
     path: np.ndarray
     length: float
@@ -76,7 +90,7 @@ class Route:
 
     @cached_property
     def corners(self) -> np.ndarray:
-        """``(J, 2)``: start, the turns of the path (its simplification within ``tolerance``), goal."""
+        """Return ``(J, 2)``: start, the turns of the path (within ``tolerance``), goal."""
         return simplify(self.path, self.tolerance)
 
 
@@ -109,9 +123,12 @@ def simplify(path: np.ndarray, tol: float) -> np.ndarray:
 
 
 class SegmentChecker:
-    """Signed clearance of segments to a scene's circles and squares (k-d trees of the centres);
-    with the map (``grid``) the squares are first bounded from its lattice clearance along the
-    segment, and computed exactly only where those bounds leave the answer open."""
+    """
+    Signed clearance of segments to a scene's circles and squares (k-d trees of the centres).
+
+    With the map (``grid``) the squares are first bounded from its lattice clearance along the
+    segment, and computed exactly only where those bounds leave the answer open.
+    """
 
     def __init__(self, circles: np.ndarray, squares: np.ndarray, grid=None):
         self.circles, self.squares, self.grid = circles, squares, grid
@@ -126,12 +143,16 @@ class SegmentChecker:
         n = int(np.ceil(length / (0.25 * self.grid.resolution))) + 1
         t = np.linspace(0.0, 1.0, n)
         lo, hi = self.grid.clearance_bounds(p[None, :] + t[:, None] * (q - p)[None, :])
-        half = 0.5 * length / max(n - 1, 1)                                 # every point is this near a sample
+        half = 0.5 * length / max(n - 1, 1)  # every point is this near a sample
         return float(np.min(lo) - half), float(np.min(hi))
 
     def clearance(self, p: np.ndarray, q: np.ndarray, within: float) -> float:
-        """Signed clearance of segment ``p -> q`` (each ``(2,)``): exact when below ``within``, or
-        (with a map) some value below ``within`` when it is; else some value >= ``within``."""
+        """
+        Signed clearance of segment ``p -> q`` (each ``(2,)``).
+
+        Exact when below ``within``, or (with a map) some value below ``within`` when it is; else
+        some value >= ``within``.
+        """
         squares_done = None
         if self.grid is not None and len(self.squares):
             lo, hi = self._lattice(p, q)
@@ -147,8 +168,10 @@ class SegmentChecker:
         half = 0.5 * length / max(n - 1, 1)
         a, b = complex(*p), complex(*q)
         best = np.inf if squares_done is None else squares_done
-        for tree, arr, outer, square in ((self._ct, self.circles, self._c_out, False),
-                                         (self._st, self.squares, self._s_out, True)):
+        for tree, arr, outer, square in (
+            (self._ct, self.circles, self._c_out, False),
+            (self._st, self.squares, self._s_out, True),
+        ):
             if tree is None or (square and squares_done is not None):
                 continue
             lists = tree.query_ball_point(pts, max(within, 0.0) + outer + half)
@@ -165,16 +188,22 @@ class SegmentChecker:
 
 
 def find_route(scene, margin: float) -> Route:
-    """A collision-free route at ``margin`` from start to goal, or why there is none."""
+    """Return a collision-free route at ``margin`` from start to goal, or why there is none."""
     circles = scene.obstacle_array
     if scene.grid is None and len(circles) <= EXACT_ROUTE_MAX_CIRCLES:
         sp = shortest_path(scene, margin=margin)
         if sp.reachable:
-            return Route(sp.path, sp.length, "ok", "", "tangent-graph",
-                         TANGENT_TURN_TOLERANCE * sp.length)
-        return Route(np.zeros((0, 2)), np.inf, "unreachable",
-                     f"no path exists at margin {margin:g}: start and goal are not connected in the free "
-                     "space among the obstacles inflated by it", "tangent-graph")
+            return Route(
+                sp.path, sp.length, "ok", "", "tangent-graph", TANGENT_TURN_TOLERANCE * sp.length
+            )
+        return Route(
+            np.zeros((0, 2)),
+            np.inf,
+            "unreachable",
+            f"no path exists at margin {margin:g}: start and goal are not connected in the free "
+            "space among the obstacles inflated by it",
+            "tangent-graph",
+        )
     return _GridRoute(scene, margin).solve()
 
 
@@ -185,7 +214,7 @@ class _GridRoute:
         self.scene, self.margin = scene, float(margin)
         self.circles, self.squares = scene.obstacle_array, scene.square_array
         grid = scene.grid
-        if grid is None:                                               # raster of a circle scene
+        if grid is None:  # raster of a circle scene
             (x0, x1), (y0, y1) = scene.bounds
             res = max(x1 - x0, y1 - y0) / RASTER_CELLS
             h, w = int(np.ceil((y1 - y0) / res)), int(np.ceil((x1 - x0) / res))
@@ -200,11 +229,19 @@ class _GridRoute:
 
     @staticmethod
     def _circle_clearance(grid, circles, margin):
-        """Centre-to-circle clearance of the cells that a circle grown by ``margin`` (+ a cell) can reach."""
+        """Return the centre-to-circle clearance of the cells near the circles (+ ``margin``)."""
         out = np.full((grid.height, grid.width), np.inf)
         res = grid.resolution
-        own, ci, cj = disc_box_cells(circles[:, 0], circles[:, 1], circles[:, 2] + margin + res,
-                                     grid.origin[0], grid.origin[1], res, grid.width, grid.height)
+        own, ci, cj = disc_box_cells(
+            circles[:, 0],
+            circles[:, 1],
+            circles[:, 2] + margin + res,
+            grid.origin[0],
+            grid.origin[1],
+            res,
+            grid.width,
+            grid.height,
+        )
         cx = grid.origin[0] + (ci + 0.5) * res
         cy = grid.origin[1] + (cj + 0.5) * res
         d = np.hypot(cx - circles[own, 0], cy - circles[own, 1]) - circles[own, 2]
@@ -212,11 +249,13 @@ class _GridRoute:
         return out
 
     def _joins(self, point) -> tuple[np.ndarray, np.ndarray]:
-        """Flat indices of the traversable cells near ``point`` that it sees, and the distances to them."""
+        """Return the traversable cells near ``point`` that it sees and their distances."""
         g = self.grid
         i, j = g.cell_of(*point)
         r = JOIN_RADIUS_CELLS
-        rows, cols = np.mgrid[max(0, i - r):min(g.height, i + r + 1), max(0, j - r):min(g.width, j + r + 1)]
+        rows, cols = np.mgrid[
+            max(0, i - r):min(g.height, i + r + 1), max(0, j - r):min(g.width, j + r + 1)
+        ]
         rows, cols = rows.ravel(), cols.ravel()
         ok = self.traversable[rows, cols]
         rows, cols = rows[ok], cols[ok]
@@ -234,8 +273,13 @@ class _GridRoute:
         return rows[keep] * g.width + cols[keep], dist[keep]
 
     def _unreachable(self, why: str) -> Route:
-        return Route(np.zeros((0, 2)), np.inf, "unreachable",
-                     f"no path exists at margin {self.margin:g}: {why}", "grid")
+        return Route(
+            np.zeros((0, 2)),
+            np.inf,
+            "unreachable",
+            f"no path exists at margin {self.margin:g}: {why}",
+            "grid",
+        )
 
     def solve(self) -> Route:
         g, scene = self.grid, self.scene
@@ -243,34 +287,47 @@ class _GridRoute:
         direct = self.checker.clearance(start, goal, self.margin)
         if direct >= self.margin:
             path = np.vstack([start, goal])
-            return Route(path, float(np.hypot(*(goal - start))), "ok", "", "grid",
-                         GRID_TURN_TOLERANCE * g.resolution, g.resolution)
+            return Route(
+                path,
+                float(np.hypot(*(goal - start))),
+                "ok",
+                "",
+                "grid",
+                GRID_TURN_TOLERANCE * g.resolution,
+                g.resolution,
+            )
         s_idx, s_d = self._joins(start)
         g_idx, g_d = self._joins(goal)
         if not len(s_idx) or not len(g_idx):
             which = "start" if not len(s_idx) else "goal"
-            return self._unreachable(f"the {which} sees no cell of the free space at "
-                                     f"{g.resolution:g} m resolution that keeps the margin")
+            return self._unreachable(
+                f"the {which} sees no cell of the free space at "
+                f"{g.resolution:g} m resolution that keeps the margin"
+            )
         labels, _ = ndimage.label(self.traversable)
         common = np.intersect1d(labels.ravel()[s_idx], labels.ravel()[g_idx])
         if not len(common):
-            return self._unreachable("start and goal are not connected in the free space inflated by it "
-                                     f"(map cells at {g.resolution:g} m)")
+            return self._unreachable(
+                "start and goal are not connected in the free space inflated by it "
+                f"(map cells at {g.resolution:g} m)"
+            )
         comp = labels == common[0]
         cells = None
         if comp.sum() > COARSE_ABOVE_CELLS:
             cells = self._dijkstra(self._corridor(comp, s_idx, g_idx), s_idx, s_d, g_idx, g_d)
-        if cells is None:                                                # small, or the corridor was cut
+        if cells is None:  # small, or the corridor was cut
             cells = self._dijkstra(comp, s_idx, s_d, g_idx, g_d)
         rows, cols = self._safe_steps(*np.divmod(cells, g.width))
         pts = np.vstack([start, g.cell_centres(rows, cols), goal])
         path = self._shortcut(pts)
         length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
-        return Route(path, length, "ok", "", "grid",
-                         GRID_TURN_TOLERANCE * g.resolution, g.resolution)
+        return Route(
+            path, length, "ok", "", "grid", GRID_TURN_TOLERANCE * g.resolution, g.resolution
+        )
 
     def _corridor(self, comp: np.ndarray, s_idx, g_idx) -> np.ndarray:
-        """The cells of ``comp`` in the blocks near a shortest route over blocks of ``f x f`` cells.
+        """
+        Return the cells of ``comp`` near a shortest route over blocks of ``f x f`` cells.
 
         A block is open when it holds a cell of ``comp``; two blocks side by side are joined
         when two of their cells facing each other across the shared edge are in ``comp``
@@ -285,8 +342,8 @@ class _GridRoute:
         pad[:h, :w] = comp
         blocks = pad.reshape(hb, f, wb, f)
         open_ = blocks.any(axis=(1, 3))
-        right = (blocks[:, :, :-1, -1] & blocks[:, :, 1:, 0]).any(axis=1)     # (hb, wb - 1)
-        up = (blocks[:-1, -1, :, :] & blocks[1:, 0, :, :]).any(axis=2)        # (hb - 1, wb)
+        right = (blocks[:, :, :-1, -1] & blocks[:, :, 1:, 0]).any(axis=1)  # (hb, wb - 1)
+        up = (blocks[:-1, -1, :, :] & blocks[1:, 0, :, :]).any(axis=2)  # (hb - 1, wb)
         coarse = _GridGraph(open_, f * self.grid.resolution, right=right, up=up)
         src = np.unique((np.column_stack(np.divmod(s_idx, w)) // f) @ [wb, 1])
         dst = np.unique((np.column_stack(np.divmod(g_idx, w)) // f) @ [wb, 1])
@@ -295,22 +352,33 @@ class _GridRoute:
             return comp
         on = np.zeros((hb, wb), dtype=bool)
         on.ravel()[chain] = True
-        on = ndimage.binary_dilation(on, structure=np.ones((3, 3), bool), iterations=CORRIDOR_BLOCKS)
+        on = ndimage.binary_dilation(
+            on, structure=np.ones((3, 3), bool), iterations=CORRIDOR_BLOCKS
+        )
         near = np.repeat(np.repeat(on, f, axis=0), f, axis=1)[:h, :w]
         return comp & near
 
     def _safe_steps(self, rows: np.ndarray, cols: np.ndarray):
-        """The chain with every knight step ``(1, 2)`` that comes closer than the margin to an
-        obstacle replaced by its three side steps (which keep it: they join cells whose centres
-        do). A knight step is safe without a test when its ends keep ``sqrt(m^2 + 5/4 res^2)``
-        (along a segment the squared distance to a union of convex sets drops at most by the
-        squared half length below its smaller end value)."""
+        """
+        Return the chain with every knight step that comes closer than the margin split up.
+
+        A knight step ``(1, 2)`` that comes closer than the margin to an obstacle is replaced by
+        its
+        three side steps (which keep it: they join cells whose centres do). A knight step is safe
+        without a test when its ends keep ``sqrt(m^2 + 5/4 res^2)`` (along a segment the squared
+        distance to a union of convex sets drops at most by the squared half length below its
+        smaller
+        end value).
+        """
         res, m = self.grid.resolution, self.margin
         di, dj = np.diff(rows), np.diff(cols)
         knight = np.flatnonzero(np.abs(di) + np.abs(dj) == 3)
         if not len(knight):
             return rows, cols
-        ends = np.minimum(self.clearance[rows[knight], cols[knight]], self.clearance[rows[knight + 1], cols[knight + 1]])
+        ends = np.minimum(
+            self.clearance[rows[knight], cols[knight]],
+            self.clearance[rows[knight + 1], cols[knight + 1]],
+        )
         doubt = knight[ends * ends < m * m + 1.25 * res * res]
         bad = []
         for k in doubt:
@@ -324,10 +392,10 @@ class _GridRoute:
             r0, c0, r1, c1 = rows[k], cols[k], rows[k + 1], cols[k + 1]
             if k in bad:
                 sr, sc = np.sign(r1 - r0), np.sign(c1 - c0)
-                if abs(c1 - c0) == 2:                                    # side, up, side
+                if abs(c1 - c0) == 2:  # side, up, side
                     out_r.append(np.array([r0, r1, r1]))
                     out_c.append(np.array([c0 + sc, c0 + sc, c1]))
-                else:                                                    # up, side, up
+                else:  # up, side, up
                     out_r.append(np.array([r0 + sr, r0 + sr, r1]))
                     out_c.append(np.array([c0, c1, c1]))
             else:
@@ -336,19 +404,26 @@ class _GridRoute:
         return np.concatenate(out_r), np.concatenate(out_c)
 
     def _dijkstra(self, allowed, s_idx, s_d, g_idx, g_d) -> np.ndarray | None:
-        """Flat cell indices of the shortest 8-connected chain of ``allowed`` cells from a start
-        join to a goal join, or None when they are not connected there."""
+        """
+        Return the shortest chain of ``allowed`` cells from a start join to a goal join.
+
+        Flat cell indices, or None when they are not connected there.
+        """
         return _GridGraph(allowed, self.grid.resolution).shortest(s_idx, s_d, g_idx, g_d)
 
     def _shortcut(self, pts: np.ndarray) -> np.ndarray:
-        """Line-of-sight shortening: from each kept point, jump to the farthest later point it sees,
-        or else the next one (a grid step, which keeps the margin); a binary search over the chain,
-        each step an exact segment test."""
+        """
+        Line-of-sight shortening.
+
+        From each kept point, jump to the farthest later point it sees, or else the next one (a
+        grid step, which keeps the margin); a binary search over the chain, each step an exact
+        segment test.
+        """
         out = [pts[0]]
         i, n = 0, len(pts)
         m = self.margin
         while i < n - 1:
-            lo, hi = i + 1, n - 1                                          # lo is always seen (a grid step)
+            lo, hi = i + 1, n - 1  # lo is always seen (a grid step)
             if self.checker.clearance(pts[i], pts[hi], m) >= m:
                 lo = hi
             while hi - lo > 1:
@@ -363,19 +438,33 @@ class _GridRoute:
 
 
 class _GridGraph:
-    """The 8-connected graph of the ``allowed`` cells ``(H, W)`` of side ``res``; diagonal steps
-    only where both side steps exist. ``right`` ``(H, W - 1)`` / ``up`` ``(H - 1, W)`` optionally
-    restrict the side steps."""
+    """
+    The 8-connected graph of the ``allowed`` cells ``(H, W)`` of side ``res``.
+
+    Diagonal steps only where both side steps exist. ``right`` ``(H, W - 1)`` / ``up`` ``(H - 1,
+    W)`` optionally restrict the side steps.
+    """
 
     def __init__(self, allowed: np.ndarray, res: float, right=None, up=None):
         self.allowed, self.res = allowed, res
         h, w = allowed.shape
-        self.right = allowed[:, :-1] & allowed[:, 1:] if right is None else right & allowed[:, :-1] & allowed[:, 1:]
-        self.up = allowed[:-1, :] & allowed[1:, :] if up is None else up & allowed[:-1, :] & allowed[1:, :]
+        self.right = (
+            allowed[:, :-1] & allowed[:, 1:]
+            if right is None
+            else right & allowed[:, :-1] & allowed[:, 1:]
+        )
+        self.up = (
+            allowed[:-1, :] & allowed[1:, :]
+            if up is None
+            else up & allowed[:-1, :] & allowed[1:, :]
+        )
 
     def shortest(self, s_idx, s_d, g_idx, g_d) -> np.ndarray | None:
-        """Flat indices of the cells of a shortest chain from the sources ``s_idx`` (joined at
-        distances ``s_d``) to the targets ``g_idx`` (``g_d``), or None."""
+        """
+        Return the cells (flat indices) of a shortest chain from sources to targets, or None.
+
+        Sources ``s_idx`` joined at distances ``s_d``, targets ``g_idx`` at ``g_d``.
+        """
         allowed, res = self.allowed, self.res
         h, w = allowed.shape
         nodes = np.flatnonzero(allowed.ravel())
@@ -390,16 +479,22 @@ class _GridGraph:
         # steps (16-connected, so that routes are at most ~2.7 % longer than any-angle ones):
         # (mask over start cells, di, dj, first column); a step is allowed when the side
         # steps through every cell its segment crosses are
-        sq = right[:-1, :] & up[:, 1:] & up[:, :-1] & right[1:, :]              # (H-1, W-1) open squares
-        knight_r = right[:-1, :-1] & up[:, 1:-1] & right[1:, 1:]              # (i,j)->(i+1,j+2)
-        knight_l = right[:-1, 1:] & up[:, 1:-1] & right[1:, :-1]              # (i,j+2)->(i+1,j)
-        knight_u = up[:-1, :-1] & right[1:-1, :] & up[1:, 1:]                 # (i,j)->(i+2,j+1)
-        knight_v = up[:-1, 1:] & right[1:-1, :] & up[1:, :-1]                 # (i,j+1)->(i+2,j)
+        sq = right[:-1, :] & up[:, 1:] & up[:, :-1] & right[1:, :]  # (H-1, W-1) open squares
+        knight_r = right[:-1, :-1] & up[:, 1:-1] & right[1:, 1:]  # (i,j)->(i+1,j+2)
+        knight_l = right[:-1, 1:] & up[:, 1:-1] & right[1:, :-1]  # (i,j+2)->(i+1,j)
+        knight_u = up[:-1, :-1] & right[1:-1, :] & up[1:, 1:]  # (i,j)->(i+2,j+1)
+        knight_v = up[:-1, 1:] & right[1:-1, :] & up[1:, :-1]  # (i,j+1)->(i+2,j)
         d1, d5 = res * np.sqrt(2.0), res * np.sqrt(5.0)
-        steps = ((right, 0, 1, 0, res), (up, 1, 0, 0, res),
-                 (sq, 1, 1, 0, d1), (sq, 1, -1, 1, d1),                        # diagonals of a square
-                 (knight_r, 1, 2, 0, d5), (knight_l, 1, -2, 2, d5),
-                 (knight_u, 2, 1, 0, d5), (knight_v, 2, -1, 1, d5))
+        steps = (
+            (right, 0, 1, 0, res),
+            (up, 1, 0, 0, res),
+            (sq, 1, 1, 0, d1),
+            (sq, 1, -1, 1, d1),  # diagonals of a square
+            (knight_r, 1, 2, 0, d5),
+            (knight_l, 1, -2, 2, d5),
+            (knight_u, 2, 1, 0, d5),
+            (knight_v, 2, -1, 1, d5),
+        )
         rows, cols, wts = [], [], []
         for mask, di, dj, shift, wt in steps:
             r0, c0 = np.nonzero(mask)
@@ -413,8 +508,10 @@ class _GridGraph:
         rows.append(local[g_idx[g_ok]])
         cols.append(np.full(int(g_ok.sum()), dst))
         wts.append(np.maximum(np.asarray(g_d, float)[g_ok], 1e-12))
-        graph = csr_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
-                           shape=(len(nodes) + 2, len(nodes) + 2))
+        graph = csr_matrix(
+            (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(len(nodes) + 2, len(nodes) + 2),
+        )
         _, pred = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
         if pred[dst] < 0:
             return None

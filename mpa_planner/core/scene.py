@@ -1,10 +1,12 @@
-"""Planning scene: start, goal, circular obstacles and rectangular bounds.
+"""
+Planning scene: start, goal, circular obstacles and rectangular bounds.
 
 All lengths are in metres (or whatever unit the caller uses consistently).
 An arbitrary obstacle is represented by its circumscribed circle, as in the
 paper's Fig. 1; for a polygon that is its minimum enclosing circle, computed
 exactly by :func:`minimum_enclosing_circle`.
 """
+
 from __future__ import annotations
 
 import math
@@ -49,7 +51,8 @@ class OccupiedError(SceneError):
 
 
 def box_distance(z, squares: np.ndarray) -> np.ndarray:
-    """Signed distance (negative inside) from points ``z`` (complex, broadcast) to squares ``(K, 3)``.
+    """
+    Signed distance (negative inside) from points ``z`` (complex, broadcast) to squares ``(K, 3)``.
 
     Returns shape ``z.shape + (K,)``; squares are (cx, cy, half side), axis-aligned.
     """
@@ -99,7 +102,7 @@ class CircleObstacle:
 
     @classmethod
     def from_polygon(cls, points) -> "CircleObstacle":
-        """The circumscribed (minimum enclosing) circle of a polygon's vertices."""
+        """Return the circumscribed (minimum enclosing) circle of a polygon's vertices."""
         (cx, cy), r = minimum_enclosing_circle(points)
         if r <= 0.0:
             raise InvalidValueError("polygon", points, "all vertices coincide (zero area)")
@@ -129,7 +132,7 @@ def _circle_three(a, b, c):
 
 
 def points_array(field: str, points) -> np.ndarray:
-    """``(n, 2)`` float array of finite points, n >= 1, or an :class:`InvalidValueError` naming ``field``."""
+    """Return ``(n, 2)`` finite points (n >= 1); :class:`InvalidValueError` naming ``field``."""
     try:
         pts = np.asarray(points, dtype=float)
     except (TypeError, ValueError):
@@ -142,7 +145,8 @@ def points_array(field: str, points) -> np.ndarray:
 
 
 def minimum_enclosing_circle(points) -> tuple[tuple[float, float], float]:
-    """Exact smallest circle containing all ``points`` (shape ``(n, 2)``).
+    """
+    Exact smallest circle containing all ``points`` (shape ``(n, 2)``).
 
     Welzl's incremental algorithm (deterministic order, O(n^3) worst case,
     fine for polygon vertex lists). Returns ``((cx, cy), r)``.
@@ -171,8 +175,11 @@ def minimum_enclosing_circle(points) -> tuple[tuple[float, float], float]:
                     continue
                 c3 = _circle_three(pts[i], pts[j], pts[k])
                 if c3 is None:  # collinear: the two farthest points span it
-                    cand = [_circle_two(pts[i], pts[j]), _circle_two(pts[i], pts[k]),
-                            _circle_two(pts[j], pts[k])]
+                    cand = [
+                        _circle_two(pts[i], pts[j]),
+                        _circle_two(pts[i], pts[k]),
+                        _circle_two(pts[j], pts[k]),
+                    ]
                     c3 = max(cand, key=lambda cr: cr[1])
                 circle = c3
     (cx, cy), r = circle
@@ -185,7 +192,9 @@ def _as_obstacle(i: int, ob) -> CircleObstacle:
     try:
         x, y, r = ob
     except (TypeError, ValueError):
-        raise InvalidValueError(f"obstacles[{i}]", ob, "must be CircleObstacle or (x, y, r)") from None
+        raise InvalidValueError(
+            f"obstacles[{i}]", ob, "must be CircleObstacle or (x, y, r)"
+        ) from None
     try:
         return CircleObstacle(x, y, r)
     except SceneError as e:
@@ -194,7 +203,8 @@ def _as_obstacle(i: int, ob) -> CircleObstacle:
 
 @dataclass(frozen=True)
 class Scene:
-    """Start ``(x, y)``, goal ``(x, y)``, obstacles and bounds ``((xmin, xmax), (ymin, ymax))``.
+    """
+    Start ``(x, y)``, goal ``(x, y)``, obstacles and bounds ``((xmin, xmax), (ymin, ymax))``.
 
     Validation happens on construction; :meth:`check_clear` additionally checks
     start and goal against the obstacles inflated by a margin.
@@ -216,8 +226,9 @@ class Scene:
         try:
             (x0, x1), (y0, y1) = self.bounds
         except (TypeError, ValueError):
-            raise InvalidValueError("bounds", self.bounds,
-                                    "must be ((xmin, xmax), (ymin, ymax))") from None
+            raise InvalidValueError(
+                "bounds", self.bounds, "must be ((xmin, xmax), (ymin, ymax))"
+            ) from None
         x0, x1 = _finite_float("bounds.xmin", x0), _finite_float("bounds.xmax", x1)
         y0, y1 = _finite_float("bounds.ymin", y0), _finite_float("bounds.ymax", y1)
         if not x0 < x1:
@@ -243,7 +254,7 @@ class Scene:
 
     @property
     def square_array(self) -> np.ndarray:
-        """Square obstacles ``(K, 3)`` (cx, cy, half side): the map's exposed occupied cells, or none."""
+        """Return the square obstacles ``(K, 3)`` (cx, cy, half side) of the map, or none."""
         if self.grid is None:
             return np.zeros((0, 3))
         return self.grid.exposed_squares()
@@ -257,7 +268,7 @@ class Scene:
         return np.array([self.bounds[0][1], self.bounds[1][1]])
 
     def check_clear(self, margin: float = 0.0) -> None:
-        """Raise :class:`OccupiedError` if start or goal is inside an obstacle inflated by ``margin``."""
+        """Raise :class:`OccupiedError` if start or goal is within ``margin`` of an obstacle."""
         margin = _finite_float("margin", margin)
         if margin < 0:
             raise InvalidValueError("margin", margin, "must be >= 0")
@@ -269,19 +280,31 @@ class Scene:
                 j = int(np.argmin(d))
                 if d[j] < margin:
                     raise OccupiedError(
-                        name, getattr(self, name),
-                        f"inside obstacle {j} {self.obstacles[j].as_tuple()} inflated by margin {margin}")
+                        name,
+                        getattr(self, name),
+                        f"inside obstacle {j} {self.obstacles[j].as_tuple()} inflated by margin "
+                        f"{margin}",
+                    )
             if len(sq):
                 d = box_distance(complex(*p), sq)
                 j = int(np.argmin(d))
                 if d[j] < margin:
                     i_, j_ = self.grid.cell_of(sq[j, 0], sq[j, 1])
                     raise OccupiedError(
-                        name, getattr(self, name),
-                        f"{d[j]:.4g} m from occupied map cell (row {i_}, col {j_}), less than margin {margin}")
+                        name,
+                        getattr(self, name),
+                        f"{d[j]:.4g} m from occupied map cell (row {i_}, col {j_}), less than "
+                        f"margin {margin}",
+                    )
 
-    def with_endpoints(self, start: Sequence[float] | None = None,
-                       goal: Sequence[float] | None = None) -> "Scene":
-        return Scene(self.start if start is None else start,
-                     self.goal if goal is None else goal,
-                     self.obstacles, self.bounds, self.name, self.grid)
+    def with_endpoints(
+        self, start: Sequence[float] | None = None, goal: Sequence[float] | None = None
+    ) -> "Scene":
+        return Scene(
+            self.start if start is None else start,
+            self.goal if goal is None else goal,
+            self.obstacles,
+            self.bounds,
+            self.name,
+            self.grid,
+        )

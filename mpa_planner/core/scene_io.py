@@ -1,4 +1,5 @@
-"""Scene files (JSON or YAML): start, goal, obstacles and optional bounds.
+"""
+Scene files (JSON or YAML): start, goal, obstacles and optional bounds.
 
     start: [0, 0]
     goal: [4, 6]
@@ -12,6 +13,7 @@
 Errors name the file, the field and the value. YAML needs PyYAML (it comes
 with rclpy); JSON needs nothing.
 """
+
 from __future__ import annotations
 
 import json
@@ -29,10 +31,14 @@ def _circle_or_polygon(i: int, ob) -> CircleObstacle:
             return _polygon(field + ".polygon", ob["polygon"])
         missing = [k for k in ("x", "y", "r") if k not in ob]
         if missing:
-            raise InvalidValueError(field, ob, f"circle needs x, y, r (missing {', '.join(missing)})")
+            raise InvalidValueError(
+                field, ob, f"circle needs x, y, r (missing {', '.join(missing)})"
+            )
         ob = [ob["x"], ob["y"], ob["r"]]
     if not isinstance(ob, (list, tuple)) or not ob:
-        raise InvalidValueError(field, ob, "must be [x, y, r], {x, y, r}, a list of points or {polygon: ...}")
+        raise InvalidValueError(
+            field, ob, "must be [x, y, r], {x, y, r}, a list of points or {polygon: ...}"
+        )
     if all(isinstance(p, (list, tuple)) for p in ob):
         return _polygon(field, ob)
     if len(ob) != 3:
@@ -47,7 +53,9 @@ def _circle_or_polygon(i: int, ob) -> CircleObstacle:
 
 
 def _polygon(field, pts) -> CircleObstacle:
-    if not isinstance(pts, (list, tuple)) or not all(isinstance(p, (list, tuple)) and len(p) == 2 for p in pts):
+    if not isinstance(pts, (list, tuple)) or not all(
+        isinstance(p, (list, tuple)) and len(p) == 2 for p in pts
+    ):
         raise InvalidValueError(field, pts, "a polygon is a list of [x, y] points")
     try:
         return CircleObstacle.from_polygon(pts)
@@ -56,12 +64,16 @@ def _polygon(field, pts) -> CircleObstacle:
 
 
 def scene_from_dict(data, name: str = "") -> Scene:
-    """A :class:`Scene` from a mapping (the parsed file); raises :class:`SceneError` subclasses."""
+    """Return a :class:`Scene` from a mapping (the parsed file), or raise a SceneError."""
     if not isinstance(data, dict):
-        raise InvalidValueError("scene", type(data).__name__, "the file must hold a mapping with start and goal")
+        raise InvalidValueError(
+            "scene", type(data).__name__, "the file must hold a mapping with start and goal"
+        )
     unknown = set(data) - {"start", "goal", "obstacles", "bounds", "name"}
     if unknown:
-        raise InvalidValueError("scene", sorted(unknown), "unknown keys (allowed: start, goal, obstacles, bounds)")
+        raise InvalidValueError(
+            "scene", sorted(unknown), "unknown keys (allowed: start, goal, obstacles, bounds)"
+        )
     for key in ("start", "goal"):
         if key not in data:
             raise InvalidValueError(key, None, "is missing")
@@ -71,8 +83,13 @@ def scene_from_dict(data, name: str = "") -> Scene:
     kwargs = {}
     if "bounds" in data:
         kwargs["bounds"] = data["bounds"]
-    return Scene(data["start"], data["goal"], tuple(_circle_or_polygon(i, o) for i, o in enumerate(obstacles)),
-                 name=str(data.get("name", name)), **kwargs)
+    return Scene(
+        data["start"],
+        data["goal"],
+        tuple(_circle_or_polygon(i, o) for i, o in enumerate(obstacles)),
+        name=str(data.get("name", name)),
+        **kwargs,
+    )
 
 
 def load_scene(path: str) -> Scene:
@@ -88,15 +105,20 @@ def load_scene(path: str) -> Scene:
             try:
                 import yaml
             except ImportError:
-                raise InvalidValueError("scene_file", path, "YAML needs PyYAML (pip install pyyaml)") from None
+                raise InvalidValueError(
+                    "scene_file", path, "YAML needs PyYAML (pip install pyyaml)"
+                ) from None
             data = yaml.safe_load(text)
         else:
             data = json.loads(text)
     except InvalidValueError:
         raise
-    except Exception as e:                      # a parse error: say where
-        raise InvalidValueError("scene_file", path, f"is not valid {'YAML' if ext != '.json' else 'JSON'}: "
-                                                    f"{str(e).splitlines()[0]}") from None
+    except Exception as e:  # a parse error: say where
+        raise InvalidValueError(
+            "scene_file",
+            path,
+            f"is not valid {'YAML' if ext != '.json' else 'JSON'}: " f"{str(e).splitlines()[0]}",
+        ) from None
     try:
         return scene_from_dict(data, name=os.path.basename(path))
     except SceneError as e:
@@ -104,6 +126,9 @@ def load_scene(path: str) -> Scene:
 
 
 def scene_to_dict(scene: Scene) -> dict:
-    return {"start": list(scene.start), "goal": list(scene.goal),
-            "bounds": [list(b) for b in scene.bounds],
-            "obstacles": [list(o.as_tuple()) for o in scene.obstacles]}
+    return {
+        "start": list(scene.start),
+        "goal": list(scene.goal),
+        "bounds": [list(b) for b in scene.bounds],
+        "obstacles": [list(o.as_tuple()) for o in scene.obstacles],
+    }

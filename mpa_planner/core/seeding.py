@@ -1,4 +1,5 @@
-"""Route seeding: how many middle points a route needs, and an initial guess of them.
+"""
+Route seeding: how many middle points a route needs, and an initial guess of them.
 
 The metaheuristic alone often settles in a longer homotopy class (a route
 round the other side of an obstacle), and with a few middle points it cannot
@@ -15,15 +16,27 @@ shows both; middle points on it, refined briefly, seed one MPA population.
   parameters follow the chord lengths (:func:`chord_parameters`), so a spline
   through long legs and tight turns does not overshoot.
 """
+
 from __future__ import annotations
 
 import numpy as np
 
 from .refine import refine_population
 
-__all__ = ["route_points", "corner_points", "middle_points_for", "route_guess",
-           "seed_points", "chord_parameters", "grid_route_points", "push_clear", "clearance_estimate",
-           "MIN_MIDDLE_POINTS", "MAX_MIDDLE_POINTS", "SAMPLES_PER_PIECE"]
+__all__ = [
+    "route_points",
+    "corner_points",
+    "middle_points_for",
+    "route_guess",
+    "seed_points",
+    "chord_parameters",
+    "grid_route_points",
+    "push_clear",
+    "clearance_estimate",
+    "MIN_MIDDLE_POINTS",
+    "MAX_MIDDLE_POINTS",
+    "SAMPLES_PER_PIECE",
+]
 
 #: fewest middle points chosen automatically (the paper's N)
 MIN_MIDDLE_POINTS = 4
@@ -46,14 +59,20 @@ PUSH_ROOM_CELLS = 0.3
 
 
 def middle_points_for(route) -> int:
-    """N for a :class:`~mpa_planner.core.route.Route`: ``POINTS_PER_TURN`` a turn of its
-    simplification, plus ``EXTRA_POINTS``, within [``MIN_MIDDLE_POINTS``, ``MAX_MIDDLE_POINTS``]."""
+    """
+    N for a :class:`~mpa_planner.core.route.Route`.
+
+    ``POINTS_PER_TURN`` a turn of its simplification, plus ``EXTRA_POINTS``, within
+    [``MIN_MIDDLE_POINTS``, ``MAX_MIDDLE_POINTS``].
+    """
     turns = len(route.corners) - 2
-    return int(min(MAX_MIDDLE_POINTS, max(MIN_MIDDLE_POINTS, POINTS_PER_TURN * turns + EXTRA_POINTS)))
+    return int(
+        min(MAX_MIDDLE_POINTS, max(MIN_MIDDLE_POINTS, POINTS_PER_TURN * turns + EXTRA_POINTS))
+    )
 
 
 def route_points(path: np.ndarray, num_middle_points: int) -> np.ndarray:
-    """``(2N,)`` interleaved points at arc-length fractions ``k / (N + 1)`` of a polyline ``(K, 2)``."""
+    """Return ``(2N,)`` points at arc-length fractions ``k / (N + 1)`` of a polyline ``(K, 2)``."""
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
     s = np.r_[0.0, np.cumsum(seg)]
     f = np.linspace(0.0, s[-1], num_middle_points + 2)[1:-1]
@@ -61,8 +80,12 @@ def route_points(path: np.ndarray, num_middle_points: int) -> np.ndarray:
 
 
 def corner_points(route, num_middle_points: int) -> np.ndarray | None:
-    """``(2N,)``: every turn of the simplified route a point, the others spread over its legs in
-    proportion to their lengths (largest remainders); None when there are more turns than points."""
+    """
+    ``(2N,)``.
+
+    Every turn of the simplified route a point, the others spread over its legs in proportion to
+    their lengths (largest remainders); None when there are more turns than points.
+    """
     pts = route.corners
     turns = len(pts) - 2
     extra = num_middle_points - turns
@@ -71,7 +94,7 @@ def corner_points(route, num_middle_points: int) -> np.ndarray | None:
     legs = np.hypot(*np.diff(pts, axis=0).T)
     share = extra * legs / legs.sum()
     k = np.floor(share).astype(int)
-    k[np.argsort(share - k)[::-1][:extra - k.sum()]] += 1
+    k[np.argsort(share - k)[::-1][: extra - k.sum()]] += 1
     out = []
     for i, n in enumerate(k):
         a, b = pts[i], pts[i + 1]
@@ -82,12 +105,15 @@ def corner_points(route, num_middle_points: int) -> np.ndarray | None:
 
 
 def grid_route_points(scene, route, margin: float) -> np.ndarray:
-    """``(2N,)`` points that pin a chord-length spline to a grid route (N follows from the route):
-    every turn of its simplification, moved outwards by up to ``PUSH_ROOM_CELLS`` cells where
-    there is room; on every leg, points graded from both ends (``FLANK_CELLS`` cells from the
-    end, then ``GRADE`` times farther each, up to the leg's middle) so that neighbouring gaps
-    differ by at most ``GRADE``; and a point where a leg grazes an obstacle, moved away from it.
-    At most ``MAX_MIDDLE_POINTS`` (the grading coarsens until they fit)."""
+    """
+    ``(2N,)`` points that pin a chord-length spline to a grid route (N follows from the route).
+
+    Every turn of its simplification, moved outwards by up to ``PUSH_ROOM_CELLS`` cells where there
+    is room; on every leg, points graded from both ends (``FLANK_CELLS`` cells from the end, then
+    ``GRADE`` times farther each, up to the leg's middle) so that neighbouring gaps differ by at
+    most ``GRADE``; and a point where a leg grazes an obstacle, moved away from it. At most
+    ``MAX_MIDDLE_POINTS`` (the grading coarsens until they fit).
+    """
     pts = route.corners
     legs = np.hypot(*np.diff(pts, axis=0).T)
     res = route.resolution
@@ -119,7 +145,7 @@ def grid_route_points(scene, route, margin: float) -> np.ndarray:
             u1, u2 = _unit(b - a), _unit(pts[i + 2] - b)
             out.append(_push(scene, b, _unit(u1 - u2), margin, room)[None, :])
     x = np.vstack(out)
-    if len(x) < MIN_MIDDLE_POINTS:                                       # a short route: the paper's N
+    if len(x) < MIN_MIDDLE_POINTS:  # a short route: the paper's N
         return route_points(np.vstack([scene.start, x, scene.goal]), MIN_MIDDLE_POINTS)
     return x[:MAX_MIDDLE_POINTS].ravel()
 
@@ -135,14 +161,18 @@ def _normal(v):
 
 
 def _grazing(scene, a, b, margin, res) -> list:
-    """Fractions of the leg ``a -> b`` where it passes within ``PUSH_ROOM_CELLS`` cells of the
-    margin to an obstacle: the least clear sample of each run of such samples."""
+    """
+    Return the fractions of the leg ``a -> b`` where it grazes an obstacle.
+
+    Where it passes within ``PUSH_ROOM_CELLS`` cells of the margin to an obstacle: the least clear
+    sample of each run of such samples.
+    """
     L = float(np.hypot(*(b - a)))
     n = max(2, int(np.ceil(2.0 * L / res)) + 1)
     f = np.linspace(0.0, 1.0, n)
     clr = clearance_estimate(scene, a[None, :] + f[:, None] * (b - a)[None, :])
     low = clr < margin + PUSH_ROOM_CELLS * res
-    low[0] = low[-1] = False                                             # the ends are turns
+    low[0] = low[-1] = False  # the ends are turns
     out = []
     for run in np.split(np.arange(n), np.flatnonzero(np.diff(low.astype(int))) + 1):
         if len(run) and low[run[0]]:
@@ -153,8 +183,11 @@ def _grazing(scene, a, b, margin, res) -> list:
 
 
 def _push(scene, p, direction, margin, room, both=False):
-    """``p`` moved along ``direction`` (or against it, ``both``) by the largest of ``room``,
-    ``room / 2``, ``room / 4`` that gains clearance, else ``p``."""
+    """
+    Return ``p`` moved along ``direction`` (or against it, ``both``) to gain clearance.
+
+    By the largest of ``room``, ``room / 2``, ``room / 4`` that gains clearance, else ``p``.
+    """
     dirs = [direction, -direction] if both else [direction]
     cand = [p] + [p + s * room * d for d in dirs for s in (1.0, 0.5, 0.25)]
     clr = clearance_estimate(scene, np.array(cand))
@@ -163,12 +196,16 @@ def _push(scene, p, direction, margin, room, both=False):
 
 
 def clearance_estimate(scene, pts: np.ndarray) -> np.ndarray:
-    """A lower bound ``(P,)`` of the clearance of points ``(P, 2)`` to the map's squares (from its
-    lattice clearance) and, within their 8 nearest, the circles."""
+    """
+    Return a lower bound ``(P,)`` of the clearance of points ``(P, 2)``.
+
+    To the map's squares (from its lattice clearance) and, within their 8 nearest, the circles.
+    """
     out = np.full(len(pts), np.inf)
     circles = scene.obstacle_array
     if len(circles):
         from scipy.spatial import cKDTree
+
         k = min(8, len(circles))
         d, i = cKDTree(circles[:, :2]).query(pts, k=k)
         d, i = d.reshape(len(pts), k), i.reshape(len(pts), k)
@@ -179,13 +216,18 @@ def clearance_estimate(scene, pts: np.ndarray) -> np.ndarray:
 
 
 def push_clear(scene, x: np.ndarray, margin: float, room: float) -> np.ndarray:
-    """Middle points ``(2N,)`` moved (by at most ``room``) to where they keep ``margin + room``
-    from the obstacles if they can, else as much as they can: a taut route touches the
-    inflated obstacles at its turns, and a spline through points there would graze them."""
+    """
+    Return middle points ``(2N,)`` moved (by at most ``room``) to keep ``margin + room``.
+
+    If they can, else as much as they can: a taut route touches the inflated obstacles at its
+    turns, and a spline through points there would graze them.
+    """
     pts = x.reshape(-1, 2)
     ang = np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False)
-    rings = [np.zeros((1, 2))] + [f * room * np.column_stack([np.cos(ang), np.sin(ang)]) for f in (0.5, 1.0)]
-    offs = np.vstack(rings)                                               # (33, 2)
+    rings = [np.zeros((1, 2))] + [
+        f * room * np.column_stack([np.cos(ang), np.sin(ang)]) for f in (0.5, 1.0)
+    ]
+    offs = np.vstack(rings)  # (33, 2)
     cand = pts[:, None, :] + offs[None, :, :]
     clr = clearance_estimate(scene, cand.reshape(-1, 2)).reshape(cand.shape[:2])
     score = np.minimum(clr, margin + room) - 0.1 * np.hypot(*offs.T)[None, :]
@@ -194,27 +236,44 @@ def push_clear(scene, x: np.ndarray, margin: float, room: float) -> np.ndarray:
 
 
 def seed_points(scene, route, num_middle_points: int, margin: float) -> list[np.ndarray]:
-    """Candidate middle points ``(2N,)`` on a route: equal arc-length fractions, and (when N allows)
-    the turns placement; on a grid route both moved clear of the obstacles where there is room.
-    The last one is the preferred one (its chord lengths give :func:`chord_parameters`)."""
+    """
+    Candidate middle points ``(2N,)`` on a route.
+
+    Equal arc-length fractions, and (when N allows) the turns placement; on a grid route both moved
+    clear of the obstacles where there is room. The last one is the preferred one (its chord
+    lengths give :func:`chord_parameters`).
+    """
     if route.method == "grid":
         x = grid_route_points(scene, route, margin)
         if len(x) == 2 * num_middle_points:
             return [x]
-        return [push_clear(scene, route_points(route.path, num_middle_points), margin,
-                           PUSH_ROOM_CELLS * route.resolution)]
+        return [
+            push_clear(
+                scene,
+                route_points(route.path, num_middle_points),
+                margin,
+                PUSH_ROOM_CELLS * route.resolution,
+            )
+        ]
     starts = [route_points(route.path, num_middle_points)]
     corner = corner_points(route, num_middle_points)
     if corner is not None:
         starts.append(corner)
-    return [np.clip(x0, np.tile(scene.lower, num_middle_points), np.tile(scene.upper, num_middle_points))
-            for x0 in starts]
+    return [
+        np.clip(
+            x0, np.tile(scene.lower, num_middle_points), np.tile(scene.upper, num_middle_points)
+        )
+        for x0 in starts
+    ]
 
 
 def chord_parameters(scene, x: np.ndarray) -> np.ndarray:
-    """Knot parameters ``(N + 2,)`` from 0 to 1 in proportion to the chord lengths of
-    ``[start, x, goal]`` (the knots of a spline that follows a route with long legs and tight
-    turns without overshooting)."""
+    """
+    Return knot parameters ``(N + 2,)`` from 0 to 1 in proportion to the chord lengths.
+
+    Chords of ``[start, x, goal]``: the knots of a spline that follows a route with long legs and
+    tight turns without overshooting.
+    """
     pts = np.vstack([scene.start, x.reshape(-1, 2), scene.goal])
     seg = np.hypot(*np.diff(pts, axis=0).T)
     seg = np.maximum(seg, 1e-9 * max(seg.sum(), 1e-300))
@@ -223,11 +282,21 @@ def chord_parameters(scene, x: np.ndarray) -> np.ndarray:
     return t
 
 
-def route_guess(cost, starts: list, rng: np.random.Generator, *,
-                refine_iterations: int = SEED_REFINE_ITERATIONS) -> np.ndarray:
-    """The best of the candidate middle points ``starts`` (each ``(2N,)``) for ``cost`` (a PathCost),
-    each refined briefly."""
+def route_guess(
+    cost,
+    starts: list,
+    rng: np.random.Generator,
+    *,
+    refine_iterations: int = SEED_REFINE_ITERATIONS,
+) -> np.ndarray:
+    """
+    Return the best of the candidate middle points ``starts`` (each ``(2N,)``), refined briefly.
+
+    Measured by ``cost`` (a PathCost).
+    """
     x = np.clip(np.array(starts), cost.lower, cost.upper)
     if refine_iterations:
-        return refine_population(cost, x, rng, iterations=refine_iterations, sigma0=SEED_REFINE_SIGMA).x
+        return refine_population(
+            cost, x, rng, iterations=refine_iterations, sigma0=SEED_REFINE_SIGMA
+        ).x
     return x[int(np.argmin(cost(x)))]

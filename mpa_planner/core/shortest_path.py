@@ -1,4 +1,5 @@
-"""Exact shortest collision-free path of a point among circles (tangent visibility graph).
+"""
+Exact shortest collision-free path of a point among circles (tangent visibility graph).
 
 The shortest path among disjoint or overlapping discs consists of straight
 tangent segments and arcs of the circles' boundaries. The graph holds start,
@@ -11,6 +12,7 @@ on that graph gives the exact optimum. Circles may be inflated by a margin.
 Cost is O(K^3) in the number of circles K: meant as a baseline and for
 seeding, for scenes of up to a few hundred circles.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -29,7 +31,11 @@ _TAU = 2.0 * np.pi
 
 @dataclass(frozen=True)
 class ShortestPath:
-    """``length`` (inf when unreachable), ``path`` ``(K, 2)`` polyline (arcs sampled), ``reachable``."""
+    """
+    A shortest path: ``length`` (inf when unreachable), ``path`` ``(K, 2)``, ``reachable``.
+
+    The polyline samples the arcs.
+    """
 
     length: float
     path: np.ndarray
@@ -41,9 +47,11 @@ def _unit(a):
     return np.exp(1j * a)
 
 
-def shortest_path(scene: Scene, margin: float = 0.0, max_obstacles: int = 400,
-                  arc_step: float = 0.02) -> ShortestPath:
-    """Exact shortest path from ``scene.start`` to ``scene.goal`` avoiding circles grown by ``margin``.
+def shortest_path(
+    scene: Scene, margin: float = 0.0, max_obstacles: int = 400, arc_step: float = 0.02
+) -> ShortestPath:
+    """
+    Return the shortest path from start to goal avoiding the circles grown by ``margin``.
 
     ``arc_step``: angular step (rad) used only to sample arcs into ``path``.
     Start or goal inside a (grown) circle, or enclosed, gives ``reachable=False``.
@@ -67,7 +75,7 @@ def shortest_path(scene: Scene, margin: float = 0.0, max_obstacles: int = 400,
     # ---- nodes: start (0), goal (1), tangent points (circle index, angle)
     pts = [s, g]
     owner = [-1, -1]
-    seg_a, seg_b = [0], [1]                    # candidate straight edges (node indices)
+    seg_a, seg_b = [0], [1]  # candidate straight edges (node indices)
 
     def add_point(k, z):
         pts.append(z)
@@ -75,29 +83,29 @@ def shortest_path(scene: Scene, margin: float = 0.0, max_obstacles: int = 400,
         return len(pts) - 1
 
     K = len(c)
-    for k in range(K):                         # tangents from start and goal
+    for k in range(K):  # tangents from start and goal
         for end in (0, 1):
             p = pts[end]
             d = abs(p - c[k])
-            if d <= r[k] + tol:                # on the circle: the point itself
+            if d <= r[k] + tol:  # on the circle: the point itself
                 continue
             phi = np.angle(p - c[k])
             alpha = np.arccos(r[k] / d)
             for sign in (1.0, -1.0):
                 seg_a.append(end)
                 seg_b.append(add_point(k, c[k] + r[k] * _unit(phi + sign * alpha)))
-    for i in range(K):                         # bitangents
+    for i in range(K):  # bitangents
         for j in range(i + 1, K):
             v = c[j] - c[i]
             d = abs(v)
             th = np.angle(v)
-            if d > abs(r[i] - r[j]) + tol:     # outer
+            if d > abs(r[i] - r[j]) + tol:  # outer
                 beta = np.arccos((r[i] - r[j]) / d)
                 for sign in (1.0, -1.0):
                     n = _unit(th + sign * beta)
                     seg_a.append(add_point(i, c[i] + r[i] * n))
                     seg_b.append(add_point(j, c[j] + r[j] * n))
-            if d > r[i] + r[j] + tol:          # inner
+            if d > r[i] + r[j] + tol:  # inner
                 beta = np.arccos((r[i] + r[j]) / d)
                 for sign in (1.0, -1.0):
                     n = _unit(th + sign * beta)
@@ -106,11 +114,17 @@ def shortest_path(scene: Scene, margin: float = 0.0, max_obstacles: int = 400,
     pts = np.array(pts)
     owner = np.array(owner)
     seg_a, seg_b = np.array(seg_a), np.array(seg_b)
-    inside_bounds = ((pts.real >= x0 - tol) & (pts.real <= x1 + tol)
-                     & (pts.imag >= y0 - tol) & (pts.imag <= y1 + tol))
+    inside_bounds = (
+        (pts.real >= x0 - tol)
+        & (pts.real <= x1 + tol)
+        & (pts.imag >= y0 - tol)
+        & (pts.imag <= y1 + tol)
+    )
     # a node inside another circle is unusable
     if K:
-        node_ok = inside_bounds & ~np.any(np.abs(pts[:, None] - c[None, :]) < r[None, :] - tol, axis=1)
+        node_ok = inside_bounds & ~np.any(
+            np.abs(pts[:, None] - c[None, :]) < r[None, :] - tol, axis=1
+        )
     else:
         node_ok = inside_bounds
     # ---- straight edges: keep those entering no circle
@@ -120,7 +134,7 @@ def shortest_path(scene: Scene, margin: float = 0.0, max_obstacles: int = 400,
         d, _ = segment_distances(pts[seg_a][:, None], pts[seg_b][:, None], c[None, :])
         free = np.all(d >= r[None, :] - tol, axis=1)
         seg_a, seg_b = seg_a[free], seg_b[free]
-    edges = {}                                 # (u, v) -> (weight, arc or None); keeps the shortest
+    edges = {}  # (u, v) -> (weight, arc or None); keeps the shortest
 
     def add_edge(u, v, w, arc=None):
         u, v = int(u), int(v)
@@ -138,20 +152,20 @@ def shortest_path(scene: Scene, margin: float = 0.0, max_obstacles: int = 400,
         ang = np.mod(np.angle(pts[nodes] - c[k]), _TAU)
         order = np.argsort(ang)
         nodes, ang = nodes[order], ang[order]
-        blocked = []                           # angular intervals of circle k inside other circles
+        blocked = []  # angular intervals of circle k inside other circles
         for j in range(K):
             if j == k:
                 continue
             d = abs(c[j] - c[k])
             if d >= r[k] + r[j] - tol or d + r[k] <= r[j] + tol or d + r[j] <= r[k] - tol:
-                continue                       # apart, k inside j (its nodes are dropped), j inside k
-            gam = np.arccos(np.clip((r[k] ** 2 + d ** 2 - r[j] ** 2) / (2 * r[k] * d), -1, 1))
+                continue  # apart, k inside j (its nodes are dropped), j inside k
+            gam = np.arccos(np.clip((r[k] ** 2 + d**2 - r[j] ** 2) / (2 * r[k] * d), -1, 1))
             blocked.append((np.angle(c[j] - c[k]) - gam, 2 * gam))
         for a_i in range(len(nodes)):
             b_i = (a_i + 1) % len(nodes)
             u, v = nodes[a_i], nodes[b_i]
             sweep = np.mod(ang[b_i] - ang[a_i], _TAU)
-            if sweep <= 1e-12:                 # coincident tangent points: join them
+            if sweep <= 1e-12:  # coincident tangent points: join them
                 add_edge(u, v, 0.0)
                 add_edge(v, u, 0.0)
                 continue
@@ -161,11 +175,15 @@ def shortest_path(scene: Scene, margin: float = 0.0, max_obstacles: int = 400,
                 if s0 < sweep - 1e-12 or s0 + width > _TAU + 1e-12:
                     free = False
                     break
-            if free:                           # stays inside the bounds?
+            if free:  # stays inside the bounds?
                 test = np.mod(np.array([0, 0.5, 1.0, 1.5]) * np.pi - ang[a_i], _TAU)
                 zz = c[k] + r[k] * _unit(ang[a_i] + test[test < sweep])
-                if np.any((zz.real < x0 - tol) | (zz.real > x1 + tol)
-                          | (zz.imag < y0 - tol) | (zz.imag > y1 + tol)):
+                if np.any(
+                    (zz.real < x0 - tol)
+                    | (zz.real > x1 + tol)
+                    | (zz.imag < y0 - tol)
+                    | (zz.imag > y1 + tol)
+                ):
                     free = False
             if free:
                 add_edge(u, v, r[k] * sweep, (k, ang[a_i], sweep))
@@ -174,7 +192,9 @@ def shortest_path(scene: Scene, margin: float = 0.0, max_obstacles: int = 400,
     keys = np.array(list(edges.keys()), dtype=int).reshape(-1, 2)
     wts = np.array([e[0] for e in edges.values()], dtype=float)
     # tiny positive weight for zero-length joins so the sparse graph keeps them
-    graph = coo_matrix((np.maximum(wts, 1e-15), (keys[:, 0], keys[:, 1])), shape=(npts, npts)).tocsr()
+    graph = coo_matrix(
+        (np.maximum(wts, 1e-15), (keys[:, 0], keys[:, 1])), shape=(npts, npts)
+    ).tocsr()
     dist, pred = dijkstra(graph, directed=True, indices=0, return_predecessors=True)
     if not np.isfinite(dist[1]):
         return unreachable

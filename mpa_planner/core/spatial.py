@@ -1,4 +1,5 @@
-"""Uniform-grid spatial index of circles, for scenes with many obstacles.
+"""
+Uniform-grid spatial index of circles, for scenes with many obstacles.
 
 Each obstacle is registered in every cell that its disc, grown by ``pad``,
 overlaps. A query point then only needs the obstacles listed in its own
@@ -6,6 +7,7 @@ cell: any circle within ``pad`` of the point's disc test is listed there.
 Points outside the grid's extent (which covers every grown disc) have no
 candidates at all.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -14,7 +16,8 @@ __all__ = ["ObstacleGrid", "disc_box_cells"]
 
 
 def disc_box_cells(x, y, r, x0, y0, cell, nx, ny):
-    """All cells of the bounding squares of discs ``(x, y, r)`` on a grid of ``nx x ny`` cells.
+    """
+    All cells of the bounding squares of discs ``(x, y, r)`` on a grid of ``nx x ny`` cells.
 
     Returns flat arrays ``(disc index, column, row)``, one entry a (disc, cell) pair; cells
     outside the grid are clipped to its edge.
@@ -31,16 +34,24 @@ def disc_box_cells(x, y, r, x0, y0, cell, nx, ny):
 
 
 class ObstacleGrid:
-    """Grid over circles ``centres`` ``(K,)`` complex with radii ``(K,)``.
+    """
+    Grid over circles ``centres`` ``(K,)`` complex with radii ``(K,)``.
 
     ``pad``: how far (beyond a radius) a query point may be and still need
     the obstacle. ``cell``: cell edge length (default ``pad``).
-    Attributes (CSR): the obstacles of table cell ``c`` are ``members[start[c]:start[c] + count[c]]``;
+    Attributes (CSR): the obstacles of table cell ``c`` are
+    ``members[start[c]:start[c] + count[c]]``;
     the table has an empty border one cell wide, where points outside the grid land.
     """
 
-    def __init__(self, centres: np.ndarray, radii: np.ndarray, pad: float, cell: float | None = None,
-                 max_cells: int = 1 << 20):
+    def __init__(
+        self,
+        centres: np.ndarray,
+        radii: np.ndarray,
+        pad: float,
+        cell: float | None = None,
+        max_cells: int = 1 << 20,
+    ):
         centres = np.asarray(centres, dtype=complex)
         radii = np.asarray(radii, dtype=float)
         self.pad = float(pad)
@@ -58,7 +69,9 @@ class ObstacleGrid:
         self.nx = int(np.floor((x1 - x0) / cell)) + 1
         self.ny = int(np.floor((y1 - y0) / cell)) + 1
         # every cell of each grown disc's bounding square
-        owner, cx, cy = disc_box_cells(centres.real, centres.imag, grow, x0, y0, cell, self.nx, self.ny)
+        owner, cx, cy = disc_box_cells(
+            centres.real, centres.imag, grow, x0, y0, cell, self.nx, self.ny
+        )
         # keep only the cells that the grown disc really meets (not its bounding square's corners)
         gx = np.clip(centres.real[owner], x0 + cx * cell, x0 + (cx + 1) * cell)
         gy = np.clip(centres.imag[owner], y0 + cy * cell, y0 + (cy + 1) * cell)
@@ -71,7 +84,7 @@ class ObstacleGrid:
         self._width = self.nx + 2
         n_table = self._width * (self.ny + 2)
         cells = (cy + 1) * self._width + (cx + 1)
-        order = np.argsort(cells)                                      # the order within a cell does not matter
+        order = np.argsort(cells)  # the order within a cell does not matter
         cells, owner = cells[order], owner[order]
         counts = np.bincount(cells, minlength=n_table)
         # CSR form: obstacles of cell c are members[start[c]:start[c] + count[c]]
@@ -79,13 +92,13 @@ class ObstacleGrid:
         self.count = counts.astype(np.intp)
         self.start = (np.cumsum(counts) - counts).astype(np.intp)
         self.num_obstacles = len(radii)
-        self._tx0 = x0 - cell                                          # origin of the bordered table
+        self._tx0 = x0 - cell  # origin of the bordered table
         self._ty0 = y0 - cell
 
     def cells_of(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Table cell of each point; points outside the grid (or not finite) get an empty border cell."""
+        """Return the table cell of each point (off the grid or not finite: a border cell)."""
         u = (x - self._tx0) * self.inv_cell
-        np.fmax(u, 0.0, out=u)                                         # fmax also maps NaN to 0
+        np.fmax(u, 0.0, out=u)  # fmax also maps NaN to 0
         np.fmin(u, self.nx + 1.0, out=u)
         v = (y - self._ty0) * self.inv_cell
         np.fmax(v, 0.0, out=v)
@@ -96,7 +109,8 @@ class ObstacleGrid:
         return v.astype(np.intp)
 
     def pairs(self, x: np.ndarray, y: np.ndarray):
-        """All (point, obstacle) pairs that share a cell: flat arrays ``(query_index, obstacle)``.
+        """
+        All (point, obstacle) pairs that share a cell: flat arrays ``(query_index, obstacle)``.
 
         ``x``, ``y`` are flat ``(P,)``; the pairs list each point's cell members once.
         """
@@ -104,6 +118,6 @@ class ObstacleGrid:
         cnt = self.count[cells]
         ends = np.cumsum(cnt)
         total = int(ends[-1]) if len(ends) else 0
-        base = self.start[cells] - (ends - cnt)                        # member index = base + pair index
+        base = self.start[cells] - (ends - cnt)  # member index = base + pair index
         qid = np.repeat(np.arange(len(cells)), cnt)
         return qid, self.members[np.repeat(base, cnt) + np.arange(total)]

@@ -1,4 +1,5 @@
-"""The paper's path model as fixed linear maps.
+"""
+The paper's path model as fixed linear maps.
 
 The path is the cubic spline through ``[start, p1, ..., pN, goal]`` over the
 uniform parameter ``t = linspace(0, 1, N + 2)`` with not-a-knot end conditions
@@ -15,6 +16,7 @@ Points are handled as complex numbers ``x + 1j*y`` throughout the core: a
 population of middle points ``(n, 2N)`` laid out ``[x1, y1, x2, y2, ...]`` is
 viewed without copying as ``(n, N)`` complex.
 """
+
 from __future__ import annotations
 
 from functools import lru_cache
@@ -26,7 +28,8 @@ __all__ = ["SplineBasis", "spline_basis"]
 
 
 class SplineBasis:
-    """Linear maps from knots ``(N + 2,)`` to samples and derivatives.
+    """
+    Linear maps from knots ``(N + 2,)`` to samples and derivatives.
 
     Attributes (``K = N + 2`` knots, ``M`` samples, ``P = N + 1`` pieces):
 
@@ -52,16 +55,22 @@ class SplineBasis:
             self.knots_t = np.linspace(0.0, 1.0, k)
         else:
             self.knots_t = np.asarray(knots_t, dtype=float)
-            if (self.knots_t.shape != (k,) or self.knots_t[0] != 0.0 or self.knots_t[-1] != 1.0
-                    or np.any(np.diff(self.knots_t) <= 0)):
-                raise ValueError(f"knots_t={knots_t!r}: must increase from 0 to 1 over the N + 2 knots")
+            if (
+                self.knots_t.shape != (k,)
+                or self.knots_t[0] != 0.0
+                or self.knots_t[-1] != 1.0
+                or np.any(np.diff(self.knots_t) <= 0)
+            ):
+                raise ValueError(
+                    f"knots_t={knots_t!r}: must increase from 0 to 1 over the N + 2 knots"
+                )
         self.samples_t = np.linspace(0.0, 1.0, m)
         eye = np.eye(k)
         cs = CubicSpline(self.knots_t, eye, bc_type="not-a-knot")
-        self.values = cs(self.samples_t)                      # (M, K)
-        self.second_at_knots = cs(self.knots_t, 2)            # (K, K)
-        c = np.asarray(cs.c)                                  # (deg+1, P, K)
-        if c.shape[0] < 4:                                    # low-order fits (few knots)
+        self.values = cs(self.samples_t)  # (M, K)
+        self.second_at_knots = cs(self.knots_t, 2)  # (K, K)
+        c = np.asarray(cs.c)  # (deg+1, P, K)
+        if c.shape[0] < 4:  # low-order fits (few knots)
             c = np.concatenate([np.zeros((4 - c.shape[0],) + c.shape[1:]), c])
         self.coefficients = c
         for arr in (self.knots_t, self.values, self.second_at_knots, self.coefficients):

@@ -1,4 +1,5 @@
 """Spline map, exact clearances and the circumscribed circle against independent computations."""
+
 import itertools
 
 import numpy as np
@@ -19,15 +20,17 @@ def test_spline_map_matches_scipy_cubicspline(n_mid, m):
     ref = CubicSpline(t, knots, bc_type="not-a-knot")(np.linspace(0, 1, m))
     np.testing.assert_allclose(basis.values @ knots, ref, rtol=0, atol=1e-11)
     # second derivative at the knots, and per-piece coefficients
-    np.testing.assert_allclose(basis.second_at_knots @ knots,
-                               CubicSpline(t, knots, bc_type="not-a-knot")(t, 2), atol=1e-9)
+    np.testing.assert_allclose(
+        basis.second_at_knots @ knots, CubicSpline(t, knots, bc_type="not-a-knot")(t, 2), atol=1e-9
+    )
 
 
 def test_spline_reproduces_straight_line_with_uniform_speed():
     basis = SplineBasis(4, 11)
     knots = np.linspace(0, 1, 6)[:, None] * np.array([[4.0, 2.0]])
-    np.testing.assert_allclose(basis.values @ knots,
-                               np.linspace(0, 1, 11)[:, None] * [[4.0, 2.0]], atol=1e-12)
+    np.testing.assert_allclose(
+        basis.values @ knots, np.linspace(0, 1, 11)[:, None] * [[4.0, 2.0]], atol=1e-12
+    )
 
 
 def _dense_clearance(knots, obstacles, samples=400001):
@@ -44,28 +47,32 @@ def test_spline_clearance_brackets_brute_force(case):
     knots = rng.uniform(-5, 5, (n_mid + 2, 2))
     obstacles = np.column_stack([rng.uniform(-5, 5, (6, 2)), rng.uniform(0.2, 2.0, 6)])
     basis = SplineBasis(n_mid, 100)
-    clr = spline_clearance(piece_coefficients(basis, knots[:, 0] + 1j * knots[:, 1]),
-                           basis.knots_t, obstacles)
+    clr = spline_clearance(
+        piece_coefficients(basis, knots[:, 0] + 1j * knots[:, 1]), basis.knots_t, obstacles
+    )
     dense = _dense_clearance(knots, obstacles)
-    assert clr.lower <= dense + 1e-12            # a certified lower bound
+    assert clr.lower <= dense + 1e-12  # a certified lower bound
     assert clr.upper - clr.lower <= 1e-9
-    assert dense - clr.lower < 1e-6              # and tight: dense sampling only overestimates
+    assert dense - clr.lower < 1e-6  # and tight: dense sampling only overestimates
 
 
 def test_spline_clearance_tangent_circle_closed_form():
     # straight path y = 0 from (0,0) to (4,0); circle centre (2, 1.5), r = 1 -> clearance 0.5
     basis = SplineBasis(4, 100)
     knots = np.linspace(0, 4, 6) + 0j
-    clr = spline_clearance(piece_coefficients(basis, knots), basis.knots_t, np.array([[2.0, 1.5, 1.0]]))
+    clr = spline_clearance(
+        piece_coefficients(basis, knots), basis.knots_t, np.array([[2.0, 1.5, 1.0]])
+    )
     assert clr.lower == pytest.approx(0.5, abs=1e-9)
     assert clr.t == pytest.approx(0.5, abs=1e-6)
 
 
 def test_polyline_clearance_closed_form():
-    pts = np.array([0, 4, 4 + 4j])            # (0,0) -> (4,0) -> (4,4)
+    pts = np.array([0, 4, 4 + 4j])  # (0,0) -> (4,0) -> (4,4)
     obs = np.array([[2.0, -1.0, 0.5], [6.0, 2.0, 1.0], [5.0, -1.0, 0.1]])
     clr, per_seg = polyline_clearance(pts, obs)
-    # segment 1 to circle 0: 1 - 0.5 = 0.5; segment 2 to circle 1: 2 - 1 = 1; corner to circle 2: sqrt(2) - 0.1
+    # segment 1 to circle 0: 1 - 0.5 = 0.5; segment 2 to circle 1: 2 - 1 = 1; corner to circle 2:
+    # sqrt(2) - 0.1
     np.testing.assert_allclose(per_seg, [0.5, 1.0], atol=1e-12)
     assert clr == pytest.approx(0.5)
 
@@ -74,10 +81,14 @@ def test_polyline_clearance_closed_form():
 def test_clearances_with_many_circles_match_brute_force(case):
     # above 64 circles the clearances check only the circles a k-d tree finds near the path
     rng = np.random.default_rng(40 + case)
-    obstacles = np.column_stack([rng.uniform(-6, 6, (400, 2)), rng.uniform(0.02, 0.6 if case % 2 else 0.1, 400)])
+    obstacles = np.column_stack(
+        [rng.uniform(-6, 6, (400, 2)), rng.uniform(0.02, 0.6 if case % 2 else 0.1, 400)]
+    )
     knots = rng.uniform(-4, 4, (6, 2))
     basis = SplineBasis(4, 100)
-    clr = spline_clearance(piece_coefficients(basis, knots[:, 0] + 1j * knots[:, 1]), basis.knots_t, obstacles)
+    clr = spline_clearance(
+        piece_coefficients(basis, knots[:, 0] + 1j * knots[:, 1]), basis.knots_t, obstacles
+    )
     dense = _dense_clearance(knots, obstacles, samples=100001)
     assert clr.lower <= dense + 1e-12 and dense - clr.lower < 1e-5
     # polyline: the minimum and the sign of every segment as a check of all 400 circles
@@ -115,7 +126,9 @@ def _brute_enclosing(points):
 def test_minimum_enclosing_circle_square_and_obtuse_triangle():
     (cx, cy), r = minimum_enclosing_circle([(0, 0), (2, 0), (2, 2), (0, 2)])
     assert (cx, cy) == pytest.approx((1, 1)) and r == pytest.approx(np.sqrt(2))
-    (cx, cy), r = minimum_enclosing_circle([(0, 0), (4, 0), (2, 0.5)])   # obtuse: diameter of the long side
+    (cx, cy), r = minimum_enclosing_circle(
+        [(0, 0), (4, 0), (2, 0.5)]
+    )  # obtuse: diameter of the long side
     assert (cx, cy) == pytest.approx((2, 0)) and r == pytest.approx(2)
 
 

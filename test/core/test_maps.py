@@ -1,16 +1,27 @@
-"""Occupancy maps: free space as the map says, exact certificates, routes that keep the margin, fail fast.
+"""
+Occupancy maps.
+
+Free space as the map says, exact certificates, routes that keep the margin, fail fast.
 
 Paths are checked against the map's own occupied cells with an independent segment-to-square
 distance written here (not the planner's model of them).
 """
+
 import math
 import os
 
 import numpy as np
 import pytest
 
-from mpa_planner.core import (InvalidValueError, OccupiedError, PathCost, load_map_file, plan,
-                              scene_from_grid, spline_clearance)
+from mpa_planner.core import (
+    InvalidValueError,
+    OccupiedError,
+    PathCost,
+    load_map_file,
+    plan,
+    scene_from_grid,
+    spline_clearance,
+)
 from mpa_planner.core.geometry import piece_coefficients
 from mpa_planner.core.maps import rooms
 from mpa_planner.core.route import find_route
@@ -32,10 +43,15 @@ def _point_segment(px, py, ax, ay, bx, by):
 
 
 def _crosses(ax, ay, bx, by, x0, x1, y0, y1):
-    """Liang-Barsky: does the segment meet the boxes (vectorised over boxes)?"""
+    """Tell whether the segment meets the boxes (Liang-Barsky, vectorised over boxes)."""
     t0, t1 = np.zeros_like(x0), np.ones_like(x0)
     ok = np.ones(x0.shape, dtype=bool)
-    for p, q in ((-(bx - ax), ax - x0), (bx - ax, x1 - ax), (-(by - ay), ay - y0), (by - ay, y1 - ay)):
+    for p, q in (
+        (-(bx - ax), ax - x0),
+        (bx - ax, x1 - ax),
+        (-(by - ay), ay - y0),
+        (by - ay, y1 - ay),
+    ):
         if p == 0:
             ok &= q >= 0
             continue
@@ -55,8 +71,11 @@ def point_clearance(points, occupied, res, origin=(0.0, 0.0)):
 
 
 def true_clearance(poly, occupied, res, origin=(0.0, 0.0)):
-    """Exact distance from the polyline ``(K, 2)`` to the union of the occupied cells' squares
-    (0 where it touches or enters one)."""
+    """
+    Return the exact distance from the polyline ``(K, 2)`` to the occupied cells' squares.
+
+    0 where it touches or enters one.
+    """
     rows, cols = np.nonzero(occupied)
     x0 = origin[0] + cols * res
     y0 = origin[1] + rows * res
@@ -87,8 +106,14 @@ def test_centre_clearance_is_exact_against_brute_force():
     rows, cols = np.nonzero(g >= 65)
     for i, j in zip(*np.nonzero(g < 65)):
         px, py = 1.0 + (j + 0.5) * 0.2, -2.0 + (i + 0.5) * 0.2
-        bf = _point_box(px, py, 1.0 + cols * 0.2, 1.0 + (cols + 1) * 0.2, -2.0 + rows * 0.2,
-                        -2.0 + (rows + 1) * 0.2).min()
+        bf = _point_box(
+            px,
+            py,
+            1.0 + cols * 0.2,
+            1.0 + (cols + 1) * 0.2,
+            -2.0 + rows * 0.2,
+            -2.0 + (rows + 1) * 0.2,
+        ).min()
         assert clr[i, j] == pytest.approx(bf, abs=1e-6)
 
 
@@ -107,13 +132,15 @@ def test_a_one_cell_door_admits_margins_up_to_half_a_cell():
 
 def test_unreachable_is_said_at_once_with_the_reason():
     g = np.zeros((400, 400), dtype=np.int8)
-    g[200, :] = 100                                                      # a wall right across
+    g[200, :] = 100  # a wall right across
     sc = scene_from_grid(g, 0.05, start=(1.0, 1.0), goal=(19.0, 19.0))
     res = plan(sc, margin=0.1, seed=0)
     assert res.status == "unreachable" and not res.success and res.iterations == 0
     assert "no path exists at margin 0.1" in res.message and "not connected" in res.message
-    g[200, 100:104] = 0                                                  # a door of 0.2 m
-    assert plan(scene_from_grid(g, 0.05, start=(1.0, 1.0), goal=(19.0, 19.0)), margin=0.05, seed=0).success
+    g[200, 100:104] = 0  # a door of 0.2 m
+    assert plan(
+        scene_from_grid(g, 0.05, start=(1.0, 1.0), goal=(19.0, 19.0)), margin=0.05, seed=0
+    ).success
 
 
 @pytest.mark.parametrize("margin_cells", [0.0, 0.25, 0.45])
@@ -143,7 +170,7 @@ def test_plans_on_rooms_keep_the_margin_against_the_cells():
     sc = scene_from_grid(g, res, start=(2.5, 2.5), goal=(55.5, 57.5))
     for margin in (0.0, 0.25):
         r = plan(sc, margin=margin, seed=3)
-        if r.feasible:                                                   # feasible => the cells agree
+        if r.feasible:  # feasible => the cells agree
             assert true_clearance(r.path, sc.grid.occupied, res) >= margin - 1e-9
             # the path's points lie on the curve: the certificate is at most their distance
             assert r.min_clearance <= point_clearance(r.path, sc.grid.occupied, res) + 1e-9
@@ -165,14 +192,21 @@ def test_certified_terms_are_sound_on_squares():
         for k in ok[:60]:
             knots = np.r_[complex(*sc.start), X[k, 0::2] + 1j * X[k, 1::2], complex(*sc.goal)]
             coef = piece_coefficients(cost.basis, knots)
-            clr = spline_clearance(coef, cost.basis.knots_t, np.zeros((0, 3)), squares=sc.square_array)
+            clr = spline_clearance(
+                coef, cost.basis.knots_t, np.zeros((0, 3)), squares=sc.square_array
+            )
             assert clr.lower >= margin
             # the curve itself, densely, against every occupied cell
             u = np.linspace(0, 1, 2001)
-            piece = np.clip(np.searchsorted(cost.basis.knots_t, u, side="right") - 1, 0, coef.shape[1] - 1)
+            piece = np.clip(
+                np.searchsorted(cost.basis.knots_t, u, side="right") - 1, 0, coef.shape[1] - 1
+            )
             w = u - cost.basis.knots_t[piece]
             z = ((coef[0, piece] * w + coef[1, piece]) * w + coef[2, piece]) * w + coef[3, piece]
-            assert true_clearance(np.column_stack([z.real, z.imag]), sc.grid.occupied, 0.5) >= margin - 1e-9
+            assert (
+                true_clearance(np.column_stack([z.real, z.imag]), sc.grid.occupied, 0.5)
+                >= margin - 1e-9
+            )
 
 
 def test_reported_clearance_never_exceeds_the_distance_to_the_cells():
@@ -181,7 +215,9 @@ def test_reported_clearance_never_exceeds_the_distance_to_the_cells():
     r = plan(sc, margin=0.1, seed=0)
     assert r.success, r.message
     assert r.min_clearance <= point_clearance(r.path, sc.grid.occupied, res) + 1e-9
-    assert r.path_clearance == pytest.approx(true_clearance(r.path, sc.grid.occupied, res), abs=1e-9)
+    assert r.path_clearance == pytest.approx(
+        true_clearance(r.path, sc.grid.occupied, res), abs=1e-9
+    )
 
 
 def test_scene_from_grid_conventions_and_errors():
@@ -191,20 +227,33 @@ def test_scene_from_grid_conventions_and_errors():
     sc = scene_from_grid(g, 0.5, (10.0, 20.0), start=(10.1, 20.1), goal=(12.9, 21.9))
     assert sc.bounds == ((10.0, 13.0), (20.0, 22.0))
     occ = sc.grid.occupied
-    assert occ[1, 2] and occ[3, 5] and occ.sum() == 2                   # unknown is occupied by default
+    assert occ[1, 2] and occ[3, 5] and occ.sum() == 2  # unknown is occupied by default
     with pytest.raises(OccupiedError, match="start"):
-        scene_from_grid(g, 0.5, (10.0, 20.0), start=(11.25, 20.75), goal=(12.9, 21.9)).check_clear(0.0)
-    free_unknown = scene_from_grid(g, 0.5, (10.0, 20.0), start=(10.1, 20.1), goal=(12.9, 21.9),
-                                   unknown_is_occupied=False)
+        scene_from_grid(g, 0.5, (10.0, 20.0), start=(11.25, 20.75), goal=(12.9, 21.9)).check_clear(
+            0.0
+        )
+    free_unknown = scene_from_grid(
+        g, 0.5, (10.0, 20.0), start=(10.1, 20.1), goal=(12.9, 21.9), unknown_is_occupied=False
+    )
     assert free_unknown.grid.occupied.sum() == 1
-    for kwargs, field in ((dict(data=np.zeros((2, 2), float)), "data"), (dict(data=np.full((2, 2), 101)), "data[0, 0]"),
-                          (dict(resolution=0.0), "resolution"), (dict(origin=(0, 0, 0.3)), "origin.yaw"),
-                          (dict(occupied_threshold=200), "occupied_threshold")):
+    for kwargs, field in (
+        (dict(data=np.zeros((2, 2), float)), "data"),
+        (dict(data=np.full((2, 2), 101)), "data[0, 0]"),
+        (dict(resolution=0.0), "resolution"),
+        (dict(origin=(0, 0, 0.3)), "origin.yaw"),
+        (dict(occupied_threshold=200), "occupied_threshold"),
+    ):
         args = dict(data=np.zeros((2, 2), dtype=np.int8), resolution=1.0, origin=(0.0, 0.0))
         args.update(kwargs)
         with pytest.raises(InvalidValueError) as e:
-            scene_from_grid(args.pop("data"), args.pop("resolution"), args.pop("origin"),
-                            start=(0.5, 0.5), goal=(1.5, 1.5), **args)
+            scene_from_grid(
+                args.pop("data"),
+                args.pop("resolution"),
+                args.pop("origin"),
+                start=(0.5, 0.5),
+                goal=(1.5, 1.5),
+                **args,
+            )
         assert e.value.field == field
 
 

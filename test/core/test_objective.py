@@ -1,16 +1,22 @@
 """The cost of Eqs 7-13 on hand-computed cases; the certified variant; the grid index."""
+
 import numpy as np
 import pytest
 
 from mpa_planner.core import PathCost, Scene, evaluate, plan
 
-LINE = [(0.8, 0.0), (1.6, 0.0), (2.4, 0.0), (3.2, 0.0)]   # equally spaced on y = 0: the spline is the line
+LINE = [
+    (0.8, 0.0),
+    (1.6, 0.0),
+    (2.4, 0.0),
+    (3.2, 0.0),
+]  # equally spaced on y = 0: the spline is the line
 
 
 def test_paper_cost_hand_computed_single_obstacle():
-    sc = Scene((0, 0), (4, 0), [(2.0, 0.95, 1.0)])            # middle points (1.6, 0), (2.4, 0) outside
+    sc = Scene((0, 0), (4, 0), [(2.0, 0.95, 1.0)])  # middle points (1.6, 0), (2.4, 0) outside
     ev = evaluate(sc, LINE, num_interpolation_points=100, penalty=100.0, objective="paper")
-    x = np.linspace(0, 4, 100)                               # samples of the straight line
+    x = np.linspace(0, 4, 100)  # samples of the straight line
     d = np.hypot(x - 2.0, 0.95)
     assert np.sum(d < 1.0) > 0
     V = np.sum(np.maximum(1 - d / 1.0, 0))
@@ -20,7 +26,7 @@ def test_paper_cost_hand_computed_single_obstacle():
 
 
 def test_paper_cost_sums_over_obstacles_and_scales_with_rho():
-    obs = [(1.2, 0.45, 0.5), (2.8, -0.5, 0.6)]                 # middle points stay outside
+    obs = [(1.2, 0.45, 0.5), (2.8, -0.5, 0.6)]  # middle points stay outside
     sc = Scene((0, 0), (4, 0), obs)
     x = np.linspace(0, 4, 50)
     V = sum(np.sum(np.maximum(1 - np.hypot(x - ox, oy) / r, 0)) for ox, oy, r in obs)
@@ -31,9 +37,9 @@ def test_paper_cost_sums_over_obstacles_and_scales_with_rho():
 
 
 def test_margin_inflates_radii():
-    sc = Scene((0, 0), (4, 0), [(2.0, 1.2, 1.0)])            # clear by 0.2
+    sc = Scene((0, 0), (4, 0), [(2.0, 1.2, 1.0)])  # clear by 0.2
     assert evaluate(sc, LINE, objective="paper").violation == 0.0
-    ev = evaluate(sc, LINE, objective="paper", margin=0.3)    # r_eff = 1.3 > 1.2
+    ev = evaluate(sc, LINE, objective="paper", margin=0.3)  # r_eff = 1.3 > 1.2
     x = np.linspace(0, 4, 100)
     V = np.sum(np.maximum(1 - np.hypot(x - 2.0, 1.2) / 1.3, 0))
     assert ev.violation == pytest.approx(V, rel=1e-12)
@@ -42,7 +48,7 @@ def test_margin_inflates_radii():
 
 
 def test_middle_point_inside_obstacle_is_infinite():
-    sc = Scene((0, 0), (4, 0), [(1.6, 0.1, 0.3)])             # contains the second middle point
+    sc = Scene((0, 0), (4, 0), [(1.6, 0.1, 0.3)])  # contains the second middle point
     for objective in ("paper", "certified"):
         ev = evaluate(sc, LINE, objective=objective)
         assert ev.cost == np.inf and not ev.feasible
@@ -55,8 +61,8 @@ def test_certified_catches_what_samples_miss():
     cx = 0.5 * (xs[4] + xs[5])
     half = 0.5 * (xs[5] - xs[4])
     r = 0.5
-    cy = r - 1e-4                                             # line dips 1e-4 into the circle
-    assert np.hypot(half, cy) > r                             # both neighbouring samples are outside
+    cy = r - 1e-4  # line dips 1e-4 into the circle
+    assert np.hypot(half, cy) > r  # both neighbouring samples are outside
     sc = Scene((0, 0), (4, 0), [(cx, cy, r)])
     paper = evaluate(sc, LINE, num_interpolation_points=10, objective="paper")
     cert = evaluate(sc, LINE, num_interpolation_points=10, objective="certified")
@@ -89,7 +95,7 @@ def test_certified_violation_hand_computed_on_a_straight_line():
     x = np.linspace(0, 4, M)
     half = 2.0 / (M - 1)
     R = r + slack
-    v = (R * R + half * half - ((x - 2.0) ** 2 + 0.45 ** 2)) / (R * R)
+    v = (R * R + half * half - ((x - 2.0) ** 2 + 0.45**2)) / (R * R)
     assert np.sum(v > 0) > 0
     assert ev.violation == pytest.approx(np.sum(np.maximum(v, 0)), rel=1e-9)
     assert ev.cost == pytest.approx(4.0 * (1 + 100.0 * ev.violation), rel=1e-12)
@@ -104,7 +110,9 @@ def test_certified_counts_the_curve_leaving_the_bounds():
     paper = evaluate(sc, mid, objective="paper")
     assert paper.violation == 0.0 and not cert.inside_bounds and not cert.feasible
     assert cert.violation > 0.0
-    inside = evaluate(sc, [(0.8, 0.1), (1.6, -0.1), (2.4, 0.1), (3.2, -0.1)], objective="certified")
+    inside = evaluate(
+        sc, [(0.8, 0.1), (1.6, -0.1), (2.4, 0.1), (3.2, -0.1)], objective="certified"
+    )
     assert inside.violation == 0.0 and inside.inside_bounds and inside.feasible
 
 
@@ -133,13 +141,19 @@ def test_no_obstacles_gives_straight_line():
 def test_grid_index_gives_same_costs_as_dense(objective, radii):
     rng = np.random.default_rng(11)
     obs = np.column_stack([rng.uniform(-9, 9, (300, 2)), rng.uniform(*radii, 300)])
-    keep = (np.hypot(obs[:, 0], obs[:, 1]) > obs[:, 2] + 0.1) & (np.hypot(obs[:, 0] - 7, obs[:, 1] - 7) > obs[:, 2] + 0.1)
+    keep = (np.hypot(obs[:, 0], obs[:, 1]) > obs[:, 2] + 0.1) & (
+        np.hypot(obs[:, 0] - 7, obs[:, 1] - 7) > obs[:, 2] + 0.1
+    )
     sc = Scene((0, 0), (7, 7), [tuple(o) for o in obs[keep]])
-    dense = PathCost(sc, 4, 100, objective=objective, grid_threshold=10 ** 9)
+    dense = PathCost(sc, 4, 100, objective=objective, grid_threshold=10**9)
     grid = PathCost(sc, 4, 100, objective=objective, grid_threshold=0)
     assert grid.grid is not None and dense.grid is None
-    X = np.vstack([rng.uniform(-10, 10, (200, 8)),                      # wild paths
-                   np.tile(np.linspace(0, 7, 6)[1:-1].repeat(2), (200, 1)) + rng.normal(0, 0.3, (200, 8))])
+    X = np.vstack(
+        [
+            rng.uniform(-10, 10, (200, 8)),  # wild paths
+            np.tile(np.linspace(0, 7, 6)[1:-1].repeat(2), (200, 1)) + rng.normal(0, 0.3, (200, 8)),
+        ]
+    )
     a, b = dense.terms(X), grid.terms(X)
     np.testing.assert_array_equal(a.inside, b.inside)
     np.testing.assert_allclose(a.violation, b.violation, rtol=1e-9, atol=1e-12)

@@ -1,4 +1,5 @@
 """MPA and PSO: budgets, reproducibility, convergence on functions with known optima."""
+
 import math
 
 import numpy as np
@@ -15,7 +16,7 @@ def sphere(X):
 def test_mantegna_sigma_and_levy_tail():
     # sigma_u for beta = 1.5 is 0.696574... (Mantegna 1994)
     num = math.gamma(2.5) * math.sin(math.pi * 0.75)
-    den = math.gamma(1.25) * 1.5 * 2 ** 0.25
+    den = math.gamma(1.25) * 1.5 * 2**0.25
     assert (num / den) ** (1 / 1.5) == pytest.approx(0.6965745, abs=1e-6)
     z = levy_steps(np.random.default_rng(0), 200000, 1.5)
     # heavy tail: P(|z| > 10) ~ C * 10^-1.5, far above a normal's
@@ -25,8 +26,15 @@ def test_mantegna_sigma_and_levy_tail():
 
 @pytest.mark.parametrize("variant", ["original", "simplified"])
 def test_mpa_budget_and_convergence(variant):
-    res = minimize_mpa(sphere, -10 * np.ones(6), 10 * np.ones(6), num_agents=20, max_iterations=300,
-                       seed=1, variant=variant)
+    res = minimize_mpa(
+        sphere,
+        -10 * np.ones(6),
+        10 * np.ones(6),
+        num_agents=20,
+        max_iterations=300,
+        seed=1,
+        variant=variant,
+    )
     assert res.nfev == 2 * 20 * 300 and res.nit == 300
     assert np.all(np.diff(res.history) <= 0)
     if variant == "original":
@@ -39,8 +47,15 @@ def test_mpa_budget_and_convergence(variant):
 
 
 def test_mpa_several_populations():
-    res = minimize_mpa(sphere, -10 * np.ones(4), 10 * np.ones(4), num_agents=10, max_iterations=100,
-                       seed=2, num_populations=3)
+    res = minimize_mpa(
+        sphere,
+        -10 * np.ones(4),
+        10 * np.ones(4),
+        num_agents=10,
+        max_iterations=100,
+        seed=2,
+        num_populations=3,
+    )
     assert res.nfev == 2 * 30 * 100
     assert res.population_best.shape == (3, 4) and res.fun < 1e-4
 
@@ -52,15 +67,24 @@ def test_mpa_stays_in_bounds_and_callback_stops():
         seen.append(x)
         return it == 9
 
-    res = minimize_mpa(lambda X: -X.sum(1), np.zeros(3), np.ones(3), num_agents=8, max_iterations=100,
-                       seed=0, callback=cb)
+    res = minimize_mpa(
+        lambda X: -X.sum(1),
+        np.zeros(3),
+        np.ones(3),
+        num_agents=8,
+        max_iterations=100,
+        seed=0,
+        callback=cb,
+    )
     assert res.nit == 10 and res.status == 1 and len(seen) == 10
-    assert np.all((res.x >= 0) & (res.x <= 1))           # the best point found lies in the bounds
-    np.testing.assert_allclose(res.x, 1.0)               # maximum at the upper bound, reached by clipping
+    assert np.all((res.x >= 0) & (res.x <= 1))  # the best point found lies in the bounds
+    np.testing.assert_allclose(res.x, 1.0)  # maximum at the upper bound, reached by clipping
 
 
 def test_pso_budget_and_convergence():
-    res = minimize_pso(sphere, -10 * np.ones(6), 10 * np.ones(6), num_agents=30, max_iterations=300, seed=4)
+    res = minimize_pso(
+        sphere, -10 * np.ones(6), 10 * np.ones(6), num_agents=30, max_iterations=300, seed=4
+    )
     assert res.nfev == 30 * 301
     assert res.fun < 1e-3
 
@@ -101,16 +125,24 @@ def test_plan_callback_preempts():
 
 # --- faithfulness to the reference MPA ------------------------------------------------------
 
+
 def test_move_coefficients_match_the_reference_steps():
     from mpa_planner.core.optimizers.mpa import move_coefficients
+
     rng = np.random.default_rng(3)
     n, d, half, p, cf = 7, 3, 3, 0.5, 0.37
     prey, elite = rng.normal(size=(n, d)), rng.normal(size=(1, d))
     r, rb, rl = rng.random((n, d)), rng.normal(size=(n, d)), rng.normal(size=(n, d))
-    ref = {1: prey + p * r * (rb * (elite - rb * prey)),
-           3: elite + p * cf * (rl * (rl * elite - prey)),
-           2: np.vstack([(prey + p * r * (rl * (elite - rl * prey)))[:half],
-                         (elite + p * cf * (rb * (rb * elite - prey)))[half:]])}
+    ref = {
+        1: prey + p * r * (rb * (elite - rb * prey)),
+        3: elite + p * cf * (rl * (rl * elite - prey)),
+        2: np.vstack(
+            [
+                (prey + p * r * (rl * (elite - rl * prey)))[:half],
+                (elite + p * cf * (rb * (rb * elite - prey)))[half:],
+            ]
+        ),
+    }
     args = {1: (r, rb, None), 2: (r[:half], rb[half:], rl[:half]), 3: (None, None, rl)}
     for phase in (1, 2, 3):
         a, b = move_coefficients(phase, p, cf, *args[phase], half)
@@ -136,11 +168,16 @@ class _RecordingGenerator(np.random.Generator):
 
 
 def _reference_mpa(fun, lb, ub, n, T, draws):
-    """The authors' MPA.m transcribed loop by loop (agent by agent, dimension by dimension),
-    fed the random numbers the vectorised version drew, in the order it drew them."""
+    """
+    Run the authors' MPA.m transcribed loop by loop (agent by agent, dimension by dimension).
+
+    It is fed the random numbers the vectorised version drew, in the order it drew them.
+    """
     d, P, FADs, half = len(lb), 0.5, 0.2, n // 2
-    sigma = 0.05 * (math.gamma(2.5) * math.sin(math.pi * 0.75) / (math.gamma(1.25) * 1.5 * 2 ** 0.25)) ** (1 / 1.5)
-    prey = draws.pop(0)[:, :] * (ub - lb) + lb                          # initial_population("uniform")
+    sigma = 0.05 * (
+        math.gamma(2.5) * math.sin(math.pi * 0.75) / (math.gamma(1.25) * 1.5 * 2**0.25)
+    ) ** (1 / 1.5)
+    prey = draws.pop(0)[:, :] * (ub - lb) + lb  # initial_population("uniform")
     top_fit, top_pos = np.inf, prey[0].copy()
     fit_old = prey_old = None
     history = []
@@ -162,7 +199,7 @@ def _reference_mpa(fun, lb, ub, n, T, draws):
                 prey[i], fit[i] = prey_old[i], fit_old[i]
         fit_old, prey_old = fit.copy(), prey.copy()
 
-    blocks = []                                                        # (first iteration, phase) of each run
+    blocks = []  # (first iteration, phase) of each run
     for it in range(T):
         ph = 1 if it < T / 3 else (2 if T / 3 < it < 2 * T / 3 else 3)
         if not blocks or blocks[-1][1] != ph:
@@ -178,9 +215,9 @@ def _reference_mpa(fun, lb, ub, n, T, draws):
         else:
             nrm = draws.pop(0)[:, :, 0]
             RL = sigma * nrm[0] / np.abs(nrm[1]) ** (1 / 1.5)
-        extra = draws.pop(0)[:, 0]                                      # (L, 2 + 2n)
+        extra = draws.pop(0)[:, 0]  # (L, 2 + 2n)
         jumps = extra[:, 0] < FADs
-        u = draws.pop(0)                                               # (2, jumps, n, d)
+        u = draws.pop(0)  # (2, jumps, n, d)
         jump_no = 0
         for it in range(i0, i1):
             j = it - i0
@@ -195,7 +232,7 @@ def _reference_mpa(fun, lb, ub, n, T, draws):
                     if ph == 1:
                         step = RB[j, i, k] * (elite[k] - RB[j, i, k] * prey[i, k])
                         prey[i, k] = prey[i, k] + P * R[j, i, k] * step
-                    elif ph == 2 and i >= half:                        # MATLAB's i > n/2 (1-based)
+                    elif ph == 2 and i >= half:  # MATLAB's i > n/2 (1-based)
                         rb = RB[j, i - half, k]
                         step = rb * (rb * elite[k] - prey[i, k])
                         prey[i, k] = elite[k] + P * CF * step
@@ -207,11 +244,11 @@ def _reference_mpa(fun, lb, ub, n, T, draws):
                         prey[i, k] = elite[k] + P * CF * step
             fit = evaluate()
             memory(fit)
-            if jumps[j]:                                                # FADs effect
+            if jumps[j]:  # FADs effect
                 U = u[0, jump_no] < FADs
                 prey[:] = prey + CF * ((lb + u[1, jump_no] * (ub - lb)) * U)
                 jump_no += 1
-            else:                                                       # eddy formation
+            else:  # eddy formation
                 r = extra[j, 1]
                 p1, p2 = np.argsort(extra[j, 2:2 + n]), np.argsort(extra[j, 2 + n:])
                 prey[:] = prey + (FADs * (1 - r) + r) * (prey[p1] - prey[p2])
@@ -219,11 +256,11 @@ def _reference_mpa(fun, lb, ub, n, T, draws):
     return top_fit, top_pos, np.array(history)
 
 
-@pytest.mark.parametrize("n", [6, 70])                                # eddies by one product / by indexing
+@pytest.mark.parametrize("n", [6, 70])  # eddies by one product / by indexing
 def test_mpa_equals_the_reference_loop_on_the_same_draws(n):
     lb, ub = np.array([-4.0, -1.0, 0.0]), np.array([5.0, 3.0, 2.0])
     fun = lambda X: np.sum((X - [1.0, 2.5, 0.3]) ** 2, axis=1) + np.sin(3 * X[:, 0])  # noqa: E731
-    T = 12                                                             # T/3 and 2T/3 whole: phase 3 there
+    T = 12  # T/3 and 2T/3 whole: phase 3 there
     rng = _RecordingGenerator(11)
     res = minimize_mpa(fun, lb, ub, num_agents=n, max_iterations=T, seed=rng)
     fit, pos, hist = _reference_mpa(fun, lb, ub, n, T, list(rng.log))

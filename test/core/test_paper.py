@@ -1,12 +1,19 @@
 """The paper's own numbers: Tables 1 and 5, and what they reveal."""
+
 import numpy as np
 import pytest
 
 from mpa_planner.core import evaluate, plan, scenes
 
 # Result column of Tables 1 and 5, typed in from the paper (independent of scenes.py).
-PAPER_RESULT = {"1a": 7.546620, "1b": 11.516975, "1c": 12.069715,
-                "4a": 7.250949, "4b": 12.400865, "4c": 13.826446}
+PAPER_RESULT = {
+    "1a": 7.546620,
+    "1b": 11.516975,
+    "1c": 12.069715,
+    "4a": 7.250949,
+    "4b": 12.400865,
+    "4c": 13.826446,
+}
 
 
 def test_builtin_scene_names():
@@ -23,9 +30,9 @@ def test_table_middle_points_give_table_length(name, objective):
 def test_paper_1a_path_enters_obstacle_between_samples():
     sc = scenes.get("1a")
     ev = evaluate(sc, scenes.paper_middle_points("1a"), objective="paper")
-    assert ev.violation == 0.0                  # every sample is outside ...
+    assert ev.violation == 0.0  # every sample is outside ...
     assert ev.cost == pytest.approx(ev.length)
-    assert -2e-4 < ev.min_clearance < -5e-5     # ... yet the curve dips ~1e-4 into (1.2, 1.5, 0.8)
+    assert -2e-4 < ev.min_clearance < -5e-5  # ... yet the curve dips ~1e-4 into (1.2, 1.5, 0.8)
     assert not ev.feasible
 
 
@@ -33,7 +40,7 @@ def test_paper_4a_middle_point_inside_obstacle_gives_infinite_cost():
     sc = scenes.get("4a")
     ev = evaluate(sc, scenes.paper_middle_points("4a"), objective="paper")
     p2 = np.array(scenes.paper_middle_points("4a")[1])
-    assert np.hypot(*(p2 - (1.2, 1.5))) < 0.8    # second middle point inside (1.2, 1.5, 0.8)
+    assert np.hypot(*(p2 - (1.2, 1.5))) < 0.8  # second middle point inside (1.2, 1.5, 0.8)
     assert ev.cost == np.inf and not ev.feasible
 
 

@@ -1,4 +1,5 @@
 """The node's parameter table without ROS: coercion, one-line errors, the typed snapshot."""
+
 import pytest
 
 from mpa_planner.parameters import PARAMETERS, Settings, check_all, coerce
@@ -12,7 +13,9 @@ def test_defaults_make_settings_and_plan_arguments():
     s = Settings.from_values(defaults())
     assert s.margin == 0.0 and s.bounds_pairs == ((-10.0, 10.0), (-10.0, 10.0))
     kw = s.plan_kwargs()
-    assert kw["num_middle_points"] is None and kw["num_interpolation_points"] is None    # 0: automatic
+    assert (
+        kw["num_middle_points"] is None and kw["num_interpolation_points"] is None
+    )  # 0: automatic
     assert kw["seed"] is None and kw["algorithm"] == "mpa" and isinstance(kw["penalty"], float)
 
 
@@ -23,23 +26,26 @@ def test_an_integer_is_accepted_where_a_double_is_wanted():
     assert Settings.from_values(v).margin == 1.0
 
 
-@pytest.mark.parametrize("name, value, words", [
-    ("num_agents", -3, "num_agents=-3: must be in [2, 10000]"),
-    ("num_agents", 2.5, "num_agents=2.5: must be an integer"),
-    ("num_agents", True, "must be an integer"),
-    ("penalty", "high", "penalty='high': must be a number"),
-    ("penalty", float("nan"), "must be finite"),
-    ("robot_radius", -0.1, "robot_radius=-0.1: must be in [0, 1e+06]"),
-    ("algorithm", "ga", "algorithm='ga': must be one of ('mpa', 'pso')"),
-    ("bounds", [0.0, 1.0, 2.0], "must be 4 finite numbers"),
-    ("bounds", [1.0, 0.0, 0.0, 1.0], "need xmin < xmax"),
-    ("bounds", "0 1 0 1", "must be a list of numbers"),
-    ("frame_id", "", "frame_id='': must be a non-empty string"),
-    ("scene", "9z", "scene='9z': must be one of"),
-    ("robot_pose_type", "twist", "must be one of"),
-    ("use_map_bounds", 1, "must be true or false"),
-    ("seed", -2, "seed=-2: must be in [-1,"),
-])
+@pytest.mark.parametrize(
+    "name, value, words",
+    [
+        ("num_agents", -3, "num_agents=-3: must be in [2, 10000]"),
+        ("num_agents", 2.5, "num_agents=2.5: must be an integer"),
+        ("num_agents", True, "must be an integer"),
+        ("penalty", "high", "penalty='high': must be a number"),
+        ("penalty", float("nan"), "must be finite"),
+        ("robot_radius", -0.1, "robot_radius=-0.1: must be in [0, 1e+06]"),
+        ("algorithm", "ga", "algorithm='ga': must be one of ('mpa', 'pso')"),
+        ("bounds", [0.0, 1.0, 2.0], "must be 4 finite numbers"),
+        ("bounds", [1.0, 0.0, 0.0, 1.0], "need xmin < xmax"),
+        ("bounds", "0 1 0 1", "must be a list of numbers"),
+        ("frame_id", "", "frame_id='': must be a non-empty string"),
+        ("scene", "9z", "scene='9z': must be one of"),
+        ("robot_pose_type", "twist", "must be one of"),
+        ("use_map_bounds", 1, "must be true or false"),
+        ("seed", -2, "seed=-2: must be in [-1,"),
+    ],
+)
 def test_a_bad_value_gives_one_line_naming_it(name, value, words):
     with pytest.raises(ValueError) as e:
         check_all({name: value})
@@ -49,5 +55,8 @@ def test_a_bad_value_gives_one_line_naming_it(name, value, words):
 def test_every_parameter_has_a_description_and_a_valid_default():
     for name, spec in PARAMETERS.items():
         assert spec.description and coerce(name, spec.default) == spec.default, name
-    assert {n for n, s in PARAMETERS.items() if s.read_only} >= {"use_robot_pose", "robot_pose_topic",
-                                                                  "robot_pose_type"}
+    assert {n for n, s in PARAMETERS.items() if s.read_only} >= {
+        "use_robot_pose",
+        "robot_pose_topic",
+        "robot_pose_type",
+    }

@@ -1,4 +1,5 @@
 """The node's world model and policy without ROS (PlannerSession), and the log throttle."""
+
 import numpy as np
 import pytest
 
@@ -28,7 +29,10 @@ def test_a_bad_start_is_refused_and_the_last_good_one_stays():
     s, ses = settings(robot_radius=0.5), PlannerSession()
     ses.set_obstacles((CircleObstacle(2.0, 2.0, 1.0),))
     ses.set_start((0.0, 0.0, None), s)
-    for bad, code in (((2.0, 3.2, None), Code.START_OCCUPIED), ((20.0, 0.0, None), Code.START_OUTSIDE_BOUNDS)):
+    for bad, code in (
+        ((2.0, 3.2, None), Code.START_OCCUPIED),
+        ((20.0, 0.0, None), Code.START_OUTSIDE_BOUNDS),
+    ):
         with pytest.raises(InputError) as e:
             ses.set_start(bad, s)
         assert e.value.code == code
@@ -47,16 +51,16 @@ def test_check_path_is_exact_against_circles_and_cells():
     s, ses = settings(), PlannerSession()
     ses.set_obstacles((CircleObstacle(0.0, 0.0, 1.0),))
     c = ses.check_path(np.array([[-3.0, 2.0], [3.0, 2.0]]), margin=0.5)
-    assert c.valid and c.clearance == pytest.approx(1.0 - 0.5)                 # distance 2 - r 1 - margin
+    assert c.valid and c.clearance == pytest.approx(1.0 - 0.5)  # distance 2 - r 1 - margin
     c = ses.check_path(np.array([[-3.0, 3.0], [-3.0, 1.2], [3.0, 1.2]]), margin=0.5)
     assert not c.valid and c.first_invalid == 1 and c.clearance == pytest.approx(0.2 - 0.5)
     occ = np.zeros((10, 10), dtype=bool)
-    occ[4:6, 4:6] = True                                                       # squares [4, 6]^2, 1 m cells
+    occ[4:6, 4:6] = True  # squares [4, 6]^2, 1 m cells
     ses.set_obstacles(())
     ses.set_map(map_from_grid(np.where(occ, 100, 0), 1.0, (0.0, 0.0)))
     c = ses.check_path(np.array([[1.0, 7.0], [9.0, 7.0]]), margin=0.0)
     assert c.valid and c.clearance == pytest.approx(1.0)
-    assert ses.bounds(s) == ((0.0, 10.0), (0.0, 10.0))                         # the map's extent
+    assert ses.bounds(s) == ((0.0, 10.0), (0.0, 10.0))  # the map's extent
 
 
 def test_replan_only_when_the_last_path_is_blocked():
@@ -66,10 +70,11 @@ def test_replan_only_when_the_last_path_is_blocked():
 
     class Done:
         path = np.array([[0.0, 0.0], [8.0, 0.0]])
+
     req.result = Done()
     ses.record_success(req)
     ses.set_obstacles((CircleObstacle(4.0, 3.0, 1.0),))
-    assert ses.replan_request(s) is None                                       # still clear
+    assert ses.replan_request(s) is None  # still clear
     ses.set_obstacles((CircleObstacle(4.0, 0.5, 1.0),))
     again = ses.replan_request(s)
     assert again is not None and again.source == "replan" and again.scene.goal == (8.0, 0.0)
@@ -81,6 +86,6 @@ def test_throttle_lets_the_first_through_then_one_per_period_with_the_count():
     t = RepeatThrottle(period=5.0, clock=lambda: now[0])
     assert t("goal") == 0
     assert [t("goal") for _ in range(999)] == [None] * 999
-    assert t("start") == 0                                                     # keys are separate
+    assert t("start") == 0  # keys are separate
     now[0] = 5.0
     assert t("goal") == 999 and t("goal") is None

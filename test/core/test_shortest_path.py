@@ -1,4 +1,5 @@
 """Exact tangent-graph shortest path against closed forms and polygon bounds."""
+
 import itertools
 
 import numpy as np
@@ -44,7 +45,9 @@ def test_overlapping_circles_wall():
 
 
 def test_start_enclosed_is_unreachable():
-    ring = [(2 * np.cos(a), 2 * np.sin(a), 0.7) for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)]
+    ring = [
+        (2 * np.cos(a), 2 * np.sin(a), 0.7) for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    ]
     sp = shortest_path(Scene((0, 0), (6, 0), ring))
     assert not sp.reachable and sp.length == np.inf
     assert not shortest_path(Scene((0, 0), (6, 0), [(0, 0, 1)])).reachable
@@ -59,7 +62,7 @@ def test_bounds_respected():
 
 
 def _enters_convex(a, b, poly, eps=1e-9):
-    """Cyrus-Beck: does segment a-b pass through the interior of the CCW convex polygon?"""
+    """Tell whether segment a-b passes through the CCW convex polygon's interior (Cyrus-Beck)."""
     t0, t1 = 0.0, 1.0
     d = b - a
     for k in range(len(poly)):
@@ -80,13 +83,20 @@ def _enters_convex(a, b, poly, eps=1e-9):
             return False
     # the clipped piece must be strictly inside (not just along an edge)
     mid = a + 0.5 * (t0 + t1) * d
-    return all((poly[(k + 1) % len(poly)] - poly[k]).real * (mid - poly[k]).imag
-               - (poly[(k + 1) % len(poly)] - poly[k]).imag * (mid - poly[k]).real > eps
-               for k in range(len(poly)))
+    return all(
+        (poly[(k + 1) % len(poly)] - poly[k]).real * (mid - poly[k]).imag
+        - (poly[(k + 1) % len(poly)] - poly[k]).imag * (mid - poly[k]).real
+        > eps
+        for k in range(len(poly))
+    )
 
 
 def _polygon_graph_length(start, goal, polys):
-    """Visibility graph over convex polygons (independent implementation): exact shortest path among them."""
+    """
+    Visibility graph over convex polygons (independent implementation).
+
+    Exact shortest path among them.
+    """
     nodes = [complex(*start), complex(*goal)] + [v for p in polys for v in p]
     nodes = np.array(nodes)
     n = len(nodes)
@@ -106,13 +116,18 @@ def _polygon_graph_length(start, goal, polys):
 
 
 def _polygon_bounds(scene, sides=96):
-    """Inscribed polygons (smaller obstacles) bound the optimum from below, circumscribed from above."""
+    """Return lower (inscribed polygons) and upper (circumscribed) bounds of the optimum."""
     ang = np.linspace(0, 2 * np.pi, sides, endpoint=False)
     obs = scene.obstacle_array
     inner = [[complex(x, y) + r * np.exp(1j * a) for a in ang] for x, y, r in obs]
-    outer = [[complex(x, y) + r / np.cos(np.pi / sides) * np.exp(1j * a) for a in ang] for x, y, r in obs]
-    return (_polygon_graph_length(scene.start, scene.goal, inner),
-            _polygon_graph_length(scene.start, scene.goal, outer))
+    outer = [
+        [complex(x, y) + r / np.cos(np.pi / sides) * np.exp(1j * a) for a in ang]
+        for x, y, r in obs
+    ]
+    return (
+        _polygon_graph_length(scene.start, scene.goal, inner),
+        _polygon_graph_length(scene.start, scene.goal, outer),
+    )
 
 
 @pytest.mark.parametrize("case", range(4))
@@ -133,7 +148,8 @@ def test_random_scenes_between_polygon_bounds(case):
 def test_grid_route_bounds_the_exact_length_and_sees_enclosure(monkeypatch):
     from mpa_planner.core import route as route_mod
     from mpa_planner.core import scenes
-    monkeypatch.setattr(route_mod, "EXACT_ROUTE_MAX_CIRCLES", 0)         # the raster route on circles
+
+    monkeypatch.setattr(route_mod, "EXACT_ROUTE_MAX_CIRCLES", 0)  # the raster route on circles
     for name in ("1a", "1b", "4c"):
         sc = scenes.get(name)
         for margin in (0.0, 0.1):
@@ -146,6 +162,8 @@ def test_grid_route_bounds_the_exact_length_and_sees_enclosure(monkeypatch):
             # than a cell beyond the margin may close on the raster)
             assert exact - 1e-9 <= length <= 1.0824 * exact and abs(length - route.length) < 1e-9
             assert tuple(route.path[0]) == sc.start and tuple(route.path[-1]) == sc.goal
-    ring = [(2 * np.cos(a), 2 * np.sin(a), 0.7) for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)]
+    ring = [
+        (2 * np.cos(a), 2 * np.sin(a), 0.7) for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)
+    ]
     r = route_mod.find_route(Scene((0, 0), (6, 0), ring), 0.0)
     assert r.status == "unreachable" and "no path exists at margin 0" in r.message

@@ -1,26 +1,69 @@
 """Bad input raises a ValueError subclass naming the field and the value."""
+
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 
-from mpa_planner.core import (CircleObstacle, InvalidValueError, OccupiedError, OutsideBoundsError, Scene,
-                              SceneError, evaluate, plan, scenes)
+from mpa_planner.core import (
+    CircleObstacle,
+    InvalidValueError,
+    OccupiedError,
+    OutsideBoundsError,
+    Scene,
+    SceneError,
+    evaluate,
+    plan,
+    scenes,
+)
 
 
-@pytest.mark.parametrize("kwargs,exc,field,value", [
-    (dict(start=(np.nan, 0), goal=(1, 1)), InvalidValueError, "start.x", "nan"),
-    (dict(start=(0, 0), goal=(1, np.inf)), InvalidValueError, "goal.y", "inf"),
-    (dict(start=(0, 0), goal=(1, 1), obstacles=[(2, 2, 0.0)]), InvalidValueError, "obstacles[0].r", "0.0"),
-    (dict(start=(0, 0), goal=(1, 1), obstacles=[(2, 2, 1), (3, 3, -1)]), InvalidValueError, "obstacles[1].r", "-1"),
-    (dict(start=(0, 0), goal=(1, 1), obstacles=[(2, float("nan"), 1)]), InvalidValueError, "obstacles[0].y", "nan"),
-    (dict(start=(0, 0), goal=(1, 1), bounds=((5, 5), (-1, 1))), InvalidValueError, "bounds.x", "(5.0, 5.0)"),
-    (dict(start=(0, 0), goal=(1, 1), bounds=((-1, 1), (3, -3))), InvalidValueError, "bounds.y", "(3.0, -3.0)"),
-    (dict(start=(0, 0), goal=(1, 1), bounds=((-1, float("inf")), (-1, 1))), InvalidValueError, "bounds.xmax", "inf"),
-    (dict(start=(20, 0), goal=(1, 1)), OutsideBoundsError, "start", "(20.0, 0.0)"),
-    (dict(start=(0, 0), goal=(1, -11)), OutsideBoundsError, "goal", "(1.0, -11.0)"),
-])
+@pytest.mark.parametrize(
+    "kwargs,exc,field,value",
+    [
+        (dict(start=(np.nan, 0), goal=(1, 1)), InvalidValueError, "start.x", "nan"),
+        (dict(start=(0, 0), goal=(1, np.inf)), InvalidValueError, "goal.y", "inf"),
+        (
+            dict(start=(0, 0), goal=(1, 1), obstacles=[(2, 2, 0.0)]),
+            InvalidValueError,
+            "obstacles[0].r",
+            "0.0",
+        ),
+        (
+            dict(start=(0, 0), goal=(1, 1), obstacles=[(2, 2, 1), (3, 3, -1)]),
+            InvalidValueError,
+            "obstacles[1].r",
+            "-1",
+        ),
+        (
+            dict(start=(0, 0), goal=(1, 1), obstacles=[(2, float("nan"), 1)]),
+            InvalidValueError,
+            "obstacles[0].y",
+            "nan",
+        ),
+        (
+            dict(start=(0, 0), goal=(1, 1), bounds=((5, 5), (-1, 1))),
+            InvalidValueError,
+            "bounds.x",
+            "(5.0, 5.0)",
+        ),
+        (
+            dict(start=(0, 0), goal=(1, 1), bounds=((-1, 1), (3, -3))),
+            InvalidValueError,
+            "bounds.y",
+            "(3.0, -3.0)",
+        ),
+        (
+            dict(start=(0, 0), goal=(1, 1), bounds=((-1, float("inf")), (-1, 1))),
+            InvalidValueError,
+            "bounds.xmax",
+            "inf",
+        ),
+        (dict(start=(20, 0), goal=(1, 1)), OutsideBoundsError, "start", "(20.0, 0.0)"),
+        (dict(start=(0, 0), goal=(1, -11)), OutsideBoundsError, "goal", "(1.0, -11.0)"),
+    ],
+)
 def test_scene_validation(kwargs, exc, field, value):
     with pytest.raises(exc) as e:
         Scene(**kwargs)
@@ -31,22 +74,33 @@ def test_scene_validation(kwargs, exc, field, value):
 
 def test_start_or_goal_inside_inflated_obstacle():
     sc = Scene((0, 0), (5, 0), [(1.0, 0.0, 0.5), (5.0, 1.0, 0.5)])
-    plan(sc, max_iterations=5)                                     # clear with margin 0
+    plan(sc, max_iterations=5)  # clear with margin 0
     with pytest.raises(OccupiedError) as e:
-        plan(sc, margin=0.6, max_iterations=5)                     # start within 0.5 + 0.6 of (1, 0)
-    assert e.value.field == "start" and "(0.0, 0.0)" in str(e.value) and "margin 0.6" in str(e.value)
+        plan(sc, margin=0.6, max_iterations=5)  # start within 0.5 + 0.6 of (1, 0)
+    assert (
+        e.value.field == "start" and "(0.0, 0.0)" in str(e.value) and "margin 0.6" in str(e.value)
+    )
     with pytest.raises(OccupiedError) as e:
         plan(Scene((0, 0), (5, 0.8), [(5.0, 1.0, 0.5)]), max_iterations=5)
     assert e.value.field == "goal"
 
 
-@pytest.mark.parametrize("kwargs,field", [
-    (dict(num_agents=1), "num_agents"), (dict(max_iterations=0), "max_iterations"),
-    (dict(num_middle_points=0), "num_middle_points"), (dict(num_interpolation_points=1), "num_interpolation_points"),
-    (dict(penalty=-1.0), "penalty"), (dict(margin=float("nan")), "margin"), (dict(algorithm="ga"), "algorithm"),
-    (dict(objective="exact"), "objective"), (dict(preset="fast"), "preset"), (dict(fadz=0.3), "options"),
-    (dict(num_agents=2.5), "num_agents"),
-])
+@pytest.mark.parametrize(
+    "kwargs,field",
+    [
+        (dict(num_agents=1), "num_agents"),
+        (dict(max_iterations=0), "max_iterations"),
+        (dict(num_middle_points=0), "num_middle_points"),
+        (dict(num_interpolation_points=1), "num_interpolation_points"),
+        (dict(penalty=-1.0), "penalty"),
+        (dict(margin=float("nan")), "margin"),
+        (dict(algorithm="ga"), "algorithm"),
+        (dict(objective="exact"), "objective"),
+        (dict(preset="fast"), "preset"),
+        (dict(fadz=0.3), "options"),
+        (dict(num_agents=2.5), "num_agents"),
+    ],
+)
 def test_plan_argument_validation(kwargs, field):
     with pytest.raises(InvalidValueError) as e:
         plan(scenes.get("1a"), **kwargs)
@@ -69,13 +123,15 @@ def test_core_imports_without_ros():
         "import sys\n"
         "class Block:\n"
         "    def find_spec(self, name, path=None, target=None):\n"
-        "        if name.split('.')[0] in ('rclpy', 'rcl_interfaces', 'geometry_msgs', 'nav_msgs', 'std_msgs'):\n"
+        "        if name.split('.')[0] in ('rclpy', 'rcl_interfaces', 'geometry_msgs', "
+        "'nav_msgs', 'std_msgs'):\n"
         "            raise ImportError('ROS blocked for this test: ' + name)\n"
         "sys.meta_path.insert(0, Block())\n"
         "from mpa_planner.core import plan, scenes\n"
         "from mpa_planner import parameters, session, status, throttle, worker\n"
         "r = plan(scenes.get('1a'), seed=0, max_iterations=20)\n"
-        "assert not any(m.split('.')[0] in ('rclpy', 'nav_msgs') for m in sys.modules), sorted(sys.modules)\n"
+        "assert not any(m.split('.')[0] in ('rclpy', 'nav_msgs') for m in sys.modules), "
+        "sorted(sys.modules)\n"
         "try:\n"
         "    import rclpy\n"
         "    raise SystemExit('rclpy imported although blocked')\n"
@@ -84,8 +140,15 @@ def test_core_imports_without_ros():
         "print('core-ok', r.feasible)\n"
     )
     import os
+
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120,
-                         env={**os.environ, "PYTHONPATH": root})
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=root,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env={**os.environ, "PYTHONPATH": root},
+    )
     assert out.returncode == 0, out.stderr
     assert "core-ok" in out.stdout

@@ -1,5 +1,10 @@
-"""The planning threads without ROS: latest request wins, preemption within an iteration, a query
-queue with a bound, any failure answered without killing the thread, clean stop."""
+"""
+The planning threads without ROS.
+
+Latest request wins, preemption within an iteration, a query queue with a bound, any failure
+answered without killing the thread, clean stop.
+"""
+
 import threading
 import time
 
@@ -14,6 +19,7 @@ def _collect():
     def on_done(req):
         with lock:
             done.append(req)
+
     return done, on_done
 
 
@@ -32,8 +38,12 @@ def test_latest_request_wins_and_preempts_quickly():
     done, on_done = _collect()
     w = PlannerWorker(on_done)
     its = []
-    long = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=100000),
-                       feedback=lambda it, c, x: its.append(it), feedback_every=1)
+    long = PlanRequest(
+        scene=scenes.get("1a"),
+        plan_kwargs=dict(seed=0, max_iterations=100000),
+        feedback=lambda it, c, x: its.append(it),
+        feedback_every=1,
+    )
     w.submit(long)
     t0 = time.monotonic()
     while not its and time.monotonic() - t0 < 5:
@@ -78,13 +88,17 @@ def _wait_running(its, timeout=5.0):
 def test_a_plan_that_raises_is_answered_and_the_thread_goes_on():
     errors = []
     w = PlannerWorker(lambda req: None, on_error=errors.append)
-    bad = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=-5))        # plan() raises on it
+    bad = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=-5))  # plan() raises on it
     broken = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, no_such_option=1))
     w.submit(bad)
     assert bad.done.wait(5) and bad.code == Code.UNKNOWN
     assert "seed" in bad.message and "Traceback" in bad.traceback and bad.error is not None
     w.submit(broken)
-    assert broken.done.wait(5) and broken.code == Code.INVALID_INPUT and "no_such_option" in broken.message
+    assert (
+        broken.done.wait(5)
+        and broken.code == Code.INVALID_INPUT
+        and "no_such_option" in broken.message
+    )
     good = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0))
     w.submit(good)
     assert good.done.wait(10) and good.code == Code.NONE
@@ -99,9 +113,14 @@ def test_a_failing_answer_is_reported_and_the_thread_goes_on():
         calls.append(req.id)
         if len(calls) == 1:
             raise RuntimeError("publisher gone")
+
     w = PlannerWorker(on_done, on_error=errors.append)
-    first = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=5, refine=0))
-    second = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=5, refine=0))
+    first = PlanRequest(
+        scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=5, refine=0)
+    )
+    second = PlanRequest(
+        scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=5, refine=0)
+    )
     w.submit(first)
     assert first.done.wait(5)
     w.submit(second)
@@ -114,8 +133,12 @@ def test_queue_mode_runs_every_request_in_order_and_refuses_beyond_its_bound():
     done, on_done = _collect()
     w = PlannerWorker(on_done, mode="queue", max_pending=2)
     its = []
-    first = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=400, refine=0),
-                        feedback=lambda it, c, x: its.append(it), feedback_every=1)
+    first = PlanRequest(
+        scene=scenes.get("1a"),
+        plan_kwargs=dict(seed=0, max_iterations=400, refine=0),
+        feedback=lambda it, c, x: its.append(it),
+        feedback_every=1,
+    )
     w.submit(first)
     _wait_running(its)
     queued = [PlanRequest(scene=scenes.get(n), plan_kwargs=dict(seed=0)) for n in ("1b", "1c")]
@@ -123,8 +146,12 @@ def test_queue_mode_runs_every_request_in_order_and_refuses_beyond_its_bound():
         w.submit(q)
     extra = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0))
     w.submit(extra)
-    assert extra.done.is_set() and extra.code == Code.BUSY and "2 requests already wait" in extra.message
-    assert extra.result is None                                              # it never ran
+    assert (
+        extra.done.is_set()
+        and extra.code == Code.BUSY
+        and "2 requests already wait" in extra.message
+    )
+    assert extra.result is None  # it never ran
     for r in (first, *queued):
         assert r.done.wait(20) and r.code == Code.NONE, (r.code, r.message)
     assert not first.preempted.is_set()
@@ -135,8 +162,12 @@ def test_queue_mode_runs_every_request_in_order_and_refuses_beyond_its_bound():
 def test_a_stopped_plan_reports_the_work_it_did():
     w = PlannerWorker(lambda req: None)
     its = []
-    req = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=100000),
-                      feedback=lambda it, c, x: its.append(it), feedback_every=1)
+    req = PlanRequest(
+        scene=scenes.get("1a"),
+        plan_kwargs=dict(seed=0, max_iterations=100000),
+        feedback=lambda it, c, x: its.append(it),
+        feedback_every=1,
+    )
     w.submit(req)
     _wait_running(its)
     time.sleep(0.1)

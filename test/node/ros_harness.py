@@ -1,9 +1,11 @@
-"""Helpers for the node tests: an isolated DDS domain, the installed node as a process, a client node.
+"""
+Helpers for the node tests: an isolated DDS domain, the installed node as a process, a client node.
 
 Imported by test_node_*.py only. ``require_ros()`` skips those tests when
 rclpy is missing, unless ``MPA_REQUIRE_ROS=1`` (set by ``make test``), where a
 missing ROS install is a failure.
 """
+
 from __future__ import annotations
 
 import math
@@ -14,13 +16,14 @@ import time
 
 import pytest
 
-DOMAIN_ID = 10 + os.getpid() % 90          # one DDS domain per test run, so parallel runs do not cross
+DOMAIN_ID = 10 + os.getpid() % 90  # one DDS domain per test run, so parallel runs do not cross
 
 
 def require_ros():
     try:
         import rclpy  # noqa: F401
-        from mpa_planner_msgs.msg import PlannerStatus  # noqa: F401  (the folder alone imports as a namespace)
+        # the folder alone imports as a namespace: import a message
+        from mpa_planner_msgs.msg import PlannerStatus  # noqa: F401
     except ImportError as e:
         if os.environ.get("MPA_REQUIRE_ROS") == "1":
             raise
@@ -37,14 +40,19 @@ def ros_env() -> dict:
 
 
 def node_executable() -> str:
-    """``<prefix>/lib/mpa_planner/planner_node`` via the ament index, as ``ros2 run`` resolves it."""
+    """Return ``<prefix>/lib/mpa_planner/planner_node`` (the ament index, as ``ros2 run``)."""
     from ament_index_python.packages import get_package_prefix
+
     return os.path.join(get_package_prefix("mpa_planner"), "lib", "mpa_planner", "planner_node")
 
 
 class NodeProcess:
-    """The installed planner_node in its own process group; ``params`` become ``-p name:=value``
-    (``scene`` is ``1a`` unless given: the node's own default is no scene)."""
+    """
+    The installed planner_node in its own process group.
+
+    ``params`` become ``-p name:=value`` (``scene`` is ``1a`` unless given: the node's own default
+    is no scene).
+    """
 
     def __init__(self, params: dict | None = None):
         args = []
@@ -56,9 +64,14 @@ class NodeProcess:
             elif isinstance(v, (list, tuple)):
                 v = "[" + ",".join(repr(float(x)) for x in v) + "]"
             args += ["-p", f"{k}:={v}"]
-        self.proc = subprocess.Popen([node_executable(), "--ros-args", *args], env=ros_env(),
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     start_new_session=True)
+        self.proc = subprocess.Popen(
+            [node_executable(), "--ros-args", *args],
+            env=ros_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
         self.output = ""
 
     def send(self, sig):
@@ -85,20 +98,26 @@ class Client:
     def __init__(self, name="mpa_test_client"):
         import rclpy
         from rclpy.node import Node
+
         self.rclpy = rclpy
         self.ctx = rclpy.Context()
         rclpy.init(context=self.ctx, domain_id=DOMAIN_ID)
         self.node = Node(name, context=self.ctx)
         from rclpy.executors import SingleThreadedExecutor
+
         self.executor = SingleThreadedExecutor(context=self.ctx)
         self.executor.add_node(self.node)
 
     def listen_to_planner(self):
-        """Record ``plan_status`` in ``statuses`` and the latched ``plan`` in ``paths``; ``goal``
-        publishes goal_pose."""
+        """
+        Record ``plan_status`` in ``statuses`` and the latched ``plan`` in ``paths``.
+
+        ``goal`` publishes goal_pose.
+        """
         from geometry_msgs.msg import PoseStamped
         from mpa_planner_msgs.msg import PlannerStatus
         from nav_msgs.msg import Path
+
         self.statuses, self.paths = [], []
         self.node.create_subscription(PlannerStatus, "plan_status", self.statuses.append, 10)
         self.node.create_subscription(Path, "plan", self.paths.append, latched_qos())
@@ -127,6 +146,7 @@ class Client:
 
 def pose(x, y, yaw=None, frame="map"):
     from geometry_msgs.msg import PoseStamped
+
     p = PoseStamped()
     p.header.frame_id = frame
     p.pose.position.x, p.pose.position.y = float(x), float(y)
@@ -140,6 +160,7 @@ def pose(x, y, yaw=None, frame="map"):
 def obstacle_array(circles=(), polygons=(), frame="map"):
     from geometry_msgs.msg import Point32, Polygon
     from mpa_planner_msgs.msg import CircleObstacle, ObstacleArray
+
     msg = ObstacleArray()
     msg.header.frame_id = frame
     for x, y, r in circles:
@@ -147,13 +168,20 @@ def obstacle_array(circles=(), polygons=(), frame="map"):
         c.center.x, c.center.y, c.radius = float(x), float(y), float(r)
         msg.circles.append(c)
     for pts in polygons:
-        msg.polygons.append(Polygon(points=[Point32(x=float(a), y=float(b), z=0.0) for a, b in pts]))
+        msg.polygons.append(
+            Polygon(points=[Point32(x=float(a), y=float(b), z=0.0) for a, b in pts])
+        )
     return msg
 
 
 def latched_qos():
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    return QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+    return QoSProfile(
+        depth=1,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL,
+    )
 
 
 def yaw_of(q) -> float:

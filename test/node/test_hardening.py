@@ -1,14 +1,26 @@
-"""planner_node under a user's habits: ordinary publishers, parallel queries, slips in parameter
-files, floods of bad input, questions it cannot answer. Over DDS, the installed node in its own process."""
+"""
+planner_node under a user's habits.
+
+Ordinary publishers, parallel queries, slips in parameter files, floods of bad input, questions it
+cannot answer. Over DDS, the installed node in its own process.
+"""
+
 import math
 import os
 import subprocess
 import tempfile
-import threading
 import time
 
 import pytest
-from ros_harness import Client, NodeProcess, node_executable, obstacle_array, pose, require_ros, ros_env
+from ros_harness import (
+    Client,
+    NodeProcess,
+    node_executable,
+    obstacle_array,
+    pose,
+    require_ros,
+    ros_env,
+)
 
 require_ros()
 
@@ -38,9 +50,14 @@ def ros():
     c.set_params = c.node.create_client(SetParameters, "/planner_node/set_parameters")
     c.get_params = c.node.create_client(GetParameters, "/planner_node/get_parameters")
     c.action = ActionClient(c.node, ComputePath, "compute_path")
-    assert c.spin_until(lambda: c.srv.service_is_ready() and c.valid.service_is_ready()
-                        and c.set_params.service_is_ready() and c.obs.get_subscription_count() > 0
-                        and c.start.get_subscription_count() > 0, 20), node.output
+    assert c.spin_until(
+        lambda: c.srv.service_is_ready()
+        and c.valid.service_is_ready()
+        and c.set_params.service_is_ready()
+        and c.obs.get_subscription_count() > 0
+        and c.start.get_subscription_count() > 0,
+        20,
+    ), node.output
     assert c.action.wait_for_server(timeout_sec=10)
     c.start.publish(pose(0.0, 0.0))
     c.spin_for(0.5)
@@ -67,7 +84,9 @@ def _set(ros, **values):
 
 
 def _get(ros, name):
-    return ros.wait_future(ros.get_params.call_async(GetParameters.Request(names=[name]))).values[0]
+    return ros.wait_future(ros.get_params.call_async(GetParameters.Request(names=[name]))).values[
+        0
+    ]
 
 
 def _straight(x0, y0, x1, y1, frame="map"):
@@ -78,7 +97,10 @@ def _straight(x0, y0, x1, y1, frame="map"):
 
 
 def test_obstacles_from_an_ordinary_publisher_arrive(ros):
-    ask = lambda: ros.wait_future(ros.valid.call_async(IsPathValid.Request(path=_straight(0, 0, 8, 0))))  # noqa
+    def ask():
+        req = IsPathValid.Request(path=_straight(0, 0, 8, 0))
+        return ros.wait_future(ros.valid.call_async(req))
+
     assert ask().is_valid
     ros.obs.publish(obstacle_array([(4.0, 0.0, 1.0)]))
     assert ros.spin_until(lambda: not ask().is_valid, 5), "volatile obstacles never arrived"
@@ -91,9 +113,11 @@ def test_obstacles_from_an_ordinary_publisher_arrive(ros):
 
 
 def test_is_path_valid_says_when_it_could_not_check(ros):
-    cases = [(_straight(0, 0, 8, 0, frame="odom"), P.FRAME_MISMATCH, "'odom'"),
-             (_straight(0, 0, float("nan"), 0), P.INVALID_INPUT, "poses[1]"),
-             (Path(header=_straight(0, 0, 1, 1).header), P.INVALID_INPUT, "at least one pose")]
+    cases = [
+        (_straight(0, 0, 8, 0, frame="odom"), P.FRAME_MISMATCH, "'odom'"),
+        (_straight(0, 0, float("nan"), 0), P.INVALID_INPUT, "poses[1]"),
+        (Path(header=_straight(0, 0, 1, 1).header), P.INVALID_INPUT, "at least one pose"),
+    ]
     for path, code, words in cases:
         res = ros.wait_future(ros.valid.call_async(IsPathValid.Request(path=path)))
         assert not res.is_valid and res.error_code == code and words in res.error_msg, res
@@ -101,7 +125,10 @@ def test_is_path_valid_says_when_it_could_not_check(ros):
 
 
 def test_parallel_queries_each_get_their_own_plan(ros):
-    calls = [PlanPath.Request(start=pose(0.0, -1.0), goal=pose(8.0, 1.0 + k), use_start=True) for k in range(2)]
+    calls = [
+        PlanPath.Request(start=pose(0.0, -1.0), goal=pose(8.0, 1.0 + k), use_start=True)
+        for k in range(2)
+    ]
     futures = [ros.srv.call_async(r) for r in calls]
     answers = [ros.wait_future(f, 30) for f in futures]
     for k, a in enumerate(answers):
@@ -114,16 +141,25 @@ def test_a_query_neither_preempts_navigation_nor_is_preempted_and_a_full_queue_s
     assert all(r.successful for r in _set(ros, max_iterations=3000))
     try:
         feedback = []
-        gh = ros.wait_future(ros.action.send_goal_async(ComputePath.Goal(goal=pose(8.0, 8.0)),
-                                                        feedback_callback=feedback.append))
+        gh = ros.wait_future(
+            ros.action.send_goal_async(
+                ComputePath.Goal(goal=pose(8.0, 8.0)), feedback_callback=feedback.append
+            )
+        )
         assert gh.accepted and ros.spin_until(lambda: len(feedback) > 0, 10)
-        q = [ros.srv.call_async(PlanPath.Request(start=pose(0.0, 0.0), goal=pose(6.0, 2.0 + k), use_start=True))
-             for k in range(3)]
+        q = [
+            ros.srv.call_async(
+                PlanPath.Request(start=pose(0.0, 0.0), goal=pose(6.0, 2.0 + k), use_start=True)
+            )
+            for k in range(3)
+        ]
         t0 = time.monotonic()
-        assert ros.spin_until(lambda: q[2].done(), 5)                # one running, one queued (bound 1): busy
+        assert ros.spin_until(lambda: q[2].done(), 5)  # one running, one queued (bound 1): busy
         assert time.monotonic() - t0 < 2.0
         busy = q[2].result().status
-        assert busy.error_code == P.BUSY and "already wait" in busy.error_msg and busy.iterations == 0
+        assert (
+            busy.error_code == P.BUSY and "already wait" in busy.error_msg and busy.iterations == 0
+        )
         nav = ros.wait_future(gh.get_result_async(), 60)
         assert nav.status == GoalStatus.STATUS_SUCCEEDED, nav.result.status.error_msg
         for f in q[:2]:
@@ -134,8 +170,11 @@ def test_a_query_neither_preempts_navigation_nor_is_preempted_and_a_full_queue_s
 
 
 def test_start_equal_to_goal_is_answered_at_once(ros):
-    res = ros.wait_future(ros.srv.call_async(PlanPath.Request(start=pose(1.0, 1.0), goal=pose(1.0, 1.0),
-                                                              use_start=True)))
+    res = ros.wait_future(
+        ros.srv.call_async(
+            PlanPath.Request(start=pose(1.0, 1.0), goal=pose(1.0, 1.0), use_start=True)
+        )
+    )
     assert res.status.success and res.status.length == 0.0 and res.status.iterations == 0
     assert res.status.planning_time < 0.05 and len(res.path.poses) == 2
 
@@ -144,8 +183,11 @@ def test_a_canceled_plan_reports_its_work(ros):
     assert all(r.successful for r in _set(ros, max_iterations=20000))
     try:
         feedback = []
-        gh = ros.wait_future(ros.action.send_goal_async(ComputePath.Goal(goal=pose(8.0, 8.0)),
-                                                        feedback_callback=feedback.append))
+        gh = ros.wait_future(
+            ros.action.send_goal_async(
+                ComputePath.Goal(goal=pose(8.0, 8.0)), feedback_callback=feedback.append
+            )
+        )
         assert gh.accepted and ros.spin_until(lambda: len(feedback) >= 3, 10)
         ros.wait_future(gh.cancel_goal_async())
         res = ros.wait_future(gh.get_result_async(), 10)
@@ -171,9 +213,9 @@ def test_an_integer_for_a_double_is_accepted_and_read_only_parameters_refuse_cha
 
 def test_a_flood_of_bad_goals_is_logged_a_few_times_with_a_count(ros):
     n = len(ros.statuses)
-    for k in range(500):                                                 # about 1000 a second
+    for k in range(500):  # about 1000 a second
         ros.goal.publish(pose(float("nan"), float(k)))
-        ros.executor.spin_once(timeout_sec=0.0)                          # keep reading plan_status
+        ros.executor.spin_once(timeout_sec=0.0)  # keep reading plan_status
         time.sleep(0.001)
     # depth-10 queues drop some on the way; those that arrive are each answered by a status
     assert ros.spin_until(lambda: len(ros.statuses) >= n + 20, 20)
@@ -186,10 +228,19 @@ def test_a_flood_of_bad_goals_is_logged_a_few_times_with_a_count(ros):
 
 def _run_with_params(text, seconds=3.0):
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
-        f.write("planner_node:\n  ros__parameters:\n" + "".join(f"    {ln}\n" for ln in text.splitlines()))
+        f.write(
+            "planner_node:\n  ros__parameters:\n"
+            + "".join(f"    {ln}\n" for ln in text.splitlines())
+        )
     try:
-        p = subprocess.Popen([node_executable(), "--ros-args", "--params-file", f.name], env=ros_env(),
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        p = subprocess.Popen(
+            [node_executable(), "--ros-args", "--params-file", f.name],
+            env=ros_env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
         try:
             out, _ = p.communicate(timeout=seconds)
         except subprocess.TimeoutExpired:
@@ -202,12 +253,13 @@ def _run_with_params(text, seconds=3.0):
 
 def test_parameter_file_slips():
     code, out = _run_with_params("penalty: 50\nbounds: [-5, 5, -5, 5]\nrobot_radius: 1")
-    assert "ready" in out and "Traceback" not in out, out                 # ints for doubles: accepted
-    for text, words in (("num_agents: -3", "num_agents=-3: must be in [2, 10000]"),
-                        ("penalty: fifty", "penalty='fifty': must be a number"),
-                        ("algorithm: ga", "algorithm='ga'")):
+    assert "ready" in out and "Traceback" not in out, out  # ints for doubles: accepted
+    for text, words in (
+        ("num_agents: -3", "num_agents=-3: must be in [2, 10000]"),
+        ("penalty: fifty", "penalty='fifty': must be a number"),
+        ("algorithm: ga", "algorithm='ga'"),
+    ):
         code, out = _run_with_params(text)
         assert code == 1 and "Traceback" not in out, out
         lines = [ln for ln in out.splitlines() if ln.strip()]
         assert len(lines) == 1 and words in lines[0], out
-

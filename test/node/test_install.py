@@ -1,16 +1,20 @@
 """The package is installed where `ros2 run` and `ros2 launch` look for it."""
+
 import os
 
 from ros_harness import require_ros
 
 require_ros()
 
-from ament_index_python.packages import get_package_prefix, get_package_share_directory  # noqa: E402
+from ament_index_python.packages import get_package_prefix  # noqa: E402
+from ament_index_python.packages import get_package_share_directory  # noqa: E402
 
 
 def test_ament_index_finds_package_and_executables():
     prefix = get_package_prefix("mpa_planner")
-    assert os.path.isfile(os.path.join(prefix, "share", "ament_index", "resource_index", "packages", "mpa_planner"))
+    assert os.path.isfile(
+        os.path.join(prefix, "share", "ament_index", "resource_index", "packages", "mpa_planner")
+    )
     for exe in ("planner_node", "demo"):
         path = os.path.join(prefix, "lib", "mpa_planner", exe)
         assert os.path.isfile(path) and os.access(path, os.X_OK), path
@@ -25,7 +29,10 @@ def test_share_holds_manifest_params_and_launch():
 
 def test_params_yaml_matches_declared_parameters():
     from mpa_planner.planner_node import PARAMETERS
-    text = open(os.path.join(get_package_share_directory("mpa_planner"), "config", "params.yaml")).read()
+
+    text = open(
+        os.path.join(get_package_share_directory("mpa_planner"), "config", "params.yaml")
+    ).read()
     for name in PARAMETERS:
         assert f"    {name}:" in text, name
 
@@ -37,6 +44,7 @@ def test_conversions_accept_every_robot_pose_type_and_reject_bad_frames():
     from nav_msgs.msg import Odometry
 
     from mpa_planner import conversions as conv
+
     for cls in (Odometry, PoseStamped, PoseWithCovarianceStamped):
         m = cls()
         m.header.frame_id = "map"
@@ -55,9 +63,14 @@ def test_conversions_accept_every_robot_pose_type_and_reject_bad_frames():
 
 def test_the_command_line_is_on_path_after_sourcing_env_and_runs_with_ros2_run():
     import subprocess
+
     root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-    out = subprocess.run(["bash", "-c", f"source {root}/.ci/env.sh && cd / && mpa-planner scenes"],
-                         capture_output=True, text=True, timeout=120)
+    out = subprocess.run(
+        ["bash", "-c", f"source {root}/.ci/env.sh && cd / && mpa-planner scenes"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert out.returncode == 0 and "1a" in out.stdout, out.stderr
     exe = os.path.join(get_package_prefix("mpa_planner"), "lib", "mpa_planner", "mpa-planner")
-    assert os.access(exe, os.X_OK)                      # where `ros2 run mpa_planner mpa-planner` looks
+    assert os.access(exe, os.X_OK)  # where `ros2 run mpa_planner mpa-planner` looks

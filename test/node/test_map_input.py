@@ -1,9 +1,22 @@
-"""Maps over DDS: a corridor, a wall that closes it, replanning, start from the robot pose, bad maps."""
+"""
+Maps over DDS: a corridor, a wall that closes it, replanning, start from the robot pose.
+
+Bad maps keep the last good one.
+"""
+
 import time
 
 import numpy as np
 import pytest
-from ros_harness import Client, NodeProcess, latched_qos, obstacle_array, polyline_clearance, pose, require_ros
+from ros_harness import (
+    Client,
+    NodeProcess,
+    latched_qos,
+    obstacle_array,
+    polyline_clearance,
+    pose,
+    require_ros,
+)
 
 require_ros()
 
@@ -29,24 +42,37 @@ def grid_msg(grid, frame="map", res=RES, origin=(0.0, 0.0)):
 
 def corridor_map(closed=False):
     g = np.zeros((100, 100), dtype=np.int16)
-    g[48:52, :] = 100                  # wall across y = 4.8 .. 5.2
+    g[48:52, :] = 100  # wall across y = 4.8 .. 5.2
     if not closed:
-        g[48:52, 45:55] = 0            # gap x = 4.5 .. 5.5
+        g[48:52, 45:55] = 0  # gap x = 4.5 .. 5.5
     return g
 
 
 @pytest.fixture(scope="module")
 def ros():
-    node = NodeProcess({"scene": "", "use_robot_pose": True, "robot_pose_topic": "robot_pose",
-                        "robot_pose_type": "pose_stamped", "robot_radius": MARGIN, "max_map_cells": 20000})
+    node = NodeProcess(
+        {
+            "scene": "",
+            "use_robot_pose": True,
+            "robot_pose_topic": "robot_pose",
+            "robot_pose_type": "pose_stamped",
+            "robot_radius": MARGIN,
+            "max_map_cells": 20000,
+        }
+    )
     c = Client("mpa_maps_client")
     c.listen_to_planner()
     c.robot = c.node.create_publisher(PoseStamped, "robot_pose", 10)
     c.map = c.node.create_publisher(OccupancyGrid, "map", latched_qos())
     c.obs = c.node.create_publisher(ObstacleArray, "obstacles", latched_qos())
     c.valid = c.node.create_client(IsPathValid, "is_path_valid")
-    assert c.spin_until(lambda: c.goal.get_subscription_count() > 0 and c.robot.get_subscription_count() > 0
-                        and c.map.get_subscription_count() > 0 and c.valid.service_is_ready(), 20), node.output
+    assert c.spin_until(
+        lambda: c.goal.get_subscription_count() > 0
+        and c.robot.get_subscription_count() > 0
+        and c.map.get_subscription_count() > 0
+        and c.valid.service_is_ready(),
+        20,
+    ), node.output
     c.node_proc = node
     yield c
     c.close()
@@ -71,7 +97,7 @@ def test_path_goes_through_the_corridor_from_the_robot_pose(ros):
     assert pts[0] == pytest.approx((2.0, 1.0)) and pts[-1] == pytest.approx((8.0, 9.0))
     cross = pts[np.argmin(np.abs(pts[:, 1] - 5.0))]
     assert 4.5 + MARGIN < cross[0] < 5.5 - MARGIN
-    assert np.all((pts >= -1e-9) & (pts <= 10.0 + 1e-9))      # the map's extent is the bounds
+    assert np.all((pts >= -1e-9) & (pts <= 10.0 + 1e-9))  # the map's extent is the bounds
     res = ros.wait_future(ros.valid.call_async(IsPathValid.Request(path=ros.paths[-1])))
     assert res.is_valid and res.min_clearance >= 0
 
@@ -79,7 +105,7 @@ def test_path_goes_through_the_corridor_from_the_robot_pose(ros):
 def test_blocked_straight_path_is_invalid(ros):
     p = Path()
     p.header.frame_id = "map"
-    p.poses = [pose(2.0, 1.0), pose(2.0, 9.0)]                # through the wall at x = 2
+    p.poses = [pose(2.0, 1.0), pose(2.0, 9.0)]  # through the wall at x = 2
     res = ros.wait_future(ros.valid.call_async(IsPathValid.Request(path=p)))
     assert not res.is_valid and res.first_invalid_index == 0
 
@@ -103,17 +129,19 @@ def test_obstacle_dropped_onto_the_path_replans_at_once(ros):
 
 def test_wall_that_closes_the_corridor(ros):
     n, npath = len(ros.statuses), len(ros.paths)
-    ros.map.publish(grid_msg(corridor_map(closed=True)))       # the last path is blocked: replan
+    ros.map.publish(grid_msg(corridor_map(closed=True)))  # the last path is blocked: replan
     st = _wait_status(ros, n)
     assert not st.success and st.error_code == PlannerStatus.NO_VALID_PATH, st.error_msg
     ros.spin_for(0.3)
-    assert len(ros.paths) == npath                             # nothing published for a failed plan
+    assert len(ros.paths) == npath  # nothing published for a failed plan
 
 
 def test_bad_maps_keep_the_last_good_one(ros):
-    for msg, code, words in [(grid_msg(np.zeros((200, 200))), PlannerStatus.INVALID_INPUT, "max_map_cells=20000"),
-                             (grid_msg(corridor_map(), frame="odom"), PlannerStatus.FRAME_MISMATCH, "odom"),
-                             (grid_msg(corridor_map(), res=0.0), PlannerStatus.INVALID_INPUT, "resolution")]:
+    for msg, code, words in [
+        (grid_msg(np.zeros((200, 200))), PlannerStatus.INVALID_INPUT, "max_map_cells=20000"),
+        (grid_msg(corridor_map(), frame="odom"), PlannerStatus.FRAME_MISMATCH, "odom"),
+        (grid_msg(corridor_map(), res=0.0), PlannerStatus.INVALID_INPUT, "resolution"),
+    ]:
         n = len(ros.statuses)
         ros.map.publish(msg)
         assert ros.spin_until(lambda: any(s.error_code == code for s in ros.statuses[n:]), 10)

@@ -1,10 +1,19 @@
 """planner_node over real DDS, from a separate process: topics, service, action, parameters."""
+
 import math
 import time
 
 import pytest
-from ros_harness import (Client, NodeProcess, latched_qos, obstacle_array, polyline_clearance, pose,
-                         require_ros, yaw_of)
+from ros_harness import (
+    Client,
+    NodeProcess,
+    latched_qos,
+    obstacle_array,
+    polyline_clearance,
+    pose,
+    require_ros,
+    yaw_of,
+)
 
 require_ros()
 
@@ -19,15 +28,16 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 CIRCLES = [(2.0, 2.0, 0.8), (3.5, 4.5, 0.7), (5.5, 3.0, 0.6)]
-SQUARE = [(6.0, 6.0), (7.0, 6.0), (7.0, 7.0), (6.0, 7.0)]     # circumscribed: (6.5, 6.5), r = 0.7071
-MARGIN = 0.15                                                  # robot_radius 0.1 + safety_distance 0.05
+SQUARE = [(6.0, 6.0), (7.0, 6.0), (7.0, 7.0), (6.0, 7.0)]  # circumscribed: (6.5, 6.5), r = 0.7071
+MARGIN = 0.15  # robot_radius 0.1 + safety_distance 0.05
 ALL = CIRCLES + [(6.5, 6.5, math.sqrt(0.5))]
 
 
 @pytest.fixture(scope="module")
 def ros():
     client = Client()
-    # Obstacles published (latched) BEFORE the node exists: transient_local must still deliver them.
+    # Obstacles published (latched) BEFORE the node exists: transient_local must still deliver
+    # them.
     obs_pub = client.node.create_publisher(ObstacleArray, "obstacles", latched_qos())
     obs_pub.publish(obstacle_array(CIRCLES, [SQUARE]))
     node = NodeProcess({"robot_radius": 0.1, "safety_distance": 0.05, "scene": "", "seed": 3})
@@ -44,8 +54,12 @@ def ros():
     c.plan_srv = c.node.create_client(PlanPath, "plan_path")
     c.valid_srv = c.node.create_client(IsPathValid, "is_path_valid")
     c.action = ActionClient(c.node, ComputePath, "compute_path")
-    assert c.spin_until(lambda: c.goal_pub.get_subscription_count() > 0 and c.plan_srv.service_is_ready()
-                        and c.set_params.service_is_ready(), 20), node.output
+    assert c.spin_until(
+        lambda: c.goal_pub.get_subscription_count() > 0
+        and c.plan_srv.service_is_ready()
+        and c.set_params.service_is_ready(),
+        20,
+    ), node.output
     assert c.action.wait_for_server(timeout_sec=10)
     assert c.spin_until(lambda: c.start_pub.get_subscription_count() > 0, 10)
     c.start_pub.publish(pose(0.0, 0.0))
@@ -70,13 +84,18 @@ def _set(ros, **values):
         else:
             pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, list(v)
         params.append(Parameter(name=name, value=pv))
-    return ros.wait_future(ros.set_params.call_async(SetParameters.Request(parameters=params))).results
+    return ros.wait_future(
+        ros.set_params.call_async(SetParameters.Request(parameters=params))
+    ).results
 
 
 def _get(ros, name):
     v = ros.wait_future(ros.get_params.call_async(GetParameters.Request(names=[name]))).values[0]
-    return {ParameterType.PARAMETER_INTEGER: v.integer_value, ParameterType.PARAMETER_STRING: v.string_value,
-            ParameterType.PARAMETER_DOUBLE: v.double_value}.get(v.type, v)
+    return {
+        ParameterType.PARAMETER_INTEGER: v.integer_value,
+        ParameterType.PARAMETER_STRING: v.string_value,
+        ParameterType.PARAMETER_DOUBLE: v.double_value,
+    }.get(v.type, v)
 
 
 def _goal_and_wait(ros, x, y, yaw=None, timeout=15):
@@ -97,7 +116,9 @@ def test_goal_gives_collision_free_path(ros):
     assert abs(stamp - time.time()) < 30
     pts = [(p.pose.position.x, p.pose.position.y) for p in path.poses]
     assert len(pts) >= 100
-    assert pts[0] == pytest.approx((0.0, 0.0), abs=1e-12) and pts[-1] == pytest.approx((8.0, 8.0), abs=1e-12)
+    assert pts[0] == pytest.approx((0.0, 0.0), abs=1e-12) and pts[-1] == pytest.approx(
+        (8.0, 8.0), abs=1e-12
+    )
     # the polyline a controller follows keeps the margin from every obstacle, polygons included
     assert polyline_clearance(pts, ALL) >= MARGIN - 1e-9
     assert st.min_clearance >= MARGIN
@@ -112,13 +133,17 @@ def test_goal_gives_collision_free_path(ros):
 
 
 def test_markers_show_obstacles_margins_and_middle_points(ros):
-    assert ros.spin_until(lambda: any(any(m.ns == "middle_points" for m in a.markers) for a in ros.markers), 5)
+    assert ros.spin_until(
+        lambda: any(any(m.ns == "middle_points" for m in a.markers) for a in ros.markers), 5
+    )
     last = ros.markers[-1]
     obs = [m for m in last.markers if m.ns == "obstacles"]
     margins = [m for m in last.markers if m.ns == "margins"]
     assert len(obs) == len(margins) == 4
     assert sorted(round(m.scale.x / 2, 6) for m in obs) == sorted(round(r, 6) for _, _, r in ALL)
-    assert sorted(round(m.scale.x / 2, 6) for m in margins) == sorted(round(r + MARGIN, 6) for _, _, r in ALL)
+    assert sorted(round(m.scale.x / 2, 6) for m in margins) == sorted(
+        round(r + MARGIN, 6) for _, _, r in ALL
+    )
 
 
 def test_preemption_latest_goal_wins(ros):
@@ -134,7 +159,7 @@ def test_preemption_latest_goal_wins(ros):
         assert second.success, second.error_msg
         ros.spin_for(0.3)
         new_paths = ros.paths[n_paths:]
-        assert len(new_paths) == 1                      # the preempted plan published no path
+        assert len(new_paths) == 1  # the preempted plan published no path
         end = new_paths[0].poses[-1].pose.position
         assert (end.x, end.y) == pytest.approx((1.0, 8.0))
     finally:
@@ -153,30 +178,37 @@ def test_plan_path_service(ros):
     assert not res.status.success and res.status.error_code == PlannerStatus.INVALID_INPUT
     assert "goal.pose.position.x=nan" in res.status.error_msg
     # use_start=False plans from the node's current start (0, 0)
-    res = ros.wait_future(ros.plan_srv.call_async(PlanPath.Request(goal=pose(6.0, 1.0), use_start=False)))
+    res = ros.wait_future(
+        ros.plan_srv.call_async(PlanPath.Request(goal=pose(6.0, 1.0), use_start=False))
+    )
     assert res.status.success and res.path.poses[0].pose.position.x == pytest.approx(0.0)
 
 
 def test_action_feedback_and_result(ros):
     feedback = []
     goal = ComputePath.Goal(goal=pose(8.0, 8.0), use_start=False)
-    gh = ros.wait_future(ros.action.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f.feedback)))
+    gh = ros.wait_future(
+        ros.action.send_goal_async(goal, feedback_callback=lambda f: feedback.append(f.feedback))
+    )
     assert gh.accepted
     result = ros.wait_future(gh.get_result_async(), 20).result
     assert result.status.success, result.status.error_msg
     assert len(result.path.poses) > 10
     assert len(feedback) >= 3
     its = [f.iteration for f in feedback]
-    assert its == list(range(0, its[-1] + 1, 10))              # every feedback_every-th iteration, none lost
+    assert its == list(range(0, its[-1] + 1, 10))  # every feedback_every-th iteration, none lost
     finite = [f for f in feedback if math.isfinite(f.best_cost)]
     assert finite and all(f.best_length >= math.dist((0, 0), (8, 8)) - 1e-9 for f in finite)
 
 
 def _long_action(ros):
-    """Send a compute_path goal that plans for many seconds; return its handle once feedback flows."""
+    """Send a compute_path goal that plans for seconds; return its handle once feedback flows."""
     feedback = []
-    gh = ros.wait_future(ros.action.send_goal_async(ComputePath.Goal(goal=pose(8.0, 8.0)),
-                                                    feedback_callback=lambda f: feedback.append(f)))
+    gh = ros.wait_future(
+        ros.action.send_goal_async(
+            ComputePath.Goal(goal=pose(8.0, 8.0)), feedback_callback=lambda f: feedback.append(f)
+        )
+    )
     assert gh.accepted and ros.spin_until(lambda: len(feedback) > 0, 10)
     return gh
 
@@ -191,6 +223,7 @@ def test_action_cancel(ros):
         res = ros.wait_future(gh.get_result_async(), 10)
         assert time.monotonic() - t0 < 2.0
         from action_msgs.msg import GoalStatus
+
         assert res.status == GoalStatus.STATUS_CANCELED
         assert res.result.status.error_code == PlannerStatus.CANCELED
     finally:
@@ -204,16 +237,20 @@ def test_new_goal_aborts_running_action(ros):
         ros.goal_pub.publish(pose(8.0, 1.0))
         res = ros.wait_future(gh.get_result_async(), 10)
         from action_msgs.msg import GoalStatus
+
         assert res.status == GoalStatus.STATUS_ABORTED
         assert res.result.status.error_code == PlannerStatus.PREEMPTED
     finally:
         assert all(r.successful for r in _set(ros, max_iterations=150))
-    # the long topic plan (8, 1) is still running: preempt it with a short one and wait for both statuses
+    # the long topic plan (8, 1) is still running: preempt it with a short one and wait for both
+    # statuses
     n_status = len(ros.statuses)
     ros.goal_pub.publish(pose(8.0, 8.0))
     assert ros.spin_until(lambda: len(ros.statuses) >= n_status + 2, 15)
-    assert [s.error_code for s in ros.statuses[n_status:n_status + 2]] == [PlannerStatus.PREEMPTED,
-                                                                          PlannerStatus.NONE]
+    assert [s.error_code for s in ros.statuses[n_status:n_status + 2]] == [
+        PlannerStatus.PREEMPTED,
+        PlannerStatus.NONE,
+    ]
 
 
 def test_runtime_parameters(ros):
@@ -221,13 +258,22 @@ def test_runtime_parameters(ros):
     assert _get(ros, "num_agents") == 12
     st, _ = _goal_and_wait(ros, 8.0, 8.0)
     assert st.success
-    for name, value, words in [("algorithm", "ga", "algorithm='ga'"), ("num_agents", 1, ""),
-                               ("bounds", [5.0, -5.0, -1.0, 1.0], "xmin < xmax"), ("frame_id", "", "frame_id"),
-                               ("scene", "9z", "scene='9z'"), ("penalty", -3.0, "")]:
+    for name, value, words in [
+        ("algorithm", "ga", "algorithm='ga'"),
+        ("num_agents", 1, ""),
+        ("bounds", [5.0, -5.0, -1.0, 1.0], "xmin < xmax"),
+        ("frame_id", "", "frame_id"),
+        ("scene", "9z", "scene='9z'"),
+        ("penalty", -3.0, ""),
+    ]:
         res = _set(ros, **{name: value})[0]
         assert not res.successful and res.reason, name
         assert words in res.reason
-    assert _get(ros, "algorithm") == "mpa" and _get(ros, "num_agents") == 12 and _get(ros, "frame_id") == "map"
+    assert (
+        _get(ros, "algorithm") == "mpa"
+        and _get(ros, "num_agents") == 12
+        and _get(ros, "frame_id") == "map"
+    )
     assert _set(ros, algorithm="pso")[0].successful
     st, _ = _goal_and_wait(ros, 8.0, 8.0)
     assert st.success and st.algorithm == "pso"
@@ -240,7 +286,12 @@ def test_is_path_valid(ros):
     assert res.is_valid and res.first_invalid_index == -1 and res.min_clearance >= 0.0
     blocked = Path()
     blocked.header.frame_id = "map"
-    blocked.poses = [pose(0, 0), pose(1.0, 1.0), pose(3.0, 3.0), pose(8.0, 8.0)]   # crosses (2, 2, 0.8)
+    blocked.poses = [
+        pose(0, 0),
+        pose(1.0, 1.0),
+        pose(3.0, 3.0),
+        pose(8.0, 8.0),
+    ]  # crosses (2, 2, 0.8)
     res = ros.wait_future(ros.valid_srv.call_async(IsPathValid.Request(path=blocked)))
     assert not res.is_valid and res.first_invalid_index == 1 and res.min_clearance < 0
 
@@ -257,7 +308,9 @@ def test_replan_when_obstacle_blocks_last_path(ros):
     assert polyline_clearance(new, ALL + [(mid.x, mid.y, 0.3)]) >= MARGIN - 1e-9
     # obstacles that leave the path valid: nothing new is published
     n_paths = len(ros.paths)
-    ros.obs_pub.publish(obstacle_array(CIRCLES + [(mid.x, mid.y, 0.3), (-8.0, -8.0, 0.5)], [SQUARE]))
+    ros.obs_pub.publish(
+        obstacle_array(CIRCLES + [(mid.x, mid.y, 0.3), (-8.0, -8.0, 0.5)], [SQUARE])
+    )
     ros.spin_for(1.0)
     assert len(ros.paths) == n_paths
     ros.obs_pub.publish(obstacle_array(CIRCLES, [SQUARE]))

@@ -1,4 +1,5 @@
 """Ctrl-C or SIGTERM while planning ends the node within 1 s, without a traceback."""
+
 import signal
 
 import pytest
@@ -12,13 +13,15 @@ from rclpy.action import ActionClient  # noqa: E402
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_signal_while_planning(sig):
-    node = NodeProcess({"max_iterations": 100000})          # a plan of many seconds
+    node = NodeProcess({"max_iterations": 100000})  # a plan of many seconds
     c = Client(f"mpa_shutdown_{sig.name}")
     try:
         action = ActionClient(c.node, ComputePath, "compute_path")
         assert action.wait_for_server(timeout_sec=20), node.output
         feedback = []
-        action.send_goal_async(ComputePath.Goal(goal=pose(4.0, 6.0)), feedback_callback=feedback.append)
+        action.send_goal_async(
+            ComputePath.Goal(goal=pose(4.0, 6.0)), feedback_callback=feedback.append
+        )
         assert c.spin_until(lambda: len(feedback) > 2, 10)  # it is planning now
         elapsed = node.stop(sig)
     finally:
@@ -37,4 +40,6 @@ def test_sigint_when_idle():
     finally:
         c.close()
     elapsed = node.stop(signal.SIGINT)
-    assert node.proc.returncode == 0 and elapsed < 1.0 and "Traceback" not in node.output, node.output
+    assert (
+        node.proc.returncode == 0 and elapsed < 1.0 and "Traceback" not in node.output
+    ), node.output

@@ -1,4 +1,5 @@
 """Population-vectorised optimisers with a ``scipy.optimize``-style interface."""
+
 from .mpa import minimize_mpa, levy_steps
 from .pso import minimize_pso
 

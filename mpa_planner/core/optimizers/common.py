@@ -1,4 +1,5 @@
 """Shared helpers of the optimisers: argument checks, seeding, initial populations."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -7,11 +8,11 @@ __all__ = ["check_common", "initial_population", "make_rng"]
 
 
 def make_rng(seed):
-    """``(Generator, seed_used)``. ``None`` draws fresh entropy and records it."""
+    """Return ``(Generator, seed_used)``. ``None`` draws fresh entropy and records it."""
     if isinstance(seed, np.random.Generator):
         return seed, None
     if seed is None:
-        seed = int(np.random.SeedSequence().entropy % (2 ** 63))
+        seed = int(np.random.SeedSequence().entropy % (2**63))
     if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"seed={seed!r}: must be a non-negative integer or None")
     return np.random.default_rng(int(seed)), int(seed)
@@ -21,16 +22,20 @@ def check_common(lower, upper, seed):
     lower = np.asarray(lower, dtype=float).ravel()
     upper = np.asarray(upper, dtype=float).ravel()
     if lower.shape != upper.shape or lower.size == 0:
-        raise ValueError(f"bounds: lower {lower.shape} and upper {upper.shape} must match and be non-empty")
+        raise ValueError(
+            f"bounds: lower {lower.shape} and upper {upper.shape} must match and be non-empty"
+        )
     if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper)) and np.all(lower < upper)):
         raise ValueError("bounds: need finite lower < upper in every dimension")
     rng, seed_used = make_rng(seed)
     return lower, upper, rng, seed_used
 
 
-def initial_population(init, n: int, lower: np.ndarray, upper: np.ndarray,
-                       rng: np.random.Generator) -> np.ndarray:
-    """``(n, d)`` starting positions inside ``[lower, upper]``.
+def initial_population(
+    init, n: int, lower: np.ndarray, upper: np.ndarray, rng: np.random.Generator
+) -> np.ndarray:
+    """
+    ``(n, d)`` starting positions inside ``[lower, upper]``.
 
     ``"uniform"``: independent uniform draws (paper Eq. 3). ``"lhs"``: a Latin
     hypercube (every dimension's range cut into ``n`` strata, one agent each),

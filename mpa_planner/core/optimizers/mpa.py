@@ -1,4 +1,5 @@
-"""Marine Predators Algorithm (Faramarzi et al., 2020), population-vectorised.
+"""
+Marine Predators Algorithm (Faramarzi et al., 2020), population-vectorised.
 
 Follows the authors' reference implementation step by step:
 
@@ -28,6 +29,7 @@ iterations at once (:func:`move_coefficients`); an eddy is one product with
 row gathers). An iteration then costs about fifteen small array operations
 besides its two evaluations.
 """
+
 from __future__ import annotations
 
 import math
@@ -40,8 +42,8 @@ from .common import check_common, initial_population
 
 __all__ = ["minimize_mpa", "levy_steps", "move_coefficients"]
 
-_BLOCK_ELEMENTS = 1 << 16    # numbers per pre-drawn array (512 kB)
-_EDDY_MATMUL_MAX = 64        # eddies as one (n x n) product per population up to this many agents
+_BLOCK_ELEMENTS = 1 << 16  # numbers per pre-drawn array (512 kB)
+_EDDY_MATMUL_MAX = 64  # eddies as one (n x n) product per population up to this many agents
 
 
 def _mantegna_sigma(beta: float) -> float:
@@ -51,14 +53,18 @@ def _mantegna_sigma(beta: float) -> float:
 
 
 def levy_steps(rng: np.random.Generator, shape, beta: float = 1.5) -> np.ndarray:
-    """Lévy-stable steps by Mantegna's method: ``u / |v|^(1/beta)``, ``u ~ N(0, sigma_u^2)``, ``v ~ N(0, 1)``."""
+    """
+    Lévy-stable steps by Mantegna's method.
+
+    ``u / |v|^(1/beta)``, ``u ~ N(0, sigma_u^2)``, ``v ~ N(0, 1)``.
+    """
     u = rng.standard_normal(shape) * _mantegna_sigma(beta)
     v = rng.standard_normal(shape)
     return u / np.abs(v) ** (1.0 / beta)
 
 
 def _phases(T: int) -> np.ndarray:
-    """The reference's phase (1, 2 or 3) of each iteration ``0 .. T-1``."""
+    """Return the reference's phase (1, 2 or 3) of each iteration ``0 .. T-1``."""
     it = np.arange(T)
     ph = np.full(T, 3)
     ph[it < T / 3.0] = 1
@@ -67,7 +73,8 @@ def _phases(T: int) -> np.ndarray:
 
 
 def move_coefficients(phase: int, p: float, cf, r, rb, rl, half: int, overwrite: bool = False):
-    """``(a, b)`` ``(..., n, d)`` with ``prey' = a * elite + b * prey`` for one phase (paper Eqs 4-6).
+    """
+    Return ``(a, b)`` ``(..., n, d)``: ``prey' = a * elite + b * prey`` in a phase (Eqs 4-6).
 
     ``r``, ``rb``, ``rl``: uniform, Brownian and Lévy draws ``(..., k, d)`` for the
     agents that use them (the agent axis second last): phase 1 all ``n`` agents
@@ -81,14 +88,14 @@ def move_coefficients(phase: int, p: float, cf, r, rb, rl, half: int, overwrite:
       second half: ``elite + p cf (rb (rb elite - prey))``
     - phase 3: ``elite + p cf (rl (rl elite - prey))``
     """
-    if phase == 1:                                                    # a = p r rb, b = 1 - p r rb^2
+    if phase == 1:  # a = p r rb, b = 1 - p r rb^2
         a = np.multiply(r, p, out=r if overwrite else None)
         a *= rb
         b = np.multiply(a, rb, out=rb if overwrite else None)
         np.subtract(1.0, b, out=b)
         return a, b
     pc = p * np.asarray(cf)
-    if phase == 3:                                                    # a = 1 + p cf rl^2, b = -p cf rl
+    if phase == 3:  # a = 1 + p cf rl^2, b = -p cf rl
         a = np.multiply(rl, rl)
         a *= pc
         a += 1.0
@@ -96,11 +103,11 @@ def move_coefficients(phase: int, p: float, cf, r, rb, rl, half: int, overwrite:
     shape = r.shape[:-2] + (r.shape[-2] + rb.shape[-2], r.shape[-1])
     a, b = np.empty(shape), np.empty(shape)
     a1, b1, a2, b2 = a[..., :half, :], b[..., :half, :], a[..., half:, :], b[..., half:, :]
-    np.multiply(r, p, out=a1)                                         # first half as phase 1 with rl
+    np.multiply(r, p, out=a1)  # first half as phase 1 with rl
     a1 *= rl
     np.multiply(a1, rl, out=b1)
     np.subtract(1.0, b1, out=b1)
-    np.multiply(rb, -pc, out=b2)                                      # second half as phase 3 with rb
+    np.multiply(rb, -pc, out=b2)  # second half as phase 3 with rb
     np.multiply(rb, rb, out=a2)
     a2 *= pc
     a2 += 1.0
@@ -108,7 +115,7 @@ def move_coefficients(phase: int, p: float, cf, r, rb, rl, half: int, overwrite:
 
 
 def _blocks(T: int, per_iteration: int):
-    """Runs ``(i0, i1, phase)`` of iterations of one phase, at most ``_BLOCK_ELEMENTS / per_iteration`` long."""
+    """Return runs ``(i0, i1, phase)``, at most ``_BLOCK_ELEMENTS / per_iteration`` long."""
     size = max(1, _BLOCK_ELEMENTS // max(per_iteration, 1))
     ph = _phases(T)
     edges = np.concatenate([[0], np.flatnonzero(np.diff(ph)) + 1, [T]])
@@ -117,11 +124,25 @@ def _blocks(T: int, per_iteration: int):
             yield i0, min(i0 + size, b), int(ph[a])
 
 
-def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_agents: int = 25,
-                 max_iterations: int = 500, seed=None, fads: float = 0.2, p: float = 0.5,
-                 levy_beta: float = 1.5, levy_scale: float = 0.05, variant: str = "original",
-                 num_populations: int = 1, init="uniform", callback=None) -> OptimizeResult:
-    """Minimise a vectorised ``fun(X (n, d)) -> (n,)`` over the box ``[lower, upper]``.
+def minimize_mpa(
+    fun: Callable[[np.ndarray], np.ndarray],
+    lower,
+    upper,
+    *,
+    num_agents: int = 25,
+    max_iterations: int = 500,
+    seed=None,
+    fads: float = 0.2,
+    p: float = 0.5,
+    levy_beta: float = 1.5,
+    levy_scale: float = 0.05,
+    variant: str = "original",
+    num_populations: int = 1,
+    init="uniform",
+    callback=None,
+) -> OptimizeResult:
+    """
+    Minimise a vectorised ``fun(X (n, d)) -> (n,)`` over the box ``[lower, upper]``.
 
     ``seed``: int, ``None`` (fresh entropy, recorded) or a ``numpy.random.Generator``.
     ``init``: ``"uniform"`` (paper Eq. 3), ``"lhs"`` (see
@@ -149,13 +170,13 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
     span = upper - lower
     sigma = levy_scale * _mantegna_sigma(levy_beta)
     inv_beta = 1.0 / levy_beta
-    half = n // 2                                                    # reference: agent i (1-based) > n/2
+    half = n // 2  # reference: agent i (1-based) > n/2
     top_fit = np.full(S, np.inf)
     top_pos = prey[:, 0, :].copy()
-    elite = top_pos[:, None, :]                                      # (S, 1, d) view
+    elite = top_pos[:, None, :]  # (S, 1, d) view
     history = np.empty(T)
     rows = np.arange(S)
-    offsets = (rows * n)[:, None]                                    # flat index of each population's agent 0
+    offsets = (rows * n)[:, None]  # flat index of each population's agent 0
     by_matmul = n <= _EDDY_MATMUL_MAX
 
     def evaluate(P):
@@ -182,17 +203,17 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
         return f[:, :, None]
 
     status, message, it, done = 0, "maximum number of iterations reached", 0, 0
-    g_buf = None                                                     # eddy matrices, reused by the blocks
+    g_buf = None  # eddy matrices, reused by the blocks
     fit_old = prey_old = None
     stop = False
     for i0, i1, phase in _blocks(T, S * n * (max(d, n) if memory and by_matmul else d)):
         L = i1 - i0
         its = np.arange(i0, i1, dtype=float)
-        cf_it = (1.0 - its / T) ** (2.0 * its / T)                    # (L,)
+        cf_it = (1.0 - its / T) ** (2.0 * its / T)  # (L,)
         cf = cf_it[:, None, None, None]
         # only the draws a phase uses: R and R_B in phase 1; R and R_L for the first
         # half, R_B for the second in phase 2; R_L in phase 3
-        nl = 0 if phase == 1 else (half if phase == 2 else n)          # agents with Levy steps
+        nl = 0 if phase == 1 else (half if phase == 2 else n)  # agents with Levy steps
         r = rng.random((L, S, n if phase == 1 else half, d)) if phase < 3 else None
         rb = rng.standard_normal((L, S, n - nl, d)) if phase < 3 else None
         rl = None
@@ -206,11 +227,12 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
             # FADs, per iteration and population: a jump (probability FADs) or an eddy,
             # prey + c (prey[perm1] - prey[perm2]); c = 0 where the population jumps
             extra = rng.random((L, S, 2 + 2 * n))
-            jumps = extra[:, :, 0] < fads                                  # (L, S)
+            jumps = extra[:, :, 0] < fads  # (L, S)
             coef = np.where(jumps, 0.0, fads * (1.0 - extra[:, :, 1]) + extra[:, :, 1])
             perm = np.argsort(extra[:, :, 2:].reshape(L, S, 2, n), axis=-1)  # (L, S, 2, n)
             if by_matmul:
-                # G = I + c (E[perm1] - E[perm2]) with E[p] @ prey = prey[p]: an eddy is one product
+                # G = I + c (E[perm1] - E[perm2]) with E[p] @ prey = prey[p]: an eddy is one
+                # product
                 if g_buf is None or len(g_buf) < L:
                     g_buf = np.empty((L, S, n, n))
                 G = g_buf[:L]
@@ -222,7 +244,7 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
                 flat_g[base + perm[:, :, 1].ravel()] -= c_rep
                 flat_g[base + np.tile(np.arange(n), L * S)] += 1.0
             else:
-                c_rows = np.repeat(coef, n, axis=1)[:, :, None]              # (L, S n, 1)
+                c_rows = np.repeat(coef, n, axis=1)[:, :, None]  # (L, S n, 1)
                 pairs = (perm + offsets[None, :, None]).transpose(0, 2, 1, 3).reshape(L, 2 * S * n)
             jl, js = np.nonzero(jumps)
             u = rng.random((2, len(jl), n, d))
@@ -230,7 +252,7 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
             jump_at = {}
             for k, (l_, s_) in enumerate(zip(jl.tolist(), js.tolist())):
                 jump_at.setdefault(l_, []).append((s_, k))
-        a_, b_ = list(a), list(b)                                          # per-iteration views
+        a_, b_ = list(a), list(b)  # per-iteration views
         G_ = list(G) if memory and by_matmul else None
         for j in range(L):
             it = i0 + j
@@ -252,8 +274,8 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
                     prey = G_[j] @ prey
                 else:
                     flat = prey.reshape(S * n, d)
-                    both = flat.take(pairs[j], axis=0)                     # [perm1 | perm2] rows
-                    swirl = both[:S * n] - both[S * n:]
+                    both = flat.take(pairs[j], axis=0)  # [perm1 | perm2] rows
+                    swirl = both[: S * n] - both[S * n:]
                     swirl *= c_rows[j]
                     prey = (flat + swirl).reshape(S, n, d)
                 if j in jump_at:
@@ -271,7 +293,16 @@ def minimize_mpa(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
     nit = it + 1
     best = int(np.argmin(top_fit))
     return OptimizeResult(
-        x=top_pos[best].copy(), fun=float(top_fit[best]), nit=nit, nfev=nfev,
-        history=history[:nit].copy(), seed=seed_used, status=status, message=message,
-        success=bool(np.isfinite(top_fit[best])), population=prey.reshape(S * n, d),
-        population_best=top_pos.copy(), population_best_fun=top_fit.copy())
+        x=top_pos[best].copy(),
+        fun=float(top_fit[best]),
+        nit=nit,
+        nfev=nfev,
+        history=history[:nit].copy(),
+        seed=seed_used,
+        status=status,
+        message=message,
+        success=bool(np.isfinite(top_fit[best])),
+        population=prey.reshape(S * n, d),
+        population_best=top_pos.copy(),
+        population_best_fun=top_fit.copy(),
+    )

@@ -1,10 +1,12 @@
-"""Particle swarm optimisation, the paper's baseline (simulation 3), vectorised.
+"""
+Particle swarm optimisation, the paper's baseline (simulation 3), vectorised.
 
 Inertia ``w = 1`` damped by ``0.98`` each iteration, ``c1 = c2 = 1.5``,
 velocity limited to ``alpha = 0.1`` of each variable's range, velocity
 mirrored where a position leaves the bounds, then positions clipped.
 One evaluation of the swarm to start and one per iteration.
 """
+
 from __future__ import annotations
 
 from typing import Callable
@@ -17,11 +19,27 @@ from .common import check_common, initial_population
 __all__ = ["minimize_pso"]
 
 
-def minimize_pso(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_agents: int = 25,
-                 max_iterations: int = 500, seed=None, inertia: float = 1.0,
-                 inertia_damping: float = 0.98, c1: float = 1.5, c2: float = 1.5,
-                 alpha: float = 0.1, init="uniform", callback=None) -> OptimizeResult:
-    """Minimise a vectorised ``fun(X (n, d)) -> (n,)`` over ``[lower, upper]``; see :func:`minimize_mpa`."""
+def minimize_pso(
+    fun: Callable[[np.ndarray], np.ndarray],
+    lower,
+    upper,
+    *,
+    num_agents: int = 25,
+    max_iterations: int = 500,
+    seed=None,
+    inertia: float = 1.0,
+    inertia_damping: float = 0.98,
+    c1: float = 1.5,
+    c2: float = 1.5,
+    alpha: float = 0.1,
+    init="uniform",
+    callback=None,
+) -> OptimizeResult:
+    """
+    Minimise a vectorised ``fun(X (n, d)) -> (n,)`` over ``[lower, upper]``.
+
+    See :func:`minimize_mpa`.
+    """
     lower, upper, rng, seed_used = check_common(lower, upper, seed)
     n, T = int(num_agents), int(max_iterations)
     if n < 1:
@@ -63,6 +81,15 @@ def minimize_pso(fun: Callable[[np.ndarray], np.ndarray], lower, upper, *, num_a
             status, message = 1, "stopped by callback"
             break
     nit = it + 1
-    return OptimizeResult(x=gbest, fun=gbest_f, nit=nit, nfev=nfev, history=history[:nit].copy(),
-                          seed=seed_used, status=status, message=message,
-                          success=bool(np.isfinite(gbest_f)), population=pos)
+    return OptimizeResult(
+        x=gbest,
+        fun=gbest_f,
+        nit=nit,
+        nfev=nfev,
+        history=history[:nit].copy(),
+        seed=seed_used,
+        status=status,
+        message=message,
+        success=bool(np.isfinite(gbest_f)),
+        population=pos,
+    )
