@@ -32,7 +32,6 @@ __all__ = [
     "markers_msg",
     "error_from_scene",
     "yaw_from_quaternion",
-    "quaternion_from_yaw",
 ]
 
 
@@ -42,10 +41,6 @@ def yaw_from_quaternion(q: Quaternion) -> float | None:
     if x == y == z == w == 0.0:
         return None
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
-
-
-def quaternion_from_yaw(yaw: float) -> Quaternion:
-    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2.0), w=math.cos(yaw / 2.0))
 
 
 def _check_frame(field: str, frame: str, frame_id: str) -> None:

@@ -80,6 +80,36 @@ class CostTerms:
     cost: np.ndarray
 
 
+@dataclass(frozen=True)
+class BufferLayout:
+    """
+    Where each quantity lives in the buffer ``A`` ``(rows, n)`` of :meth:`PathCost.terms`.
+
+    Slices of rows (see :meth:`PathCost._build_maps`): ``qq`` the squared norms of the
+    ``num_queries`` query points (samples, then middle points), ``e`` the squared half
+    chords, ``one`` ones, ``qx`` / ``qy`` the centred coordinates of the queries; certified
+    only (else None): ``c2`` the scaled second derivatives at the knots, ``dev`` the
+    curve-to-chord deviations, ``box`` the control points' excursions out of the bounds.
+    ``block``: rows of a block, ``num_blocks`` of them; ``linear``: first row that
+    ``W @ [X.T; 1]`` fills; ``rows``: rows of ``A``; ``summed``: first row the final product sums.
+    """
+
+    qq: slice
+    e: slice
+    one: slice
+    qx: slice
+    qy: slice
+    block: int
+    num_queries: int
+    num_blocks: int
+    linear: int
+    rows: int
+    summed: int
+    c2: slice | None = None
+    dev: slice | None = None
+    box: slice | None = None
+
+
 class PathCost:
     """
     Callable cost ``X (n, 2N) -> (n,)`` of a scene; see the module docstring.
@@ -213,8 +243,6 @@ class PathCost:
         B = sum(p[0].shape[0] for p in parts)  # rows of a block
         nb = 5 if self.certified else 4
         x_block = (nb - 2) * B
-        self._B, self._nq, self._n_in = B, nq, nb
-        self._lin0 = x_block  # first row of W @ [X.T; 1]
         r = {"qq": slice(0, nq), "e": slice(nq, nq + m + 1), "one": slice(B, B + nq)}
         if self.certified:
             r["c2"] = slice(nq + m + 1, B)
@@ -232,9 +260,6 @@ class PathCost:
         for comp, name in ((0, "x"), (1, "y")):
             base = x_block + comp * B
             r["q" + name] = slice(base, base + nq)
-            r["h" + name] = slice(base + nq, base + nq + m + 1)
-            if self.certified:
-                r["c2" + name] = slice(base + nq + m + 1, base + B)
         pos = x_block + 2 * B
         if self.certified:
             sc = inv_bscale
@@ -247,12 +272,12 @@ class PathCost:
                 w = rows_of(ctrl, comp, sign * sc, True)
                 w[:, -1] -= sign * sc * edge  # sc * (edge - c) or sc * (c - edge)
                 W.append(w)
-                r[name] = slice(pos, pos + len(ctrl))
                 pos += len(ctrl)
-        self._rows = r
-        self._W = np.ascontiguousarray(np.vstack(W))  # (R - lin0, 2N+1)
-        self._R = pos  # rows of A
-        self._z0 = r["bx0"].start if self.certified else pos  # first row summed at the end
+        boxes = slice(x_block + 2 * B, pos) if self.certified else None
+        self.layout = BufferLayout(
+            block=B, num_queries=nq, num_blocks=nb, linear=x_block, rows=pos,
+            summed=boxes.start if self.certified else pos, box=boxes, **r)
+        self._W = np.ascontiguousarray(np.vstack(W))  # (rows - linear, 2N+1)
 
     @staticmethod
     def _inner_control_points(b) -> np.ndarray:
@@ -292,8 +317,9 @@ class PathCost:
         else:
             rows = np.column_stack([np.ones_like(r), oo, -2 * ox, -2 * oy])
         self._O = np.ascontiguousarray(rows / r2[:, None])
-        m, nq, k = self.num_samples, self._nq, self.num_obstacles if dense else 0
-        nb = self._R - self._z0  # box rows ahead of P
+        lay = self.layout
+        m, nq, k = self.num_samples, lay.num_queries, self.num_obstacles if dense else 0
+        nb = lay.rows - lay.summed  # box rows ahead of P
         terms = np.zeros((k, nq))
         terms[:, :m] = 1.0
         knots = np.zeros((k, nq))
@@ -412,8 +438,8 @@ class PathCost:
         """
         m, n = self.num_samples, A.shape[1]
         x, y = (
-            A[self._rows["qx"]].ravel(),
-            A[self._rows["qy"]].ravel(),
+            A[self.layout.qx].ravel(),
+            A[self.layout.qy].ravel(),
         )  # centred; index = point * n + agent
         ms = m * n  # samples first, then middle points
         z = np.empty(len(x), dtype=complex)
@@ -665,7 +691,7 @@ class _Workspace:
     """
     Buffers of :meth:`PathCost.terms` for ``n`` agents, with their fixed views.
 
-    One buffer holds ``A`` ``(R, n)`` (layout: :meth:`PathCost._build_maps`)
+    One buffer holds ``A`` ``(rows, n)`` (layout: :class:`BufferLayout`)
     followed by the second product's terms ``(K Q, n)`` and a row of ones; its
     tail from the box rows on, ``Z``, is summed by one product at the end. The
     constant rows (the ones, and ``e`` = 0 at the middle points) persist between
@@ -673,31 +699,33 @@ class _Workspace:
     """
 
     def __init__(self, cost: PathCost, n: int):
-        rows, nq, m, B, R = cost._rows, cost._nq, cost.num_samples, cost._B, cost._R
+        lay, m = cost.layout, cost.num_samples
+        nq, B, R = lay.num_queries, lay.block, lay.rows
         k = 0 if cost.use_pairs else cost.num_obstacles  # the pair path has no dense terms
         self.xa = np.empty((cost.dim + 1, n))
         self.xa[-1] = 1.0
         self.buf = np.zeros((R + k * nq + 1, n))
         self.A = A = self.buf[:R]
-        A[rows["one"]] = 1.0
+        A[lay.one] = 1.0
         self.buf[-1] = 1.0
-        x0 = cost._lin0
+        x0 = lay.linear
         self.lin = A[x0:]
         self.xy = A[x0:x0 + 2 * B]  # the X and Y blocks
         self.sq = np.empty(self.xy.shape)
         self.sq_x, self.sq_y = self.sq[:B], self.sq[B:]
         self.QQ = A[:B]
-        self.e = A[rows["e"]]
+        self.e = A[lay.e]
         self.es = np.empty(self.e.shape)
         self.e_lo, self.e_hi = self.e[:-1], self.e[1:]
         self.qq_m = A[:m]
         if cost.certified:
-            self.c2 = A[rows["c2"]]
+            self.c2 = A[lay.c2]
             self.ll = np.empty((m, n))
-            self.dev_m = A[rows["dev"].start:rows["dev"].start + m]
-            self.box = A[rows["bx0"].start:]
+            self.dev_m = A[lay.dev.start:lay.dev.start + m]
+            self.box = A[lay.box]
         # the second product's inputs: the first Q rows of the first n_in blocks, B rows apart
-        self.aq = A[: cost._n_in * B].reshape(cost._n_in, B, n)[:, :nq].reshape(cost._n_in, nq * n)
+        nb = lay.num_blocks
+        self.aq = A[:nb * B].reshape(nb, B, n)[:, :nq].reshape(nb, nq * n)
         assert np.shares_memory(self.aq, A)
         self.P = self.buf[R:R + k * nq].reshape(k, nq * n)
-        self.Z = self.buf[cost._z0:]
+        self.Z = self.buf[lay.summed:]

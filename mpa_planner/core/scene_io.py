@@ -21,7 +21,7 @@ import os
 
 from .scene import CircleObstacle, InvalidValueError, Scene, SceneError
 
-__all__ = ["load_scene", "scene_from_dict", "scene_to_dict"]
+__all__ = ["load_scene", "scene_from_dict"]
 
 
 def _circle_or_polygon(i: int, ob) -> CircleObstacle:
@@ -123,12 +123,3 @@ def load_scene(path: str) -> Scene:
         return scene_from_dict(data, name=os.path.basename(path))
     except SceneError as e:
         raise type(e)(e.field, e.value, f"{e.reason} (in {path})") from None
-
-
-def scene_to_dict(scene: Scene) -> dict:
-    return {
-        "start": list(scene.start),
-        "goal": list(scene.goal),
-        "bounds": [list(b) for b in scene.bounds],
-        "obstacles": [list(o.as_tuple()) for o in scene.obstacles],
-    }
