@@ -415,7 +415,7 @@ class PlannerNode(Node):
                     lengths["fn"] = PathCost(
                         req.scene,
                         cost_fn.num_middle_points,
-                        cost_fn.num_samples,
+                        cost_fn.num_interpolation_points,
                         margin=cost_fn.margin,
                         knots_t=cost_fn.basis.knots_t,
                     )

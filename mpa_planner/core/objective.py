@@ -157,8 +157,8 @@ class PathCost:
             )
             raise InvalidValueError(field, value, str(e).split(": ", 1)[-1]) from None
         self.basis = b
-        n, m = b.num_middle_points, b.num_samples
-        self.num_middle_points, self.num_samples = n, m
+        n, m = b.num_middle_points, b.num_interpolation_points
+        self.num_middle_points, self.num_interpolation_points = n, m
         self.dim = 2 * n
         self.lower = np.tile(scene.lower, n)
         self.upper = np.tile(scene.upper, n)
@@ -224,7 +224,7 @@ class PathCost:
         ``(4 * 2 (N + 1))``. ``X``, ``Y`` and the box rows are ``W @ [X.T; 1]``; the
         last column of ``W`` holds the start, goal and constant terms.
         """
-        n, m = b.num_middle_points, b.num_samples
+        n, m = b.num_middle_points, b.num_interpolation_points
         s, g = np.array(scene.start), np.array(scene.goal)
         vals = b.values  # (M, N+2)
         half = np.zeros((m + 1, n + 2))
@@ -318,7 +318,8 @@ class PathCost:
             rows = np.column_stack([np.ones_like(r), oo, -2 * ox, -2 * oy])
         self._O = np.ascontiguousarray(rows / r2[:, None])
         lay = self.layout
-        m, nq, k = self.num_samples, lay.num_queries, self.num_obstacles if dense else 0
+        m, nq = self.num_interpolation_points, lay.num_queries
+        k = self.num_obstacles if dense else 0
         nb = lay.rows - lay.summed  # box rows ahead of P
         terms = np.zeros((k, nq))
         terms[:, :m] = 1.0
@@ -436,7 +437,7 @@ class PathCost:
         ``A`` as in :meth:`terms`; certified: ``ll`` ``(M, n)`` squared longer half chord, ``dev``
         ``(n,)`` e', ``e`` ``(n,)`` the deviation bound (with squares), ``bounds_v`` ``(n,)``.
         """
-        m, n = self.num_samples, A.shape[1]
+        m, n = self.num_interpolation_points, A.shape[1]
         x, y = (
             A[self.layout.qx].ravel(),
             A[self.layout.qy].ravel(),
@@ -458,7 +459,7 @@ class PathCost:
 
     def _circle_terms(self, z, ll, dev, ms, n):
         """Per-agent V ``(n,)`` and middle point inside ``(n,)`` of the circles, by pairs."""
-        m = self.num_samples
+        m = self.num_interpolation_points
         reach = np.zeros(len(z))
         if self.certified:
             # a sample's term can be > 0 only within r + reach of a centre:
@@ -507,7 +508,7 @@ class PathCost:
         bound ``d`` stays below ``T`` does not (``d`` is used), and for the others ``d`` is
         computed exactly (the nearest square, by pairs). Middle points within ``mm`` are inside.
         """
-        m, mm = self.num_samples, self._sq_m
+        m, mm = self.num_interpolation_points, self._sq_m
         need = np.empty(len(z))  # T for samples, mm for knots
         t = need[:ms].reshape(m, n)
         np.add(ll, ((mm + e) ** 2)[None, :], out=t)
@@ -699,7 +700,7 @@ class _Workspace:
     """
 
     def __init__(self, cost: PathCost, n: int):
-        lay, m = cost.layout, cost.num_samples
+        lay, m = cost.layout, cost.num_interpolation_points
         nq, B, R = lay.num_queries, lay.block, lay.rows
         k = 0 if cost.use_pairs else cost.num_obstacles  # the pair path has no dense terms
         self.xa = np.empty((cost.dim + 1, n))

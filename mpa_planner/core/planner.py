@@ -8,6 +8,7 @@ runs an optimiser (MPA or PSO) over the middle points and returns a
 
 from __future__ import annotations
 
+import enum
 import time
 from dataclasses import dataclass, field
 
@@ -30,7 +31,7 @@ from .seeding import (
 )
 from .scene import InvalidValueError, Scene, points_array
 
-__all__ = ["plan", "evaluate", "PlanResult", "PRESETS", "ALGORITHMS"]
+__all__ = ["plan", "evaluate", "PlanResult", "PlanStatus", "PRESETS", "ALGORITHMS"]
 
 ALGORITHMS = ("mpa", "pso")
 
@@ -78,6 +79,14 @@ SAMPLE_SLACK = 0.02
 MIN_SAMPLES_PER_PIECE = 4
 MIN_GRID_SAMPLES = 50
 
+#: at least this many samples (the paper's M) when M is chosen automatically
+MIN_SAMPLES = 100
+#: the samples of a grid route are between these many cells apart
+MIN_SPACING_CELLS = 0.1
+MAX_SPACING_CELLS = 2.0
+#: initial step of the final refinement, as a fraction of the bounds
+REFINE_SIGMA = 0.002
+
 #: on a grid route the final refinement runs at least this many iterations per turn of the route
 #: (each iteration moves a run of a few middle points)
 GRID_REFINE_PER_TURN = 12
@@ -91,6 +100,17 @@ GRID_SEED_NOISE = 0.001
 
 _MPA_OPTIONS = {"fads", "p", "levy_beta", "levy_scale", "variant", "num_populations", "init"}
 _PSO_OPTIONS = {"inertia", "inertia_damping", "c1", "c2", "alpha", "init"}
+
+
+class PlanStatus(str, enum.Enum):
+    """How :func:`plan` ended (a ``str``: ``status == "ok"`` also works)."""
+
+    OK = "ok"                       # the optimiser ran to the end (or nothing was left to plan)
+    STOPPED = "stopped"             # the callback stopped it
+    UNREACHABLE = "unreachable"     # no route exists at the margin: nothing was optimised
+
+    def __str__(self) -> str:
+        return self.value
 
 
 @dataclass
@@ -130,14 +150,14 @@ class PlanResult:
     algorithm: str
     objective: str
     margin: float
-    status: str = "ok"
+    status: PlanStatus = PlanStatus.OK
     message: str = ""
     settings: dict = field(default_factory=dict)
 
     @property
     def success(self) -> bool:
         """Return True only for a finished plan whose path is certified collision-free."""
-        return self.feasible and self.status == "ok"
+        return self.feasible and self.status == PlanStatus.OK
 
 
 def _spline_knots(scene: Scene, middle: np.ndarray) -> np.ndarray:
@@ -156,7 +176,7 @@ def _build_result(
     wall_time,
     seed,
     algorithm,
-    status="ok",
+    status=PlanStatus.OK,
     message="",
     settings=None,
     path_density=2,
@@ -177,7 +197,7 @@ def _build_result(
     feasible = finite and clr.lower >= margin and in_bounds
     # Dense path: the M samples refined path_density times; its polyline is
     # checked exactly and, if it cut a corner, the certified M-point one is used.
-    m = basis.num_samples
+    m = basis.num_interpolation_points
     t = np.linspace(0.0, 1.0, (m - 1) * path_density + 1)
     piece = np.clip(np.searchsorted(basis.knots_t, t, side="right") - 1, 0, basis.num_pieces - 1)
     u = t - basis.knots_t[piece]
@@ -340,7 +360,7 @@ def plan(
                 int(np.ceil(route.length / spacing)) + 1,
             )
         else:
-            n_int = max(100, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
+            n_int = max(MIN_SAMPLES, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
     knots_t, starts = None, None
     if route_seed:
         starts = (
@@ -387,8 +407,8 @@ def plan(
         **opts,
     )
     x, history, nfev = res.x, res.history, res.nfev
-    status = "stopped" if res.status == 1 else "ok"
-    if refine and status == "ok":
+    status = PlanStatus.STOPPED if res.status == 1 else PlanStatus.OK
+    if refine and status == PlanStatus.OK:
         starts = res.get("population_best", res.x[None, :])
         if grid_points is not None and refine_given is None:  # a winding grid route: more to mend
             turns = len(route.corners) - 2
@@ -400,14 +420,14 @@ def plan(
             iterations=refine,
             callback=callback,
             iteration_offset=res.nit,
-            sigma0=0.002,
+            sigma0=REFINE_SIGMA,
         )
         if ref.fun < res.fun:
             x = ref.x
         history = np.concatenate([history, np.minimum(ref.history, res.fun)])
         nfev += ref.nfev
         if ref.status == 1:
-            status = "stopped"
+            status = PlanStatus.STOPPED
     # a penalty method ends on the boundary, often a hair inside it: the shortest agent that was
     # certified clear (V == 0) on the way wins then
     if safeguards and cost.best_feasible is not None:
@@ -437,11 +457,11 @@ def plan(
         seed=seed_used,
         algorithm=algorithm,
         status=status,
-        message=res.message if status == "ok" else "stopped by callback",
+        message=res.message if status == PlanStatus.OK else "stopped by callback",
         settings=settings,
         margin=margin,
     )
-    if status == "ok" and not out.feasible:
+    if status == PlanStatus.OK and not out.feasible:
         out.message = (
             f"the optimiser found no certified collision-free path (best: min clearance "
             f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)"
@@ -457,7 +477,8 @@ def _sample_spacing(bend: float, cell: float) -> float:
     ``sqrt(b^2 + l^2) <= b + SAMPLE_SLACK * max(cell, b)``, between 0.1 and 2 cells.
     """
     d = SAMPLE_SLACK * max(cell, bend)
-    return float(np.clip(2.0 * np.sqrt(2.0 * bend * d + d * d), 0.1 * cell, 2.0 * cell))
+    spacing = 2.0 * np.sqrt(2.0 * bend * d + d * d)
+    return float(np.clip(spacing, MIN_SPACING_CELLS * cell, MAX_SPACING_CELLS * cell))
 
 
 def _planning_slack(scene, margin: float) -> float:
@@ -496,7 +517,7 @@ def _unreachable(scene, route: Route, margin, objective, algorithm, seed, t0) ->
         algorithm=algorithm,
         objective=objective,
         margin=float(margin),
-        status="unreachable",
+        status=PlanStatus.UNREACHABLE,
         message=route.message,
         settings=dict(route=route.method),
     )
@@ -525,7 +546,7 @@ def _at_goal(scene, margin, objective, algorithm, seed, t0) -> PlanResult:
         algorithm=algorithm,
         objective=objective,
         margin=float(margin),
-        status="ok",
+        status=PlanStatus.OK,
         message="start and goal coincide: nothing to plan",
         settings=dict(route="none"),
     )

@@ -56,6 +56,11 @@ FLANK_CELLS = 1.5
 GRADE = 2.5
 #: how far (in cells) grid-route seed points may move to clear the obstacles
 PUSH_ROOM_CELLS = 0.3
+#: the moves tried: PUSH_DIRECTIONS directions at these fractions of the room
+PUSH_DIRECTIONS = 16
+PUSH_RINGS = (0.5, 1.0)
+#: clearance (m) a move must gain per metre moved to be taken
+PUSH_MOVE_COST = 0.1
 
 
 def middle_points_for(route) -> int:
@@ -223,14 +228,14 @@ def push_clear(scene, x: np.ndarray, margin: float, room: float) -> np.ndarray:
     turns, and a spline through points there would graze them.
     """
     pts = x.reshape(-1, 2)
-    ang = np.linspace(0.0, 2.0 * np.pi, 16, endpoint=False)
+    ang = np.linspace(0.0, 2.0 * np.pi, PUSH_DIRECTIONS, endpoint=False)
     rings = [np.zeros((1, 2))] + [
-        f * room * np.column_stack([np.cos(ang), np.sin(ang)]) for f in (0.5, 1.0)
+        f * room * np.column_stack([np.cos(ang), np.sin(ang)]) for f in PUSH_RINGS
     ]
-    offs = np.vstack(rings)  # (33, 2)
+    offs = np.vstack(rings)  # (1 + rings x directions, 2)
     cand = pts[:, None, :] + offs[None, :, :]
     clr = clearance_estimate(scene, cand.reshape(-1, 2)).reshape(cand.shape[:2])
-    score = np.minimum(clr, margin + room) - 0.1 * np.hypot(*offs.T)[None, :]
+    score = np.minimum(clr, margin + room) - PUSH_MOVE_COST * np.hypot(*offs.T)[None, :]
     best = np.argmax(score, axis=1)
     return cand[np.arange(len(pts)), best].ravel()
 

@@ -41,16 +41,16 @@ class SplineBasis:
       local variable ``u = t - knots_t[piece]`` (highest power first, as scipy's PPoly).
     """
 
-    def __init__(self, num_middle_points: int, num_samples: int, knots_t=None):
+    def __init__(self, num_middle_points: int, num_interpolation_points: int, knots_t=None):
         n = int(num_middle_points)
-        m = int(num_samples)
+        m = int(num_interpolation_points)
         if n < 1:
             raise ValueError(f"num_middle_points={num_middle_points!r}: must be >= 1")
         if m < 2:
-            raise ValueError(f"num_interpolation_points={num_samples!r}: must be >= 2")
+            raise ValueError(f"num_interpolation_points={m!r}: must be >= 2")
         k = n + 2
         self.num_middle_points = n
-        self.num_samples = m
+        self.num_interpolation_points = m
         if knots_t is None:
             self.knots_t = np.linspace(0.0, 1.0, k)
         else:
@@ -81,13 +81,15 @@ class SplineBasis:
         return self.num_middle_points + 1
 
 
-def spline_basis(num_middle_points: int, num_samples: int, knots_t=None) -> SplineBasis:
+def spline_basis(
+    num_middle_points: int, num_interpolation_points: int, knots_t=None
+) -> SplineBasis:
     """:class:`SplineBasis`, cached for uniform knots (the maps depend only on N and M)."""
     if knots_t is None:
-        return _uniform_basis(num_middle_points, num_samples)
-    return SplineBasis(num_middle_points, num_samples, knots_t)
+        return _uniform_basis(num_middle_points, num_interpolation_points)
+    return SplineBasis(num_middle_points, num_interpolation_points, knots_t)
 
 
 @lru_cache(maxsize=64)
-def _uniform_basis(num_middle_points: int, num_samples: int) -> SplineBasis:
-    return SplineBasis(num_middle_points, num_samples)
+def _uniform_basis(num_middle_points: int, num_interpolation_points: int) -> SplineBasis:
+    return SplineBasis(num_middle_points, num_interpolation_points)
