@@ -63,4 +63,13 @@ colcon --log-base log build --base-paths . mpa_planner_msgs --merge-install \
 # The command line tool on PATH (env.sh adds install/bin), beside ros2 run's lib/mpa_planner copy.
 mkdir -p install/bin
 ln -sfn ../lib/mpa_planner/mpa-planner install/bin/mpa-planner
+# ros-extras (the ros2 command, nav2_msgs, tf2_ros, built from upstream sources; PyPI lacks them):
+# built into .ros-extras/ when the shared folder is there (MPA_ROS_EXTRAS=0 skips it); env.sh
+# then overlays it, and the tests that need it run instead of skipping
+EXTRAS=${MPA_ROS_EXTRAS_DIR:-$ROOT/../shared/ros-extras}
+if [ "${MPA_ROS_EXTRAS:-1}" != 0 ] && [ -f "$EXTRAS/build.sh" ]; then
+  echo "setup: ros-extras from $EXTRAS (ros2, nav2_msgs, tf2_ros)"
+  bash "$EXTRAS/build.sh" "$ROOT" > log/ros-extras.txt 2>&1 || {
+    echo "setup: ros-extras build failed; see log/ros-extras.txt" >&2; tail -20 log/ros-extras.txt >&2; exit 1; }
+fi
 echo "setup: done (source .ci/env.sh to use the build in a shell)"

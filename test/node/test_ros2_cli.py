@@ -1,0 +1,178 @@
+"""
+The node as ROS users drive it: the real ``ros2`` command (run, launch, topic, service, ...).
+
+The ``ros2`` command comes from a ROS install, or here from ``../shared/ros-extras`` (``make
+setup`` builds it into ``.ros-extras/``); without it these tests skip and say so.
+"""
+import os
+import re
+import shutil
+import signal
+import subprocess
+import tempfile
+import time
+
+import pytest
+from ros_harness import Client, latched_qos, require_ros, ros_env
+
+require_ros()
+
+from mpa_planner_msgs.msg import PlannerStatus  # noqa: E402
+from nav_msgs.msg import Path  # noqa: E402
+
+ROS2 = shutil.which("ros2")
+NO_ROS2 = "the ros2 command is not installed (make setup builds it from ../shared/ros-extras)"
+pytestmark = pytest.mark.skipif(ROS2 is None, reason=NO_ROS2)
+POSE = "geometry_msgs/msg/PoseStamped"
+GOAL = "{header: {frame_id: map}, pose: {position: {x: 4.0, y: 6.0}, orientation: {w: 1.0}}}"
+#: s, a node must exit within this after SIGINT
+EXIT_WITHIN = 1.0
+
+
+def ros2(*args, timeout=30.0):
+    """Run ``ros2 ARGS`` to completion in the tests' DDS domain; return (returncode, output)."""
+    p = subprocess.run([ROS2, *args], env=ros_env(), capture_output=True, text=True,
+                       timeout=timeout)
+    return p.returncode, p.stdout + p.stderr
+
+
+def ros2_until(words, *args, tries=5):
+    """
+    Run ``ros2 ARGS`` until its output holds ``words``; return the last output.
+
+    A fresh ``--no-daemon`` node may not have discovered the planner yet ("Node not found").
+    """
+    out = ""
+    for _ in range(tries):
+        _, out = ros2(*args)
+        if words in out:
+            break
+        time.sleep(0.5)
+    return out
+
+
+class Started:
+    """A long-running ``ros2 run`` / ``ros2 launch`` in its own process group."""
+
+    def __init__(self, *args):
+        self.proc = subprocess.Popen([ROS2, *args], env=ros_env(), stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True, start_new_session=True)
+        self.output = ""
+
+    def node_pid(self, timeout=20.0) -> int:
+        """Return the PID of the planner_node process under it (``ros2`` starts it as a child)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            cmd = ["pgrep", "-g", str(self.proc.pid), "-f", "lib/mpa_planner/planner_node"]
+            out = subprocess.run(cmd, capture_output=True, text=True).stdout.split()
+            if out:
+                return int(out[0])
+            time.sleep(0.05)
+        raise AssertionError("planner_node never started")
+
+    def interrupt(self) -> float:
+        """Send SIGINT to the group (Ctrl-C in a terminal); return the seconds the node took."""
+        pid = self.node_pid()
+        t0 = time.monotonic()
+        os.killpg(self.proc.pid, signal.SIGINT)
+        while os.path.exists(f"/proc/{pid}") and _alive(pid) and time.monotonic() - t0 < 10:
+            time.sleep(0.01)
+        took = time.monotonic() - t0
+        try:
+            out, _ = self.proc.communicate(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            out, _ = self.proc.communicate()
+        self.output += out or ""
+        return took
+
+
+def _alive(pid) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.fixture(scope="module")
+def client():
+    c = Client("mpa_cli_client")
+    c.paths, c.statuses = [], []
+    c.node.create_subscription(Path, "plan", c.paths.append, latched_qos())
+    c.node.create_subscription(PlannerStatus, "plan_status", c.statuses.append, 10)
+    yield c
+    c.close()
+    ros2("daemon", "stop")
+
+
+def test_ros2_run_topic_service_action_param_and_ctrl_c(client):
+    node = Started("run", "mpa_planner", "planner_node", "--ros-args", "-p", "scene:=1a")
+    try:
+        node.node_pid()
+        rc, out = ros2("topic", "pub", "--once", "-w", "1", "/goal_pose", POSE, GOAL)
+        assert rc == 0, out
+        assert client.spin_until(lambda: client.paths, 20), "no path after ros2 topic pub"
+        end = client.paths[-1].poses[-1].pose.position
+        assert (end.x, end.y) == pytest.approx((4.0, 6.0))
+
+        # obstacles from `ros2 topic pub` (volatile): a circle on the straight line is then avoided
+        obstacles = "{header: {frame_id: map}, circles: [{center: {x: 2.0, y: 3.0}, radius: 0.5}]}"
+        rc, out = ros2("topic", "pub", "--once", "-w", "1", "/obstacles",
+                       "mpa_planner_msgs/msg/ObstacleArray", obstacles)
+        assert rc == 0, out
+        start = GOAL.replace("x: 4.0, y: 6.0", "x: 0.0, y: 0.0")
+        call = "{goal: " + GOAL + ", start: " + start + ", use_start: true}"
+        rc, out = ros2("service", "call", "/plan_path", "mpa_planner_msgs/srv/PlanPath", call)
+        assert rc == 0 and "success=True" in out, out
+        pts = [tuple(map(float, p)) for p in _points(out)]
+        assert pts and min(((x - 2.0) ** 2 + (y - 3.0) ** 2) ** 0.5 for x, y in pts) >= 0.5 - 1e-6
+
+        rc, out = ros2("action", "send_goal", "/compute_path",
+                       "mpa_planner_msgs/action/ComputePath", "{goal: " + GOAL + "}")
+        assert rc == 0 and "SUCCEEDED" in out, out
+
+        out = ros2_until("successful", "param", "set", "--no-daemon", "/planner_node", "penalty",
+                         "50")
+        assert "Set parameter successful" in out, out
+        out = ros2_until("value is", "param", "get", "--no-daemon", "/planner_node", "penalty")
+        assert "Double value is: 50.0" in out, out
+        out = ros2_until("read-only", "param", "set", "--no-daemon", "/planner_node",
+                         "robot_pose_topic", "x")
+        assert "read-only" in out, out
+    finally:
+        took = node.interrupt()
+    assert took < EXIT_WITHIN, f"planner_node took {took:.2f} s to exit after SIGINT"
+    assert "Traceback" not in node.output, node.output
+
+
+def _points(service_output: str):
+    """Return (x, y) of the poses in ``ros2 service call``'s printout of a PlanPath response."""
+    point = r"position=geometry_msgs\.msg\.Point\(x=([-0-9.e]+), y=([-0-9.e]+)"
+    return re.findall(point, service_output)
+
+
+def test_ros2_launch_with_a_params_file_and_ctrl_c(client):
+    with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
+        f.write("planner_node:\n  ros__parameters:\n"
+                "    scene: '1b'\n    penalty: 20\n    num_agents: 12\n")
+    try:
+        node = Started("launch", "mpa_planner", "planner.launch.py", f"params_file:={f.name}")
+        try:
+            node.node_pid()
+            out = ros2_until("value is", "param", "get", "--no-daemon", "/planner_node",
+                             "num_agents")
+            assert "Integer value is: 12" in out, out
+            out = ros2_until("value is", "param", "get", "--no-daemon", "/planner_node", "penalty")
+            assert "Double value is: 20.0" in out, out
+            n = len(client.statuses)
+            far = GOAL.replace("x: 4.0, y: 6.0", "x: 8.0, y: 8.0")
+            rc, out = ros2("topic", "pub", "--once", "-w", "1", "/goal_pose", POSE, far)
+            assert client.spin_until(lambda: len(client.statuses) > n, 20), out
+            assert client.statuses[-1].success, client.statuses[-1].error_msg
+        finally:
+            took = node.interrupt()
+    finally:
+        os.unlink(f.name)
+    assert took < EXIT_WITHIN, f"planner_node took {took:.2f} s to exit after SIGINT"
+    assert "Traceback" not in node.output, node.output
