@@ -562,9 +562,9 @@ class PathCost:
         """
         Return lower and upper bounds ``(P,)`` of the distance from points ``z`` to the squares.
 
-        ``z`` centred, complex; 1-Lipschitz from the exact lattice clearance: from the nearest
-        lattice
-        point, and for the points whose bounds straddle ``need`` from the 4 around them.
+        ``z`` centred, complex; 1-Lipschitz from the exact lattice clearance: from the
+        nearest lattice point, and for the points whose bounds straddle ``need`` from the 4
+        around them.
         """
         lat, step = self._lat, self._lat_step
         u = z.real - self._lat_x0
