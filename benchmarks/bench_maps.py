@@ -7,9 +7,11 @@ Maps: the two map_server maps of ``../shared/maps`` (when present) and synthetic
 plus 4000 random circles. For each, ``--pairs`` seeded start/goal pairs whose cells keep the margin
 plus a quarter cell and that are connected at the margin (the planner's own connectivity test,
 which is exact on the map's cell lattice). Every returned path is checked against the occupied
-cells themselves (exact segment-to-square distances written here). Length is compared with the
-route seed (16-connected Dijkstra on the cells, pulled taut by exact line-of-sight shortcuts); it
-is not an independent any-angle optimum. Prints figures; asserts nothing.
+cells themselves (exact segment-to-square distances written here). Length is compared with an
+independent any-angle reference, Lazy Theta* on the inflated grid (``anyangle.py``: its free cells
+are at least the margin from the occupied squares by an optimistic bound, and its paths may touch
+them, so it is, if anything, shorter than the best path that keeps the margin), and with the
+planner's own route seed. Prints figures; asserts nothing.
 
     python benchmarks/bench_maps.py [--pairs 20] [--only rooms,maze]
 """
@@ -32,6 +34,9 @@ from mpa_planner.core import maps as synthetic  # noqa: E402
 from mpa_planner.core.geometry import segment_box_distances  # noqa: E402
 from mpa_planner.core.route import find_route  # noqa: E402
 from mpa_planner.core.shortest_path import shortest_path  # noqa: E402
+
+# benchmarks/ is on sys.path as the script's folder
+from anyangle import InflatedGrid, theta_star  # noqa: E402
 
 SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "maps")
 
@@ -93,21 +98,25 @@ def pairs_on(grid, margin, count, rng):
     return out
 
 
-def run_map(name, data, res, origin, margin, count, seed):
+def run_map(name, data, res, origin, margin, count, seed, reference=True):
     grid = map_from_grid(data, res, origin)
+    inflated = InflatedGrid(grid.occupied, res, origin, margin) if reference else None
     t0 = time.perf_counter()
     grid.clearance_lattice()
     build = time.perf_counter() - t0
     rng = np.random.default_rng(seed)
     cases = pairs_on(grid, margin, count, rng)
-    ok, bad_cells, ratios, times, ns = 0, 0, [], [], []
+    ok, bad_cells, ratios, ref_ratios, route_ref, times, ns = 0, 0, [], [], [], [], []
     for k, (sc, route) in enumerate(cases):
         r = plan(sc, margin=margin, seed=k)
         times.append(r.wall_time)
         ns.append(r.settings.get("num_middle_points", 0))
+        ref = theta_star(inflated, sc.start, sc.goal) if reference else float("nan")
+        route_ref.append(route.length / ref)
         if r.success:
             ok += 1
             ratios.append(r.length / route.length)
+            ref_ratios.append(r.length / ref)
             if cell_clearance(r.path, grid.occupied, res, origin) < margin - 1e-9:
                 bad_cells += 1
     return dict(
@@ -120,6 +129,9 @@ def run_map(name, data, res, origin, margin, count, seed):
         bad=bad_cells,
         ratio=statistics.median(ratios) if ratios else float("nan"),
         worst=max(ratios) if ratios else float("nan"),
+        ref=statistics.median(ref_ratios) if ref_ratios else float("nan"),
+        ref_worst=max(ref_ratios) if ref_ratios else float("nan"),
+        route_ref=statistics.median(route_ref) if route_ref else float("nan"),
         time=statistics.median(times),
         n_mid=statistics.median(ns),
         build=build,
@@ -189,6 +201,7 @@ def main(argv=None):
     ap.add_argument(
         "--only", default="", help="comma list of map names (and 'circles', 'circles200')"
     )
+    ap.add_argument("--no-reference", action="store_true", help="skip the Theta* reference")
     args = ap.parse_args(argv)
     only = set(filter(None, args.only.split(",")))
     t1c = [plan(scenes.get("1c"), seed=k).wall_time for k in range(10)]
@@ -196,16 +209,17 @@ def main(argv=None):
     print(f"scene 1c, defaults: median plan {1000 * ref:.1f} ms (10 seeds)\n")
     print(
         "| map | cells | m | margin | pairs | certified success | paths closer than the margin "
-        "(cells) "
-        "| median length / route | worst | median N | median plan ms | / 1c | lattice ms |"
+        "(cells) | median length / Theta* | worst | route / Theta* | median length / route "
+        "| median N | median plan ms | / 1c | lattice ms |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for case in map_cases(only):
-        d = run_map(*case, args.pairs, args.seed)
+        d = run_map(*case, args.pairs, args.seed, reference=not args.no_reference)
         print(
             f"| {d['name']} | {d['size']} | {d['res']:g} | {d['margin']:.3g} m | {d['n']} "
             f"| {d['ok']}/{d['n']} ({100 * d['ok'] / max(d['n'], 1):.0f} %) | {d['bad']} "
-            f"| {d['ratio']:.4f} | {d['worst']:.4f} | {d['n_mid']:.0f} | {1000 * d['time']:.0f} "
+            f"| {d['ref']:.4f} | {d['ref_worst']:.4f} | {d['route_ref']:.4f} | {d['ratio']:.4f} "
+            f"| {d['n_mid']:.0f} | {1000 * d['time']:.0f} "
             f"| {d['time'] / ref:.1f} | {1000 * d['build']:.0f} |",
             flush=True,
         )
