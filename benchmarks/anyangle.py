@@ -4,8 +4,10 @@ An any-angle length reference for the map benchmark: Lazy Theta* on the inflated
 Written here, independent of the planner: the free cells are those whose centre is at least
 ``margin`` from every occupied cell's square (from scipy's Euclidean distance transform of the
 occupied cell centres, less half a cell: an optimistic bound, so the free space is never narrower
-than the planner's); line of sight between two cell centres is tested on the free cells that the
-segment passes (sampled every quarter cell, and the cell pairs it slips between diagonally).
+than the planner's). A path through free cells may pass up to half a cell closer than the margin,
+so the grid can be cut into ``upsample`` x ``upsample`` sub-cells first. Line of sight between
+two cell centres is tested on the free cells that the segment passes (sampled every quarter
+cell, and the cell pairs it slips between diagonally).
 Lazy Theta* (Nash, Koenig and Tovey, 2010) keeps a node's parent as far back as line of sight
 allows; its paths are any-angle and, on such grids, typically within a fraction of a percent of
 the true shortest path.
@@ -28,10 +30,13 @@ LOS_SAMPLES_PER_CELL = 4
 class InflatedGrid:
     """Free cells ``(H, W)`` of an occupancy grid at a margin (see the module docstring)."""
 
-    def __init__(self, occupied: np.ndarray, resolution: float, origin, margin: float):
-        self.res = float(resolution)
+    def __init__(self, occupied: np.ndarray, resolution: float, origin, margin: float,
+                 upsample: int = 1):
+        self.res = float(resolution) / upsample
         self.origin = (float(origin[0]), float(origin[1]))
         occ = np.asarray(occupied, dtype=bool)
+        if upsample > 1:  # sub-cells, so that the inflation follows a margin below a cell
+            occ = np.kron(occ, np.ones((upsample, upsample), dtype=bool))
         if occ.any():
             d = ndimage.distance_transform_edt(~occ) * self.res      # centre to occupied centre
             self.free = (d - 0.5 * self.res >= margin) & ~occ

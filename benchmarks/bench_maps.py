@@ -38,6 +38,9 @@ from mpa_planner.core.shortest_path import shortest_path  # noqa: E402
 # benchmarks/ is on sys.path as the script's folder
 from anyangle import InflatedGrid, theta_star  # noqa: E402
 
+#: the Theta* reference cuts the cells into sub-cells up to about this many in all
+REFERENCE_CELLS = 1_000_000
+
 SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "maps")
 
 
@@ -100,7 +103,9 @@ def pairs_on(grid, margin, count, rng):
 
 def run_map(name, data, res, origin, margin, count, seed, reference=True):
     grid = map_from_grid(data, res, origin)
-    inflated = InflatedGrid(grid.occupied, res, origin, margin) if reference else None
+    # sub-cells for the reference, up to about REFERENCE_CELLS in all
+    k = int(max(1, min(4, np.floor(np.sqrt(REFERENCE_CELLS / data.size)))))
+    inflated = InflatedGrid(grid.occupied, res, origin, margin, upsample=k) if reference else None
     t0 = time.perf_counter()
     grid.clearance_lattice()
     build = time.perf_counter() - t0
@@ -131,6 +136,7 @@ def run_map(name, data, res, origin, margin, count, seed, reference=True):
         worst=max(ratios) if ratios else float("nan"),
         ref=statistics.median(ref_ratios) if ref_ratios else float("nan"),
         ref_worst=max(ref_ratios) if ref_ratios else float("nan"),
+        upsample=k,
         route_ref=statistics.median(route_ref) if route_ref else float("nan"),
         time=statistics.median(times),
         n_mid=statistics.median(ns),
@@ -209,7 +215,8 @@ def main(argv=None):
     print(f"scene 1c, defaults: median plan {1000 * ref:.1f} ms (10 seeds)\n")
     print(
         "| map | cells | m | margin | pairs | certified success | paths closer than the margin "
-        "(cells) | median length / Theta* | worst | route / Theta* | median length / route "
+        "(cells) | median length / Theta* | worst (sub-cells) | route / Theta* "
+        "| median length / route "
         "| median N | median plan ms | / 1c | lattice ms |"
     )
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
@@ -218,7 +225,8 @@ def main(argv=None):
         print(
             f"| {d['name']} | {d['size']} | {d['res']:g} | {d['margin']:.3g} m | {d['n']} "
             f"| {d['ok']}/{d['n']} ({100 * d['ok'] / max(d['n'], 1):.0f} %) | {d['bad']} "
-            f"| {d['ref']:.4f} | {d['ref_worst']:.4f} | {d['route_ref']:.4f} | {d['ratio']:.4f} "
+            f"| {d['ref']:.4f} | {d['ref_worst']:.4f} ({d['upsample']}) | {d['route_ref']:.4f} "
+            f"| {d['ratio']:.4f} "
             f"| {d['n_mid']:.0f} | {1000 * d['time']:.0f} "
             f"| {d['time'] / ref:.1f} | {1000 * d['build']:.0f} |",
             flush=True,

@@ -20,28 +20,19 @@ from mpa_planner_msgs.action import ComputePath
 from mpa_planner_msgs.msg import ObstacleArray, PlannerStatus
 from mpa_planner_msgs.srv import IsPathValid, PlanPath
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-    SetParametersResult,
-)
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from visualization_msgs.msg import MarkerArray
 
 from . import conversions as conv
-from .core import PathCost
-from .parameters import PARAMETERS, Settings, coerce
-from .session import PlannerSession
+from . import node_parameters
+from .session import FeedbackLengths, PlannerSession
 from .status import Code, InputError
-from .throttle import RepeatThrottle
+from .throttle import RecentMessages, RepeatThrottle
 from .worker import PlannerWorker, PlanRequest
 
 LATCHED = QoSProfile(
@@ -51,8 +42,6 @@ RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: obstacles and map are taken from latched (transient_local) and ordinary (volatile) publishers
 #: alike: one subscription of each durability; a message both deliver is applied once
 WORLD_QOS = (LATCHED, QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
-#: recent obstacle / map messages remembered to drop the second delivery of the same message
-RECENT_MESSAGES = 4
 #: s, how often a service or action callback looks at its plan while it waits
 SERVICE_POLL = 0.05
 ACTION_POLL = 0.005
@@ -63,18 +52,8 @@ FREE_THREADS = 2
 #: action feedback messages the feedback topic keeps (a fast plan sends them in bursts)
 FEEDBACK_DEPTH = 100
 
-ROBOT_POSE_MSGS = {
-    "odometry": Odometry,
-    "pose_stamped": PoseStamped,
-    "pose_with_covariance_stamped": PoseWithCovarianceStamped,
-}
-_TYPES = {
-    str: ParameterType.PARAMETER_STRING,
-    int: ParameterType.PARAMETER_INTEGER,
-    float: ParameterType.PARAMETER_DOUBLE,
-    bool: ParameterType.PARAMETER_BOOL,
-    list: ParameterType.PARAMETER_DOUBLE_ARRAY,
-}
+ROBOT_POSE_MSGS = {"odometry": Odometry, "pose_stamped": PoseStamped,
+                   "pose_with_covariance_stamped": PoseWithCovarianceStamped}
 
 
 class PlannerNode(Node):
@@ -82,13 +61,13 @@ class PlannerNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__("planner_node", **kwargs)
-        self._settings = self._declare_parameters()
-        self.add_pre_set_parameters_callback(self._coerce_parameters)
+        self._settings = node_parameters.declare(self)
+        self.add_pre_set_parameters_callback(node_parameters.coerce_before_set)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self._session = PlannerSession()
         self._session.apply_scene(self._settings.scene)
         self._throttle = RepeatThrottle()
-        self._recent = {"obstacles": [], "map": []}
+        self._recent = {"obstacles": RecentMessages(), "map": RecentMessages()}
 
         self._plan_pub = self.create_publisher(Path, "plan", LATCHED)
         self._status_pub = self.create_publisher(PlannerStatus, "plan_status", RELIABLE)
@@ -103,99 +82,38 @@ class PlannerNode(Node):
             self.create_subscription(OccupancyGrid, "map", self._on_map, qos)
         s = self._settings
         if s.use_robot_pose:
-            self.create_subscription(
-                ROBOT_POSE_MSGS[s.robot_pose_type],
-                s.robot_pose_topic,
-                self._on_robot_pose,
-                RELIABLE,
-            )
+            self.create_subscription(ROBOT_POSE_MSGS[s.robot_pose_type], s.robot_pose_topic,
+                                     self._on_robot_pose, RELIABLE)
         slow = ReentrantCallbackGroup()  # service/action callbacks wait for their plan
         self.create_service(PlanPath, "plan_path", self._on_plan_path, callback_group=slow)
         self.create_service(IsPathValid, "is_path_valid", self._on_is_path_valid)
         self._action = ActionServer(
-            self,
-            ComputePath,
-            "compute_path",
-            self._execute_action,
+            self, ComputePath, "compute_path", self._execute_action,
             goal_callback=lambda _goal: GoalResponse.ACCEPT,
-            cancel_callback=lambda _handle: CancelResponse.ACCEPT,
-            callback_group=slow,
-            feedback_pub_qos_profile=QoSProfile(depth=FEEDBACK_DEPTH),
-        )
+            cancel_callback=lambda _handle: CancelResponse.ACCEPT, callback_group=slow,
+            feedback_pub_qos_profile=QoSProfile(depth=FEEDBACK_DEPTH))
         log_error = self.get_logger().error
         self._nav = PlannerWorker(
             self._on_plan_done, mode="latest", on_error=log_error, name="mpa_planner_navigation"
         )
-        self._queries = PlannerWorker(
-            self._on_plan_done,
-            mode="queue",
-            max_pending=s.max_queued_queries,
-            on_error=log_error,
-            name="mpa_planner_queries",
-        )
+        self._queries = PlannerWorker(self._on_plan_done, mode="queue",
+                                      max_pending=s.max_queued_queries, on_error=log_error,
+                                      name="mpa_planner_queries")
         self.get_logger().info(
             f"ready: frame '{s.frame_id}', scene '{s.scene}', "
             f"{len(self._session.obstacles)} obstacles, start {self._session.start}"
         )
 
     # ------------------------------------------------------------ parameters
-    def _declare_parameters(self) -> Settings:
-        """
-        Declare every parameter of :data:`PARAMETERS`.
-
-        A bad start-up value (a parameter file's slip) ends the node with one line naming it
-        (SystemExit, exit code 1).
-        """
-        overrides = getattr(self, "_parameter_overrides", {})  # --ros-args -p / params file
-        values = {}
-        for name, spec in PARAMETERS.items():
-            d = ParameterDescriptor(
-                description=spec.description, type=_TYPES[spec.kind], read_only=spec.read_only
-            )
-            if spec.low is not None and spec.kind is int:
-                d.integer_range = [IntegerRange(from_value=spec.low, to_value=spec.high, step=1)]
-            elif spec.low is not None:
-                d.floating_point_range = [
-                    FloatingPointRange(from_value=spec.low, to_value=spec.high, step=0.0)
-                ]
-            value = overrides[name].value if name in overrides else spec.default
-            try:
-                value = coerce(name, value)
-            except ValueError as e:
-                raise SystemExit(f"planner_node: bad parameter {e}") from None
-            values[name] = self.declare_parameter(name, value, d, ignore_override=True).value
-        try:
-            return Settings.from_values(values)
-        except ValueError as e:
-            raise SystemExit(f"planner_node: bad parameter {e}") from None
-
-    @staticmethod
-    def _coerce_parameters(params: list) -> list:
-        """Before a set: an integer (array) where a double (array) is wanted becomes one."""
-        out = []
-        for p in params:
-            spec = PARAMETERS.get(p.name)
-            if spec is not None and spec.kind is float and p.type_ == Parameter.Type.INTEGER:
-                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
-            elif (
-                spec is not None and spec.kind is list and p.type_ == Parameter.Type.INTEGER_ARRAY
-            ):
-                p = Parameter(p.name, Parameter.Type.DOUBLE_ARRAY, [float(v) for v in p.value])
-            out.append(p)
-        return out
-
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        values = {name: getattr(self._settings, name) for name in PARAMETERS}
-        values.update({p.name: p.value for p in params if p.name in PARAMETERS})
-        try:
-            settings = Settings.from_values(values)
-        except ValueError as e:
-            self.get_logger().warn(f"parameter rejected: {e}")
-            return SetParametersResult(successful=False, reason=str(e))
+    def _on_set_parameters(self, params):
+        result, settings = node_parameters.validate_set(self._settings, params)
+        if settings is None:
+            self.get_logger().warn(f"parameter rejected: {result.reason}")
+            return result
         if settings.scene != self._settings.scene:
             self._session.apply_scene(settings.scene)
         self._settings = settings
-        return SetParametersResult(successful=True)
+        return result
 
     # ------------------------------------------------------------------ inputs
     def _on_start(self, msg) -> None:
@@ -213,27 +131,13 @@ class PlannerNode(Node):
         except InputError as e:
             self._reject(e, "robot pose", publish=False)
 
-    def _first_delivery(self, kind: str, msg) -> bool:
-        """Return False for a message of ``kind`` seen a moment ago (the other durability)."""
-        recent = self._recent[kind]
-        if any(m == msg for m in recent):
-            return False
-        recent.append(msg)
-        del recent[:-RECENT_MESSAGES]
-        return True
-
     def _on_map(self, msg: OccupancyGrid) -> None:
-        if not self._first_delivery("map", msg):
+        if not self._recent["map"].first(msg):  # the other durability's copy
             return
         s = self._settings
         try:
-            grid = conv.map_to_grid(
-                msg,
-                s.frame_id,
-                s.map_occupied_threshold,
-                s.map_unknown_is_occupied,
-                s.max_map_cells,
-            )
+            grid = conv.map_to_grid(msg, s.frame_id, s.map_occupied_threshold,
+                                    s.map_unknown_is_occupied, s.max_map_cells)
         except InputError as e:
             self._reject(e, "map")  # the last good map stays
             return
@@ -247,7 +151,7 @@ class PlannerNode(Node):
         self._world_changed()
 
     def _on_obstacles(self, msg: ObstacleArray) -> None:
-        if not self._first_delivery("obstacles", msg):
+        if not self._recent["obstacles"].first(msg):
             return
         s = self._settings
         try:
@@ -294,28 +198,17 @@ class PlannerNode(Node):
             self._status_pub.publish(self._status(err.code, str(err)))
 
     def _status(self, code: int, message: str, result=None, algorithm: str | None = None):
-        return conv.status_msg(
-            self.get_clock().now().to_msg(),
-            self._settings.frame_id,
-            code,
-            message,
-            result,
-            algorithm=self._settings.algorithm if algorithm is None else algorithm,
-        )
+        algorithm = self._settings.algorithm if algorithm is None else algorithm
+        return conv.status_msg(self.get_clock().now().to_msg(), self._settings.frame_id, code,
+                               message, result, algorithm=algorithm)
 
     # ----------------------------------------------------------------- results
     def _on_plan_done(self, req: PlanRequest) -> None:
         """Worker thread: the status of every request; a navigation plan's path is published."""
         frame = self._settings.frame_id
         stamp = self.get_clock().now().to_msg()
-        req.status = conv.status_msg(
-            stamp,
-            frame,
-            req.code,
-            req.message,
-            req.result,
-            algorithm=req.plan_kwargs.get("algorithm", ""),
-        )
+        req.status = conv.status_msg(stamp, frame, req.code, req.message, req.result,
+                                     algorithm=req.plan_kwargs.get("algorithm", ""))
         req.path = Path()
         req.path.header.frame_id, req.path.header.stamp = frame, stamp
         res = req.result
@@ -327,9 +220,8 @@ class PlannerNode(Node):
                 self._publish_markers(res.middle_points)
             self.get_logger().info(
                 f"plan {req.id} ({req.source}): length {res.length:.4f} m, clearance "
-                f"{res.min_clearance:.4f} m, "
-                f"{res.evaluations} evaluations, {1000 * res.wall_time:.1f} ms"
-            )
+                f"{res.min_clearance:.4f} m, {res.evaluations} evaluations, "
+                f"{1000 * res.wall_time:.1f} ms")
         elif req.code == Code.UNKNOWN:
             self.get_logger().error(
                 f"plan {req.id} ({req.source}) failed unexpectedly; the node goes on:\n"
@@ -342,15 +234,9 @@ class PlannerNode(Node):
     def _publish_markers(self, middle_points) -> None:
         s = self._settings
         if s.publish_markers:
-            self._marker_pub.publish(
-                conv.markers_msg(
-                    self._session.obstacles,
-                    s.margin,
-                    middle_points,
-                    s.frame_id,
-                    self.get_clock().now().to_msg(),
-                )
-            )
+            stamp = self.get_clock().now().to_msg()
+            self._marker_pub.publish(conv.markers_msg(self._session.obstacles, s.margin,
+                                                      middle_points, s.frame_id, stamp))
 
     def _answer(self, req: PlanRequest):
         """``(path, status)`` of a finished request (an UNKNOWN status if answering it failed)."""
@@ -401,29 +287,14 @@ class PlannerNode(Node):
             return result
         updates = queue.SimpleQueue()  # every feedback_every-th iteration, in order
         req.feedback = lambda it, cost, x: updates.put((it, cost, np.array(x, dtype=float)))
-        lengths = {}  # the running plan's PathCost, once it is known
+        length_of = FeedbackLengths(req)
 
         def publish_updates():
-            while True:
-                try:
-                    it, cost, x = updates.get_nowait()
-                except queue.Empty:
-                    return
-                cost_fn = req.cost
-                if cost_fn is not None and "fn" not in lengths:
-                    # a copy of the plan's cost for this thread (PathCost is one per thread)
-                    lengths["fn"] = PathCost(
-                        req.scene,
-                        cost_fn.num_middle_points,
-                        cost_fn.num_interpolation_points,
-                        margin=cost_fn.margin,
-                        knots_t=cost_fn.basis.knots_t,
-                    )
-                fn = lengths.get("fn")
-                length = float(fn.terms(x[None, :]).length[0]) if fn is not None else float("nan")
+            while not updates.empty():
+                it, cost, x = updates.get_nowait()
                 goal_handle.publish_feedback(
                     ComputePath.Feedback(
-                        iteration=int(it), best_cost=float(cost), best_length=length
+                        iteration=int(it), best_cost=float(cost), best_length=length_of(x)
                     )
                 )
 
@@ -449,11 +320,8 @@ class PlannerNode(Node):
             pts = conv.path_from_msg(request.path, s.frame_id)
         except InputError as e:  # not checked: said so, never "valid"
             self._reject(e, "is_path_valid", publish=False)
-            response.min_clearance, response.error_code, response.error_msg = (
-                float("nan"),
-                e.code,
-                str(e),
-            )
+            response.min_clearance, response.error_code = float("nan"), e.code
+            response.error_msg = str(e)
             return response
         check = self._session.check_path(pts, s.margin)
         response.is_valid, response.first_invalid_index = check.valid, check.first_invalid

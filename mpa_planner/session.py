@@ -16,12 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core import Scene, SceneError, polyline_clearance, scenes
+from .core import PathCost, Scene, SceneError, polyline_clearance, scenes
 from .parameters import Settings
 from .status import Code, InputError, error_from_scene
 from .worker import PlanRequest
 
-__all__ = ["PlannerSession", "PathCheck"]
+__all__ = ["PlannerSession", "PathCheck", "FeedbackLengths"]
 
 
 @dataclass(frozen=True)
@@ -172,3 +172,26 @@ class PlannerSession:
         clearance, per_seg = polyline_clearance(pts[:, 0] + 1j * pts[:, 1], obs, squares=squares)
         bad = np.flatnonzero(per_seg < margin)
         return PathCheck(float(clearance) - margin, int(bad[0]) if len(bad) else -1)
+
+
+class FeedbackLengths:
+    """
+    ``lengths(x)``: length (m) of middle points ``x`` ``(2N,)`` of a running request's plan.
+
+    For action feedback: the plan's own :class:`~mpa_planner.core.PathCost` is not shared
+    across threads, so a copy is made for the caller's thread once the plan has one
+    (``nan`` before).
+    """
+
+    def __init__(self, req: PlanRequest):
+        self._req, self._cost = req, None
+
+    def __call__(self, x) -> float:
+        if self._cost is None:
+            cost = self._req.cost
+            if cost is None:
+                return float("nan")
+            self._cost = PathCost(self._req.scene, cost.num_middle_points,
+                                  cost.num_interpolation_points, margin=cost.margin,
+                                  knots_t=cost.basis.knots_t)
+        return float(self._cost.terms(np.asarray(x, float)[None, :]).length[0])

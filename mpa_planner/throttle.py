@@ -1,11 +1,11 @@
-"""Rate limit for repeated log lines (a flood of bad messages must not flood the log). ROS-free."""
+"""Rate limit for repeated log lines, and a filter of repeated messages. ROS-free."""
 
 from __future__ import annotations
 
 import threading
 import time
 
-__all__ = ["RepeatThrottle", "DEFAULT_PERIOD"]
+__all__ = ["RepeatThrottle", "RecentMessages", "DEFAULT_PERIOD"]
 
 #: s, at most one line a key this often after the first
 DEFAULT_PERIOD = 5.0
@@ -35,3 +35,22 @@ class RepeatThrottle:
                 return None
             self._last[key] = now
             return self._held.pop(key, 0)
+
+
+#: messages a :class:`RecentMessages` remembers
+RECENT_MESSAGES = 4
+
+
+class RecentMessages:
+    """``first(msg)``: False for a message equal to one of the last few seen, else True."""
+
+    def __init__(self, size: int = RECENT_MESSAGES):
+        self._size, self._seen, self._lock = int(size), [], threading.Lock()
+
+    def first(self, msg) -> bool:
+        with self._lock:
+            if any(m == msg for m in self._seen):
+                return False
+            self._seen.append(msg)
+            del self._seen[: -self._size]
+            return True

@@ -89,3 +89,24 @@ def test_throttle_lets_the_first_through_then_one_per_period_with_the_count():
     assert t("start") == 0  # keys are separate
     now[0] = 5.0
     assert t("goal") == 999 and t("goal") is None
+
+
+def test_recent_messages_drop_a_second_delivery_only():
+    from mpa_planner.throttle import RecentMessages
+    seen = RecentMessages(size=2)
+    assert seen.first("a") and not seen.first("a") and seen.first("b")
+    assert not seen.first("a")  # still among the last 2
+    assert seen.first("c") and seen.first("a")                                 # "a" was forgotten
+
+
+def test_feedback_lengths_measure_with_the_plans_own_cost():
+    from mpa_planner.core import PathCost, scenes
+    from mpa_planner.session import FeedbackLengths
+    s, ses = settings(scene="1a"), PlannerSession()
+    ses.apply_scene("1a")
+    req = ses.request((4.0, 6.0, None), s)
+    lengths = FeedbackLengths(req)
+    x = np.array([1.0, 1.0, 2.0, 3.0, 3.0, 4.5, 3.5, 5.5])
+    assert np.isnan(lengths(x))                                                # no plan cost yet
+    req.cost = PathCost(scenes.get("1a"), 4, 100)
+    assert lengths(x) == pytest.approx(float(req.cost.terms(x[None, :]).length[0]))

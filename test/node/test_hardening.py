@@ -153,9 +153,9 @@ def test_a_query_neither_preempts_navigation_nor_is_preempted_and_a_full_queue_s
             )
             for k in range(3)
         ]
-        t0 = time.monotonic()
-        assert ros.spin_until(lambda: q[2].done(), 5)  # one running, one queued (bound 1): busy
-        assert time.monotonic() - t0 < 2.0
+        # one running, one queued (bound 1): the third is answered BUSY at once, before them
+        assert ros.spin_until(lambda: q[2].done(), 10)
+        assert not q[0].done() and not q[1].done()
         busy = q[2].result().status
         assert (
             busy.error_code == P.BUSY and "already wait" in busy.error_msg and busy.iterations == 0
@@ -176,7 +176,7 @@ def test_start_equal_to_goal_is_answered_at_once(ros):
         )
     )
     assert res.status.success and res.status.length == 0.0 and res.status.iterations == 0
-    assert res.status.planning_time < 0.05 and len(res.path.poses) == 2
+    assert res.status.evaluations == 0 and len(res.path.poses) == 2  # no optimiser ran
 
 
 def test_a_canceled_plan_reports_its_work(ros):

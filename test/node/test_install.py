@@ -28,7 +28,7 @@ def test_share_holds_manifest_params_and_launch():
 
 
 def test_params_yaml_matches_declared_parameters():
-    from mpa_planner.planner_node import PARAMETERS
+    from mpa_planner.parameters import PARAMETERS
 
     text = open(
         os.path.join(get_package_share_directory("mpa_planner"), "config", "params.yaml")

@@ -24,6 +24,9 @@ ROS2 = shutil.which("ros2")
 NO_ROS2 = "the ros2 command is not installed (make setup builds it from ../shared/ros-extras)"
 pytestmark = pytest.mark.skipif(ROS2 is None, reason=NO_ROS2)
 POSE = "geometry_msgs/msg/PoseStamped"
+#: publish once, when the node's subscription matched, and keep the publisher a second so that the
+#: message is delivered (the 0.1 s default of ros2cli loses it now and then under load)
+PUB_ONCE = ("topic", "pub", "--once", "-w", "1", "--keep-alive", "1")
 GOAL = "{header: {frame_id: map}, pose: {position: {x: 4.0, y: 6.0}, orientation: {w: 1.0}}}"
 #: s, a node must exit within this after SIGINT
 EXIT_WITHIN = 1.0
@@ -110,7 +113,7 @@ def test_ros2_run_topic_service_action_param_and_ctrl_c(client):
     node = Started("run", "mpa_planner", "planner_node", "--ros-args", "-p", "scene:=1a")
     try:
         node.node_pid()
-        rc, out = ros2("topic", "pub", "--once", "-w", "1", "/goal_pose", POSE, GOAL)
+        rc, out = ros2(*PUB_ONCE, "/goal_pose", POSE, GOAL)
         assert rc == 0, out
         assert client.spin_until(lambda: client.paths, 20), "no path after ros2 topic pub"
         end = client.paths[-1].poses[-1].pose.position
@@ -118,7 +121,7 @@ def test_ros2_run_topic_service_action_param_and_ctrl_c(client):
 
         # obstacles from `ros2 topic pub` (volatile): a circle on the straight line is then avoided
         obstacles = "{header: {frame_id: map}, circles: [{center: {x: 2.0, y: 3.0}, radius: 0.5}]}"
-        rc, out = ros2("topic", "pub", "--once", "-w", "1", "/obstacles",
+        rc, out = ros2(*PUB_ONCE, "/obstacles",
                        "mpa_planner_msgs/msg/ObstacleArray", obstacles)
         assert rc == 0, out
         start = GOAL.replace("x: 4.0, y: 6.0", "x: 0.0, y: 0.0")
@@ -167,7 +170,7 @@ def test_ros2_launch_with_a_params_file_and_ctrl_c(client):
             assert "Double value is: 20.0" in out, out
             n = len(client.statuses)
             far = GOAL.replace("x: 4.0, y: 6.0", "x: 8.0, y: 8.0")
-            rc, out = ros2("topic", "pub", "--once", "-w", "1", "/goal_pose", POSE, far)
+            rc, out = ros2(*PUB_ONCE, "/goal_pose", POSE, far)
             assert client.spin_until(lambda: len(client.statuses) > n, 20), out
             assert client.statuses[-1].success, client.statuses[-1].error_msg
         finally:
