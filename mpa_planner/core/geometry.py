@@ -132,6 +132,10 @@ def segment_box_distances(a, b, h):
     return np.where(meets, -np.maximum(depth, 0.0), best)
 
 
+#: above this many candidate obstacles, the first pass of the clearance search uses a k-d tree
+TREE_FIRST_PASS = 256
+
+
 def _kinds(obstacles, squares):
     obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
     sq = np.zeros((0, 3)) if squares is None else np.asarray(squares, dtype=float).reshape(-1, 3)
@@ -280,6 +284,31 @@ def spline_clearance(
     return best
 
 
+def _tree_first_pass(kind, za, zb, mid, reach):
+    """
+    Return the (interval, obstacle) pairs of the first pass, and its upper bound, by a k-d tree.
+
+    The upper bound is the least exact distance of the intervals' ends to their nearest
+    obstacles (by centre): a distance the curve reaches. The pairs are those whose disc test
+    ``|mid - c| - outer - reach <= upper`` passes, found by a ball query of that radius.
+    """
+    from scipy.spatial import cKDTree
+
+    centres = np.column_stack([kind.centres.real, kind.centres.imag])
+    tree = cKDTree(centres)
+    ends = np.concatenate([za, zb])
+    _, nn = tree.query(np.column_stack([ends.real, ends.imag]), k=min(8, len(kind.obs)))
+    nn = np.asarray(nn).reshape(len(ends), -1)
+    upper0 = float(np.min(kind.point(ends[:, None], nn)))
+    radius = reach + upper0 + float(kind.outer.max())
+    lists = tree.query_ball_point(np.column_stack([mid.real, mid.imag]), radius)
+    lens = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(lists))
+    ii = np.repeat(np.arange(len(mid)), lens)
+    kk = np.fromiter((j for x in lists for j in x), dtype=np.intp, count=int(lens.sum()))
+    ok = np.abs(mid[ii] - kind.centres[kk]) - kind.outer[kk] - reach[ii] <= upper0
+    return ii[ok], kk[ok], upper0
+
+
 def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
     """Branch and bound of :func:`spline_clearance` against one kind of obstacle."""
     npieces = coef.shape[1]
@@ -301,16 +330,19 @@ def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
     index = np.arange(len(kind.obs)) if near is None else near
     kind = kind.take(index)
     # First pass: every interval against every (remaining) obstacle, pruned by a cheap disc test.
-    allk = np.arange(len(kind.obs))
-    dmid = np.abs(mid[:, None] - kind.centres[None, :]) - kind.outer[None, :]
-    upper0 = float(
-        np.min(
-            np.minimum(
-                kind.point(za[:, None], allk[None, :]), kind.point(zb[:, None], allk[None, :])
+    if len(kind.obs) <= TREE_FIRST_PASS:
+        allk = np.arange(len(kind.obs))
+        dmid = np.abs(mid[:, None] - kind.centres[None, :]) - kind.outer[None, :]
+        upper0 = float(
+            np.min(
+                np.minimum(
+                    kind.point(za[:, None], allk[None, :]), kind.point(zb[:, None], allk[None, :])
+                )
             )
         )
-    )
-    ii, kk = np.nonzero(dmid - reach[:, None] <= upper0)
+        ii, kk = np.nonzero(dmid - reach[:, None] <= upper0)
+    else:
+        ii, kk, upper0 = _tree_first_pass(kind, za, zb, mid, reach)
     piece, a, b, k = piece[ii], a[ii], b[ii], kk
     best_upper, best_t, best_k = np.inf, 0.0, -1
     lower = -np.inf

@@ -145,3 +145,32 @@ def test_minimum_enclosing_circle_matches_brute_force(case):
 def test_circle_obstacle_from_polygon():
     ob = CircleObstacle.from_polygon([(1, 1), (3, 1), (3, 3), (1, 3)])
     assert (ob.x, ob.y, ob.r) == pytest.approx((2, 2, np.sqrt(2)))
+
+
+@pytest.mark.parametrize("kind", ["circles", "squares"])
+def test_clearance_with_thousands_of_obstacles_near_the_curve_matches_brute_force(kind):
+    # thousands of obstacles within reach of the curve: the first pass goes by a k-d tree
+    rng = np.random.default_rng(5)
+    knots = np.array([[-5.0, -4.0], [-2.0, 3.0], [1.0, -2.0], [3.0, 4.0], [5.0, 0.0]])
+    basis = SplineBasis(3, 100)
+    coef = piece_coefficients(basis, knots[:, 0] + 1j * knots[:, 1])
+    t = np.linspace(0.0, 1.0, 200001)
+    curve = CubicSpline(np.linspace(0, 1, 5), knots, bc_type="not-a-knot")(t)
+    centres = curve[rng.integers(len(t), size=3000)] + rng.normal(0.0, 0.6, (3000, 2))
+    h = rng.uniform(0.01, 0.05, 3000)
+    obs = np.column_stack([centres, h])
+    if kind == "circles":
+        far = np.min(np.hypot(*(curve[::50, None, :] - centres[None]).T), axis=1) > h
+        obs = obs[far]
+        clr = spline_clearance(coef, basis.knots_t, obs)
+        z = curve[:, 0] + 1j * curve[:, 1]
+        dense = min(np.min(np.abs(z[i::1000, None] - (obs[:, 0] + 1j * obs[:, 1])) - obs[:, 2])
+                    for i in range(1000))
+    else:
+        clr = spline_clearance(coef, basis.knots_t, np.zeros((0, 3)), squares=obs)
+        dx = np.abs(curve[::20, None, 0] - obs[None, :, 0]) - obs[None, :, 2]
+        dy = np.abs(curve[::20, None, 1] - obs[None, :, 1]) - obs[None, :, 2]
+        out = np.hypot(np.maximum(dx, 0), np.maximum(dy, 0))
+        dense = float(np.min(np.where((dx < 0) & (dy < 0), np.maximum(dx, dy), out)))
+    assert len(obs) > 256
+    assert clr.lower <= dense + 1e-12 and dense - clr.lower < 1e-3
