@@ -504,30 +504,21 @@ def _planning_slack(scene, margin: float) -> float:
     return float(np.clip(0.5 * room, 0.0, slack))
 
 
+def _without_plan(margin, objective, algorithm, seed, t0, **fields) -> PlanResult:
+    """Return a PlanResult of a request answered without optimising (``fields`` differ)."""
+    return PlanResult(
+        middle_points=np.zeros((0, 2)), history=np.zeros(0), evaluations=0, iterations=0,
+        wall_time=time.perf_counter() - t0, seed=seed, algorithm=algorithm, objective=objective,
+        margin=float(margin), **fields)
+
+
 def _unreachable(scene, route: Route, margin, objective, algorithm, seed, t0) -> PlanResult:
     """Return the answer when no route exists: nothing optimised, ``status="unreachable"``."""
-    return PlanResult(
-        length=np.inf,
-        cost=np.inf,
-        violation=np.inf,
-        feasible=False,
-        min_clearance=-np.inf,
-        middle_points=np.zeros((0, 2)),
-        path=np.zeros((0, 2)),
-        path_clearance=-np.inf,
-        inside_bounds=False,
-        history=np.zeros(0),
-        evaluations=0,
-        iterations=0,
-        wall_time=time.perf_counter() - t0,
-        seed=seed,
-        algorithm=algorithm,
-        objective=objective,
-        margin=float(margin),
-        status=PlanStatus.UNREACHABLE,
-        message=route.message,
-        settings=dict(route=route.method),
-    )
+    return _without_plan(
+        margin, objective, algorithm, seed, t0, length=np.inf, cost=np.inf, violation=np.inf,
+        feasible=False, min_clearance=-np.inf, path=np.zeros((0, 2)), path_clearance=-np.inf,
+        inside_bounds=False, status=PlanStatus.UNREACHABLE, message=route.message,
+        settings=dict(route=route.method))
 
 
 def _at_goal(scene, margin, objective, algorithm, seed, t0) -> PlanResult:
@@ -535,28 +526,11 @@ def _at_goal(scene, margin, objective, algorithm, seed, t0) -> PlanResult:
     path = np.array([scene.start, scene.goal], dtype=float)
     z = path[:, 0] + 1j * path[:, 1]
     clr, _ = polyline_clearance(z, scene.obstacle_array, squares=scene.square_array)
-    return PlanResult(
-        length=0.0,
-        cost=0.0,
-        violation=0.0,
-        feasible=True,
-        min_clearance=float(clr),
-        middle_points=np.zeros((0, 2)),
-        path=path,
-        path_clearance=float(clr),
-        inside_bounds=True,
-        history=np.zeros(0),
-        evaluations=0,
-        iterations=0,
-        wall_time=time.perf_counter() - t0,
-        seed=seed,
-        algorithm=algorithm,
-        objective=objective,
-        margin=float(margin),
-        status=PlanStatus.OK,
-        message="start and goal coincide: nothing to plan",
-        settings=dict(route="none"),
-    )
+    return _without_plan(
+        margin, objective, algorithm, seed, t0, length=0.0, cost=0.0, violation=0.0,
+        feasible=True, min_clearance=float(clr), path=path, path_clearance=float(clr),
+        inside_bounds=True, status=PlanStatus.OK,
+        message="start and goal coincide: nothing to plan", settings=dict(route="none"))
 
 
 def evaluate(

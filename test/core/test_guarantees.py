@@ -22,6 +22,7 @@ from mpa_planner.core.route import find_route
 from mpa_planner.core.seeding import middle_points_for, route_guess, seed_points
 from mpa_planner.core.shortest_path import shortest_path
 from mpa_planner.core.spline import spline_basis
+from test_optimizers import _RecordingGenerator  # the same recorder as MPA's reference test
 
 DENSE = 4001
 
@@ -215,19 +216,6 @@ def test_polyline_clearance_is_exact_whichever_segment_is_nearest(k):
     assert clr == pytest.approx(0.75, abs=1e-12) and int(np.argmin(per_seg)) == k
 
 
-class _Recording(np.random.Generator):
-    """A Generator that keeps a copy of every array it hands out, in order."""
-
-    def __init__(self, seed):
-        super().__init__(np.random.PCG64(seed))
-        self.log = []
-
-    def random(self, *args, **kwargs):
-        out = super().random(*args, **kwargs)
-        self.log.append(np.array(out, copy=True))
-        return out
-
-
 def _reference_pso(fun, lb, ub, n, T, draws, w=1.0, damp=0.98, c1=1.5, c2=1.5, alpha=0.1):
     """
     Run the paper's PSO loop by loop (particle by particle, dimension by dimension).
@@ -272,7 +260,7 @@ def test_pso_equals_the_reference_loop_on_the_same_draws():
 
     def fun(X):
         return np.sum((X - [1.0, 2.5, 0.3]) ** 2, axis=1) + np.sin(3 * X[:, 0])
-    rng = _Recording(5)
+    rng = _RecordingGenerator(5)
     res = minimize_pso(fun, lb, ub, num_agents=9, max_iterations=40, seed=rng)
     fit, pos, hist = _reference_pso(fun, lb, ub, 9, 40, list(rng.log))
     np.testing.assert_allclose(res.history, hist, rtol=1e-12, atol=1e-12)
