@@ -104,8 +104,8 @@ def pairs_on(grid, margin, count, rng):
 def run_map(name, data, res, origin, margin, count, seed, reference=True):
     grid = map_from_grid(data, res, origin)
     # sub-cells for the reference, up to about REFERENCE_CELLS in all
-    k = int(max(1, min(4, np.floor(np.sqrt(REFERENCE_CELLS / data.size)))))
-    inflated = InflatedGrid(grid.occupied, res, origin, margin, upsample=k) if reference else None
+    sub = int(max(1, min(4, np.floor(np.sqrt(REFERENCE_CELLS / data.size)))))
+    inflated = InflatedGrid(grid.occupied, res, origin, margin, upsample=sub) if reference else None
     t0 = time.perf_counter()
     grid.clearance_lattice()
     build = time.perf_counter() - t0
@@ -136,7 +136,7 @@ def run_map(name, data, res, origin, margin, count, seed, reference=True):
         worst=max(ratios) if ratios else float("nan"),
         ref=statistics.median(ref_ratios) if ref_ratios else float("nan"),
         ref_worst=max(ref_ratios) if ref_ratios else float("nan"),
-        upsample=k,
+        upsample=sub,
         route_ref=statistics.median(route_ref) if route_ref else float("nan"),
         time=statistics.median(times),
         n_mid=statistics.median(ns),

@@ -87,10 +87,6 @@ MAX_SPACING_CELLS = 2.0
 #: initial step of the final refinement, as a fraction of the bounds
 REFINE_SIGMA = 0.002
 
-#: on a map's route the optimiser runs at most this many iterations unless told otherwise (its
-#: seed follows the route; the refinement then mends the turns)
-GRID_MAX_ITERATIONS = 100
-
 #: on a grid route the final refinement runs at least this many iterations per turn of the route
 #: (each iteration moves a run of a few middle points)
 GRID_REFINE_PER_TURN = 12
@@ -301,7 +297,6 @@ def plan(
     if objective not in OBJECTIVES:
         raise InvalidValueError("objective", objective, f"must be one of {OBJECTIVES}")
     num_agents = _check_int("num_agents", p["num_agents"] if num_agents is None else num_agents, 2)
-    iterations_given = max_iterations is not None
     max_iterations = _check_int(
         "max_iterations", p["max_iterations"] if max_iterations is None else max_iterations, 1
     )
@@ -401,8 +396,6 @@ def plan(
     if callback is not None and callable(getattr(callback, "on_cost", None)):
         callback.on_cost(cost)
     minimize = minimize_mpa if algorithm == "mpa" else minimize_pso
-    if grid_points is not None and not iterations_given:  # a map route: the seed is close already
-        max_iterations = min(max_iterations, GRID_MAX_ITERATIONS)
     res = minimize(
         cost,
         cost.lower,
