@@ -41,6 +41,13 @@ class PathCheck:
         return self.first_invalid < 0
 
 
+def _bounds(grid, settings: Settings):
+    """Return the map's extent while ``use_map_bounds`` and a map is known, else ``bounds``."""
+    if grid is not None and settings.use_map_bounds:
+        return grid.bounds
+    return settings.bounds_pairs
+
+
 class PlannerSession:
     """World model: start, robot pose, obstacles, map, last path (see the module docstring)."""
 
@@ -63,9 +70,7 @@ class PlannerSession:
         """
         with self._lock:
             grid = self.map
-        if grid is not None and settings.use_map_bounds:
-            return grid.bounds
-        return settings.bounds_pairs
+        return _bounds(grid, settings)
 
     def apply_scene(self, name: str) -> None:
         """Start and obstacles of a built-in paper scene (``''``: nothing changes)."""
@@ -107,9 +112,7 @@ class PlannerSession:
     def _scene(self, start, goal, settings: Settings) -> Scene:
         with self._lock:
             obstacles, grid = self.obstacles, self.map
-        bounds = (
-            grid.bounds if grid is not None and settings.use_map_bounds else settings.bounds_pairs
-        )
+        bounds = _bounds(grid, settings)
         return Scene(tuple(start[:2]), tuple(goal[:2]), obstacles, bounds, grid=grid)
 
     def request(
