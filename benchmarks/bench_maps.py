@@ -105,7 +105,9 @@ def run_map(name, data, res, origin, margin, count, seed, reference=True):
     grid = map_from_grid(data, res, origin)
     # sub-cells for the reference, up to about REFERENCE_CELLS in all
     sub = int(max(1, min(4, np.floor(np.sqrt(REFERENCE_CELLS / data.size)))))
-    inflated = InflatedGrid(grid.occupied, res, origin, margin, upsample=sub) if reference else None
+    inflated = None
+    if reference:
+        inflated = InflatedGrid(grid.occupied, res, origin, margin, upsample=sub)
     t0 = time.perf_counter()
     grid.clearance_lattice()
     build = time.perf_counter() - t0
