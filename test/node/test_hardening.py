@@ -212,18 +212,23 @@ def test_an_integer_for_a_double_is_accepted_and_read_only_parameters_refuse_cha
 
 
 def test_a_flood_of_bad_goals_is_logged_a_few_times_with_a_count(ros):
-    n = len(ros.statuses)
-    for k in range(500):  # about 1000 a second
-        ros.goal.publish(pose(float("nan"), float(k)))
-        ros.executor.spin_once(timeout_sec=0.0)  # keep reading plan_status
-        time.sleep(0.001)
-    # depth-10 queues drop some on the way; those that arrive are each answered by a status
-    assert ros.spin_until(lambda: len(ros.statuses) >= n + 20, 20)
-    assert all(s.error_code == P.INVALID_INPUT for s in ros.statuses[n:])
+    deep = QoSProfile(depth=1000)  # this side keeps every message; the node's queues are its own
+    flood = ros.node.create_publisher(type(pose(0, 0)), "goal_pose", deep)
+    answers = []
+    ros.node.create_subscription(PlannerStatus, "plan_status", answers.append, deep)
+    assert ros.spin_until(lambda: flood.get_subscription_count() > 0, 10)
+    t0, k = time.monotonic(), 0
+    while time.monotonic() - t0 < 6.5:  # ~200 a second for longer than the 5 s log period
+        flood.publish(pose(float("nan"), float(k)))
+        k += 1
+        ros.spin_for(0.005)
+    assert ros.spin_until(lambda: len(answers) >= 50, 30), len(answers)
+    assert all(s.error_code == P.INVALID_INPUT for s in answers)  # each one that arrived
     ros.spin_for(0.5)
     ros.node_proc.stop()
     lines = [ln for ln in ros.node_proc.output.splitlines() if "goal_pose rejected" in ln]
-    assert 1 <= len(lines) <= 3, lines
+    assert 2 <= len(lines) <= 3, lines  # the first at once, then one a period, with the count
+    assert "more like it since the last line" in lines[1], lines
 
 
 def _run_with_params(text, seconds=3.0):
