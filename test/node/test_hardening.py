@@ -153,18 +153,20 @@ def test_a_query_neither_preempts_navigation_nor_is_preempted_and_a_full_queue_s
             )
             for k in range(3)
         ]
-        # one running, one queued (bound 1): the third is answered BUSY at once, before them
-        assert ros.spin_until(lambda: q[2].done(), 10)
-        assert not q[0].done() and not q[1].done()
-        busy = q[2].result().status
-        assert (
-            busy.error_code == P.BUSY and "already wait" in busy.error_msg and busy.iterations == 0
-        )
+        # one running, one queued (bound 1): the one more (the calls are served in parallel, so
+        # any of the three) is answered BUSY at once, before the other two have their plans
+        assert ros.spin_until(lambda: any(f.done() for f in q), 10)
+        first = [f for f in q if f.done()]
+        assert len(first) == 1
+        busy = first[0].result().status
+        assert busy.error_code == P.BUSY and "already wait" in busy.error_msg
+        assert busy.iterations == 0
         nav = ros.wait_future(gh.get_result_async(), 60)
         assert nav.status == GoalStatus.STATUS_SUCCEEDED, nav.result.status.error_msg
-        for f in q[:2]:
-            st = ros.wait_future(f, 60).status
-            assert st.success, (st.error_code, st.error_msg)
+        for f in q:
+            if f is not first[0]:
+                st = ros.wait_future(f, 60).status
+                assert st.success, (st.error_code, st.error_msg)
     finally:
         assert all(r.successful for r in _set(ros, max_iterations=150))
 
