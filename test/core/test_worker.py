@@ -38,16 +38,9 @@ def test_latest_request_wins_and_preempts_quickly():
     done, on_done = _collect()
     w = PlannerWorker(on_done)
     its = []
-    long = PlanRequest(
-        scene=scenes.get("1a"),
-        plan_kwargs=dict(seed=0, max_iterations=100000),
-        feedback=lambda it, c, x: its.append(it),
-        feedback_every=1,
-    )
+    long = _long_request(its)
     w.submit(long)
-    t0 = time.monotonic()
-    while not its and time.monotonic() - t0 < 5:
-        time.sleep(0.005)
+    _wait_running(its)
     queued = PlanRequest(scene=scenes.get("1b"), plan_kwargs=dict(seed=0, max_iterations=100000))
     latest = PlanRequest(scene=scenes.get("1c"), plan_kwargs=dict(seed=0))
     w.submit(queued)
@@ -76,6 +69,12 @@ def test_cancel_and_stop():
     assert time.monotonic() - t0 < 1.0
     assert running.done.is_set() and running.code == Code.CANCELED
     assert running in done
+
+
+def _long_request(its):
+    """Return a request that plans for many seconds, recording every iteration in ``its``."""
+    return PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=100000),
+                       feedback=lambda it, c, x: its.append(it), feedback_every=1)
 
 
 def _wait_running(its, timeout=5.0):
@@ -162,12 +161,7 @@ def test_queue_mode_runs_every_request_in_order_and_refuses_beyond_its_bound():
 def test_a_stopped_plan_reports_the_work_it_did():
     w = PlannerWorker(lambda req: None)
     its = []
-    req = PlanRequest(
-        scene=scenes.get("1a"),
-        plan_kwargs=dict(seed=0, max_iterations=100000),
-        feedback=lambda it, c, x: its.append(it),
-        feedback_every=1,
-    )
+    req = _long_request(its)
     w.submit(req)
     _wait_running(its)
     time.sleep(0.1)
