@@ -198,3 +198,46 @@ def polyline_clearance(points, circles) -> float:
             t = 0.0 if ee == 0 else max(0.0, min(1.0, ((cx - ax) * ex + (cy - ay) * ey) / ee))
             best = min(best, math.hypot(ax + t * ex - cx, ay + t * ey - cy) - r)
     return best
+
+
+def parameter_value(v):
+    """Return the rcl_interfaces ParameterValue of a Python value (bool, int, float, str, list)."""
+    from rcl_interfaces.msg import ParameterType, ParameterValue
+    pv = ParameterValue()
+    if isinstance(v, bool):
+        pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, v
+    elif isinstance(v, int):
+        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, v
+    elif isinstance(v, float):
+        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, v
+    elif isinstance(v, str):
+        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, v
+    else:
+        pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, list(v)
+    return pv
+
+
+def set_parameters(c, **values):
+    """Set the node's parameters through ``c.set_params``; return the SetParametersResults."""
+    from rcl_interfaces.msg import Parameter
+    from rcl_interfaces.srv import SetParameters
+    params = [Parameter(name=k, value=parameter_value(v)) for k, v in values.items()]
+    return c.wait_future(c.set_params.call_async(SetParameters.Request(parameters=params))).results
+
+
+def get_parameter(c, name):
+    """Return the node's ParameterValue of ``name`` through ``c.get_params``."""
+    from rcl_interfaces.srv import GetParameters
+    return c.wait_future(c.get_params.call_async(GetParameters.Request(names=[name]))).values[0]
+
+
+def running_action(c, goal, min_feedback=1):
+    """
+    Send a compute_path ``goal`` through ``c.action``; return ``(handle, feedback)``.
+
+    It returns once ``min_feedback`` feedback messages have come (the node is planning then).
+    """
+    feedback = []
+    gh = c.wait_future(c.action.send_goal_async(goal, feedback_callback=feedback.append))
+    assert gh.accepted and c.spin_until(lambda: len(feedback) >= min_feedback, 10)
+    return gh, feedback

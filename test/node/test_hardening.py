@@ -17,9 +17,12 @@ from ros_harness import (
     NodeProcess,
     node_executable,
     obstacle_array,
+    get_parameter,
     pose,
     require_ros,
     ros_env,
+    running_action,
+    set_parameters,
 )
 
 require_ros()
@@ -29,7 +32,7 @@ from mpa_planner_msgs.action import ComputePath  # noqa: E402
 from mpa_planner_msgs.msg import ObstacleArray, PlannerStatus  # noqa: E402
 from mpa_planner_msgs.srv import IsPathValid, PlanPath  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.msg import ParameterType  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from rclpy.qos import QoSProfile  # noqa: E402
@@ -67,26 +70,8 @@ def ros():
     node.stop()
 
 
-def _param(name, v):
-    pv = ParameterValue()
-    if isinstance(v, int):
-        pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, v
-    elif isinstance(v, float):
-        pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, v
-    else:
-        pv.type, pv.string_value = ParameterType.PARAMETER_STRING, v
-    return Parameter(name=name, value=pv)
-
-
-def _set(ros, **values):
-    req = SetParameters.Request(parameters=[_param(k, v) for k, v in values.items()])
-    return ros.wait_future(ros.set_params.call_async(req)).results
-
-
-def _get(ros, name):
-    return ros.wait_future(ros.get_params.call_async(GetParameters.Request(names=[name]))).values[
-        0
-    ]
+_set = set_parameters
+_get = get_parameter
 
 
 def _straight(x0, y0, x1, y1, frame="map"):
@@ -140,13 +125,7 @@ def test_parallel_queries_each_get_their_own_plan(ros):
 def test_a_query_neither_preempts_navigation_nor_is_preempted_and_a_full_queue_says_busy(ros):
     assert all(r.successful for r in _set(ros, max_iterations=3000))
     try:
-        feedback = []
-        gh = ros.wait_future(
-            ros.action.send_goal_async(
-                ComputePath.Goal(goal=pose(8.0, 8.0)), feedback_callback=feedback.append
-            )
-        )
-        assert gh.accepted and ros.spin_until(lambda: len(feedback) > 0, 10)
+        gh, _ = running_action(ros, ComputePath.Goal(goal=pose(8.0, 8.0)))
         q = [
             ros.srv.call_async(
                 PlanPath.Request(start=pose(0.0, 0.0), goal=pose(6.0, 2.0 + k), use_start=True)
@@ -184,13 +163,7 @@ def test_start_equal_to_goal_is_answered_at_once(ros):
 def test_a_canceled_plan_reports_its_work(ros):
     assert all(r.successful for r in _set(ros, max_iterations=20000))
     try:
-        feedback = []
-        gh = ros.wait_future(
-            ros.action.send_goal_async(
-                ComputePath.Goal(goal=pose(8.0, 8.0)), feedback_callback=feedback.append
-            )
-        )
-        assert gh.accepted and ros.spin_until(lambda: len(feedback) >= 3, 10)
+        gh, feedback = running_action(ros, ComputePath.Goal(goal=pose(8.0, 8.0)), 3)
         ros.wait_future(gh.cancel_goal_async())
         res = ros.wait_future(gh.get_result_async(), 10)
         st = res.result.status

@@ -10,8 +10,11 @@ from ros_harness import (
     latched_qos,
     obstacle_array,
     polyline_clearance,
+    get_parameter,
     pose,
     require_ros,
+    running_action,
+    set_parameters,
     yaw_of,
 )
 
@@ -21,7 +24,7 @@ from mpa_planner_msgs.action import ComputePath  # noqa: E402
 from mpa_planner_msgs.msg import ObstacleArray, PlannerStatus  # noqa: E402
 from mpa_planner_msgs.srv import IsPathValid, PlanPath  # noqa: E402
 from nav_msgs.msg import Path  # noqa: E402
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue  # noqa: E402
+from rcl_interfaces.msg import ParameterType  # noqa: E402
 from rcl_interfaces.srv import GetParameters, SetParameters  # noqa: E402
 from rclpy.action import ActionClient  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
@@ -69,28 +72,11 @@ def ros():
     node.stop()
 
 
-def _set(ros, **values):
-    params = []
-    for name, v in values.items():
-        pv = ParameterValue()
-        if isinstance(v, bool):
-            pv.type, pv.bool_value = ParameterType.PARAMETER_BOOL, v
-        elif isinstance(v, int):
-            pv.type, pv.integer_value = ParameterType.PARAMETER_INTEGER, v
-        elif isinstance(v, float):
-            pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, v
-        elif isinstance(v, str):
-            pv.type, pv.string_value = ParameterType.PARAMETER_STRING, v
-        else:
-            pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, list(v)
-        params.append(Parameter(name=name, value=pv))
-    return ros.wait_future(
-        ros.set_params.call_async(SetParameters.Request(parameters=params))
-    ).results
+_set = set_parameters
 
 
 def _get(ros, name):
-    v = ros.wait_future(ros.get_params.call_async(GetParameters.Request(names=[name]))).values[0]
+    v = get_parameter(ros, name)
     return {
         ParameterType.PARAMETER_INTEGER: v.integer_value,
         ParameterType.PARAMETER_STRING: v.string_value,
@@ -203,14 +189,7 @@ def test_action_feedback_and_result(ros):
 
 def _long_action(ros):
     """Send a compute_path goal that plans for seconds; return its handle once feedback flows."""
-    feedback = []
-    gh = ros.wait_future(
-        ros.action.send_goal_async(
-            ComputePath.Goal(goal=pose(8.0, 8.0)), feedback_callback=lambda f: feedback.append(f)
-        )
-    )
-    assert gh.accepted and ros.spin_until(lambda: len(feedback) > 0, 10)
-    return gh
+    return running_action(ros, ComputePath.Goal(goal=pose(8.0, 8.0)))[0]
 
 
 def test_action_cancel(ros):
