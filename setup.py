@@ -27,6 +27,7 @@ setup(
     entry_points={
         "console_scripts": [
             "planner_node = mpa_planner.planner_node:main",
+            "lifecycle_planner_node = mpa_planner.planner_node:lifecycle_main",
             "demo = mpa_planner.demo:main",
             "mpa-planner = mpa_planner.core.cli:main",
         ],

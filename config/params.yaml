@@ -13,15 +13,27 @@ planner_node:
     safety_distance: 0.0           # m; margin = robot_radius + safety_distance
     bounds: [-10.0, 10.0, -10.0, 10.0]   # m, [xmin, xmax, ymin, ymax]
     seed: -1                       # 0 .. 2^62; -1: a fresh seed every plan
-    frame_id: map
+    global_frame: map              # the frame planned in (Nav2's global_frame); poses in other frames go through TF
+    robot_base_frame: base_link    # a Nav2 goal with use_start false starts at global_frame -> robot_base_frame
+    transform_tolerance: 0.1       # s, how long a TF lookup may wait
     max_obstacles: 20000           # topic circles (map cells are not counted)
     map_occupied_threshold: 65     # percent; map cells >= this are obstacles
     map_unknown_is_occupied: true
     use_map_bounds: true           # a received map's extent replaces bounds
     max_map_cells: 4000000
     use_robot_pose: false          # read-only; start from robot_pose_topic when no start pose was given
-    robot_pose_topic: odom         # read-only; must be in frame_id
+    robot_pose_topic: odom         # read-only; in global_frame (or a frame TF knows)
     robot_pose_type: odometry      # read-only; odometry | pose_stamped | pose_with_covariance_stamped
+    costmap_topic: global_costmap/costmap   # read-only; Nav2's costmap (OccupancyGrid); replaces the map; "" for none
+    cost_threshold: 99             # costmap cells with cost >= this are obstacles (99 inscribed, 100 lethal)
+    allow_unknown: true            # plan through unknown costmap cells, as Nav2 does
+    planner_ids: [GridBased]       # planner_id values the Nav2 actions accept (and ""); others: INVALID_PLANNER
+    compute_path_to_pose_action: compute_path_to_pose              # read-only
+    compute_path_through_poses_action: compute_path_through_poses  # read-only
+    is_path_valid_service: is_path_valid                           # read-only; mpa_planner_msgs/srv/IsPathValid; "" for none
+    nav2_is_path_valid_service: nav2_is_path_valid                 # read-only; nav2_msgs/srv/IsPathValid (Nav2's trees call is_path_valid)
+    path_spacing: 0.05             # m, between consecutive poses of a path (a costmap cell); 0: the planner's samples
+    max_planning_time: 0.0         # s; a longer plan is stopped and answered TIMEOUT; 0: no limit
     scene: ""                      # a built-in paper scene for the initial start/obstacles (e.g. "1a"); "" for none
     replan_on_obstacles: true
     publish_markers: true

@@ -19,6 +19,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from .core import CircleObstacle, InvalidValueError, SceneError
 from .core.grid import map_from_grid
+from .costmap import Costmap
+from .frames import yaw_of
 from .status import Code, InputError, error_from_scene  # noqa: F401 (re-exported)
 
 __all__ = [
@@ -26,6 +28,7 @@ __all__ = [
     "pose_from_msg",
     "obstacles_from_msg",
     "map_to_grid",
+    "costmap_from_msg",
     "path_to_msg",
     "path_from_msg",
     "status_msg",
@@ -50,9 +53,19 @@ def _check_frame(field: str, frame: str, frame_id: str) -> None:
         )
 
 
-def pose_from_msg(field: str, msg, frame_id: str) -> tuple[float, float, float | None]:
-    """``(x, y, yaw or None)`` of a PoseStamped or PoseWithCovarianceStamped in ``frame_id``."""
-    _check_frame(field, msg.header.frame_id, frame_id)
+def pose_from_msg(
+    field: str, msg, frame_id: str, transform=None
+) -> tuple[float, float, float | None]:
+    """
+    ``(x, y, yaw or None)`` of a PoseStamped or PoseWithCovarianceStamped in ``frame_id``.
+
+    A pose stamped in another frame is taken through ``transform(field, frame, position,
+    orientation) -> (position, orientation)`` (TF; it raises InputError when it cannot), or
+    refused with FRAME_MISMATCH when there is none.
+    """
+    frame = msg.header.frame_id
+    if transform is None:
+        _check_frame(field, frame, frame_id)
     pose = msg.pose.pose if hasattr(msg.pose, "covariance") else msg.pose
     p, q = pose.position, pose.orientation
     for name, v in (
@@ -66,7 +79,10 @@ def pose_from_msg(field: str, msg, frame_id: str) -> tuple[float, float, float |
     ):
         if not math.isfinite(v):
             raise InputError(Code.INVALID_INPUT, f"{field}.pose.{name}={v!r}: is not finite")
-    return float(p.x), float(p.y), yaw_from_quaternion(q)
+    if frame in ("", frame_id):
+        return float(p.x), float(p.y), yaw_from_quaternion(q)
+    position, orientation = transform(field, frame, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+    return float(position[0]), float(position[1]), yaw_of(orientation)
 
 
 def obstacles_from_msg(msg, frame_id: str, max_obstacles: int) -> tuple[CircleObstacle, ...]:
@@ -102,38 +118,59 @@ def obstacles_from_msg(msg, frame_id: str, max_obstacles: int) -> tuple[CircleOb
     return tuple(out)
 
 
+def _grid_data(msg, field: str, frame_id: str, max_cells: int):
+    """Return ``(data (H, W) int8, resolution, origin (x, y, yaw))`` of an OccupancyGrid."""
+    _check_frame(field, msg.header.frame_id, frame_id)
+    info = msg.info
+    cells = int(info.width) * int(info.height)
+    if cells > max_cells:
+        raise InputError(
+            Code.INVALID_INPUT,
+            f"{field}: {info.width}x{info.height} = {cells} cells, more than "
+            f"max_map_cells={max_cells}",
+        )
+    if len(msg.data) != cells:
+        raise InputError(
+            Code.INVALID_INPUT,
+            f"{field}.data: {len(msg.data)} values, expected width * height = {cells}",
+        )
+    yaw = yaw_from_quaternion(info.origin.orientation) or 0.0
+    data = np.asarray(msg.data, dtype=np.int8).reshape(int(info.height), int(info.width))
+    return data, info.resolution, (info.origin.position.x, info.origin.position.y, yaw)
+
+
 def map_to_grid(msg, frame_id: str, threshold: int, unknown_is_occupied: bool, max_cells: int):
     """
     Return the :class:`~mpa_planner.core.grid.OccupancyMap` of a nav_msgs/OccupancyGrid.
 
     Its occupied cells, exactly; see :func:`mpa_planner.core.scene_from_grid`.
     """
-    _check_frame("map", msg.header.frame_id, frame_id)
-    info = msg.info
-    cells = int(info.width) * int(info.height)
-    if cells > max_cells:
-        raise InputError(
-            Code.INVALID_INPUT,
-            f"map: {info.width}x{info.height} = {cells} cells, more than "
-            f"max_map_cells={max_cells}",
-        )
-    if len(msg.data) != cells:
-        raise InputError(
-            Code.INVALID_INPUT,
-            f"map.data: {len(msg.data)} values, expected width * height = {cells}",
-        )
-    yaw = yaw_from_quaternion(info.origin.orientation) or 0.0
+    data, resolution, origin = _grid_data(msg, "map", frame_id, max_cells)
     try:
-        data = np.asarray(msg.data, dtype=np.int8).reshape(int(info.height), int(info.width))
         return map_from_grid(
             data,
-            info.resolution,
-            (info.origin.position.x, info.origin.position.y, yaw),
+            resolution,
+            origin,
             occupied_threshold=threshold,
             unknown_is_occupied=unknown_is_occupied,
         )
     except SceneError as e:
         raise InputError(Code.INVALID_INPUT, f"map.{e}") from None
+
+
+def costmap_from_msg(msg, frame_id: str, threshold: int, allow_unknown: bool, max_cells: int):
+    """Return the :class:`~mpa_planner.costmap.Costmap` of Nav2's costmap as an OccupancyGrid."""
+    data, resolution, origin = _grid_data(msg, "costmap", frame_id, max_cells)
+    try:
+        map_from_grid(data[:1, :1], resolution, origin)  # validates resolution and origin
+        bad = (data < -1) | (data > 100)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise InvalidValueError(f"data[{i}, {j}]", int(data[i, j]), "cost must be -1..100")
+        return Costmap(data, resolution, origin[:2], threshold=threshold,
+                       allow_unknown=allow_unknown)
+    except SceneError as e:
+        raise InputError(Code.INVALID_INPUT, f"costmap.{e}") from None
 
 
 def path_to_msg(points: np.ndarray, frame_id: str, stamp, goal_yaw: float | None) -> Path:

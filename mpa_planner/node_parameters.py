@@ -16,7 +16,7 @@ from rcl_interfaces.msg import (
 )
 from rclpy.parameter import Parameter
 
-from .parameters import PARAMETERS, Settings, coerce
+from .parameters import PARAMETERS, RENAMED, Settings, coerce
 
 __all__ = ["declare", "coerce_before_set", "validate_set"]
 
@@ -26,6 +26,7 @@ _TYPES = {
     float: ParameterType.PARAMETER_DOUBLE,
     bool: ParameterType.PARAMETER_BOOL,
     list: ParameterType.PARAMETER_DOUBLE_ARRAY,
+    tuple: ParameterType.PARAMETER_STRING_ARRAY,
 }
 
 
@@ -49,7 +50,11 @@ def declare(node) -> Settings:
     Start-up values (``-p``, a parameter file) are coerced first (an integer for a double is
     accepted); a bad one ends the node with one line naming it (SystemExit, exit code 1).
     """
-    overrides = getattr(node, "_parameter_overrides", {})  # rclpy keeps them there
+    overrides = dict(getattr(node, "_parameter_overrides", {}))  # rclpy keeps them there
+    for old, new in RENAMED.items():
+        if old in overrides and new not in overrides:
+            overrides[new] = overrides[old]
+            node.get_logger().warn(f"parameter {old} is now called {new}: please rename it")
     values = {}
     try:
         for name, spec in PARAMETERS.items():

@@ -16,7 +16,10 @@ from dataclasses import dataclass, fields
 
 from .core import ALGORITHMS, scenes
 
-__all__ = ["Spec", "PARAMETERS", "ROBOT_POSE_TYPES", "Settings", "coerce", "check_all"]
+#: old names still read at start-up (a parameter file or ``-p``): old -> new
+RENAMED = {"frame_id": "global_frame"}
+
+__all__ = ["Spec", "PARAMETERS", "RENAMED", "ROBOT_POSE_TYPES", "Settings", "coerce", "check_all"]
 
 #: types on ``robot_pose_topic`` (the node maps them to message classes)
 ROBOT_POSE_TYPES = ("odometry", "pose_stamped", "pose_with_covariance_stamped")
@@ -27,9 +30,9 @@ class Spec:
     """
     One parameter.
 
-    ``kind`` is ``str``, ``int``, ``float``, ``bool`` or ``list`` (of floats); ``low``/``high`` an
-    inclusive range of a number; ``choices`` the allowed strings; ``read_only``: read at start-up
-    only (the node declares it read-only).
+    ``kind`` is ``str``, ``int``, ``float``, ``bool``, ``list`` (of floats) or ``tuple`` (of
+    strings); ``low``/``high`` an inclusive range of a number; ``choices`` the allowed strings;
+    ``read_only``: read at start-up only (the node declares it read-only).
     """
 
     default: object
@@ -81,7 +84,17 @@ PARAMETERS: dict[str, Spec] = {
     "seed": Spec(
         -1, int, "random seed of each plan, 0 to 2^62; -1: a fresh one every plan", -1, 2**62
     ),
-    "frame_id": Spec("map", str, "frame of poses, obstacles and the published path"),
+    "global_frame": Spec(
+        "map", str, "frame the node plans in: of the path, obstacles and map (Nav2's "
+        "global_frame); poses in other frames are transformed by TF when it knows them"
+    ),
+    "robot_base_frame": Spec(
+        "base_link", str, "the robot's frame: a Nav2 goal without a start starts at "
+        "global_frame -> robot_base_frame (TF)"
+    ),
+    "transform_tolerance": Spec(
+        0.1, float, "s, how long a TF lookup may wait for the transform", 0.0, 60.0
+    ),
     "max_obstacles": Spec(
         20000,
         int,
@@ -103,7 +116,7 @@ PARAMETERS: dict[str, Spec] = {
         read_only=True,
     ),
     "robot_pose_topic": Spec(
-        "odom", str, "topic of the robot pose, in frame_id (read at start-up)", read_only=True
+        "odom", str, "topic of the robot pose, in global_frame (read at start-up)", read_only=True
     ),
     "robot_pose_type": Spec(
         "odometry",
@@ -111,6 +124,46 @@ PARAMETERS: dict[str, Spec] = {
         "type on robot_pose_topic (read at start-up)",
         choices=ROBOT_POSE_TYPES,
         read_only=True,
+    ),
+    "costmap_topic": Spec(
+        "global_costmap/costmap",
+        str,
+        "Nav2 costmap (nav_msgs/OccupancyGrid 0-100, -1 unknown); while one is known it replaces "
+        "the map; '' for none (read at start-up)",
+        read_only=True,
+    ),
+    "cost_threshold": Spec(
+        99, int, "costmap cells with cost >= this are obstacles (99: Nav2's inscribed cost, "
+        "100: lethal only)", 1, 100
+    ),
+    "allow_unknown": Spec(True, bool, "plan through unknown costmap cells (-1), as Nav2 does"),
+    "planner_ids": Spec(
+        ("GridBased",), tuple, "planner_id values the Nav2 actions accept (and ''); others get "
+        "INVALID_PLANNER"
+    ),
+    "compute_path_to_pose_action": Spec(
+        "compute_path_to_pose", str, "name of the nav2_msgs ComputePathToPose action "
+        "(read at start-up)", read_only=True
+    ),
+    "compute_path_through_poses_action": Spec(
+        "compute_path_through_poses", str, "name of the nav2_msgs ComputePathThroughPoses action "
+        "(read at start-up)", read_only=True
+    ),
+    "is_path_valid_service": Spec(
+        "is_path_valid", str, "name of the mpa_planner_msgs IsPathValid service; '' for none "
+        "(read at start-up)", read_only=True
+    ),
+    "nav2_is_path_valid_service": Spec(
+        "nav2_is_path_valid", str, "name of the nav2_msgs IsPathValid service (Nav2's behaviour "
+        "trees call is_path_valid); '' for none (read at start-up)", read_only=True
+    ),
+    "path_spacing": Spec(
+        0.05, float, "m, distance between consecutive poses of a published path (about); "
+        "0: the planner's own samples", 0.0, 1e3
+    ),
+    "max_planning_time": Spec(
+        0.0, float, "s, a plan still running after this is stopped and answered TIMEOUT; "
+        "0: no limit", 0.0, 1e6
     ),
     "scene": Spec(
         "",
@@ -159,6 +212,12 @@ def coerce(name: str, value):
     elif spec.kind is str:
         if not isinstance(value, str):
             raise bad("must be a string")
+    elif spec.kind is tuple:  # of strings
+        if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+            raise bad("must be a list of strings")
+        value = tuple(value)
+        if not all(isinstance(v, str) for v in value):
+            raise bad("must be a list of strings")
     else:  # list of floats
         items = (
             None
@@ -174,7 +233,7 @@ def coerce(name: str, value):
         raise bad(f"must be in [{spec.low:g}, {spec.high:g}]")
     if spec.choices is not None and value not in spec.choices:
         raise bad(f"must be one of {spec.choices}")
-    if name == "frame_id" and not value:
+    if name in ("global_frame", "robot_base_frame") and not value:
         raise bad("must be a non-empty string")
     if name == "bounds":
         if len(value) != 4 or not all(math.isfinite(v) for v in value):
@@ -190,7 +249,14 @@ def check_all(values: dict) -> dict:
 
     Raises ``ValueError`` (one line) for the first bad one.
     """
-    return {name: coerce(name, v) for name, v in values.items()}
+    out = {name: coerce(name, v) for name, v in values.items()}
+    ours, nav2 = out.get("is_path_valid_service"), out.get("nav2_is_path_valid_service")
+    if ours and ours == nav2:
+        raise ValueError(
+            f"nav2_is_path_valid_service={nav2!r}: is_path_valid_service has that name (one "
+            "service name, two types); rename one of them"
+        )
+    return out
 
 
 @dataclass(frozen=True)
@@ -207,7 +273,9 @@ class Settings:
     safety_distance: float
     bounds: tuple
     seed: int
-    frame_id: str
+    global_frame: str
+    robot_base_frame: str
+    transform_tolerance: float
     max_obstacles: int
     map_occupied_threshold: int
     map_unknown_is_occupied: bool
@@ -216,6 +284,16 @@ class Settings:
     use_robot_pose: bool
     robot_pose_topic: str
     robot_pose_type: str
+    costmap_topic: str
+    cost_threshold: int
+    allow_unknown: bool
+    planner_ids: tuple
+    compute_path_to_pose_action: str
+    compute_path_through_poses_action: str
+    is_path_valid_service: str
+    nav2_is_path_valid_service: str
+    path_spacing: float
+    max_planning_time: float
     scene: str
     replan_on_obstacles: bool
     publish_markers: bool
@@ -251,4 +329,5 @@ class Settings:
             penalty=self.penalty,
             margin=self.margin,
             seed=None if self.seed < 0 else self.seed,
+            path_spacing=self.path_spacing or None,
         )

@@ -1,11 +1,14 @@
 """
-planner_node: the rclpy face of the planner. Topics, services, action and parameters; no maths.
+planner_node: the rclpy face of the planner. Topics, services, actions and parameters; no maths.
 
 Wiring only: the world model and its policy are :class:`~mpa_planner.session.PlannerSession`,
 the parameters :mod:`~mpa_planner.parameters`, the planning threads
 :class:`~mpa_planner.worker.PlannerWorker` (navigation goals from ``goal_pose``, the
-``compute_path`` action and replanning: the latest wins; ``plan_path`` queries: queued, each
-its own plan). See README.md for topics, parameters and QoS.
+``compute_path`` action, Nav2's actions and replanning: the latest wins; ``plan_path`` queries:
+queued, each its own plan), Nav2's interfaces :mod:`~mpa_planner.nav2_server` and TF
+:mod:`~mpa_planner.tf_poses` (both optional). :class:`PlannerNode` is the plain node
+(``planner_node``), :class:`LifecyclePlannerNode` the managed one (``lifecycle_planner_node``)
+for ``nav2_lifecycle_manager``. See README.md and docs/nav2.md.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 from rclpy.callback_groups import ReentrantCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
@@ -30,8 +34,10 @@ from visualization_msgs.msg import MarkerArray
 
 from . import conversions as conv
 from . import node_parameters
+from .nav2_server import HAVE_NAV2, Nav2Server
 from .session import FeedbackLengths, PlannerSession
 from .status import Code, InputError
+from .tf_poses import HAVE_TF, TfPoses
 from .throttle import RecentMessages, RepeatThrottle
 from .worker import PlannerWorker, PlanRequest
 
@@ -39,15 +45,15 @@ LATCHED = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
 )
 RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-#: obstacles and map are taken from latched (transient_local) and ordinary (volatile) publishers
-#: alike: one subscription of each durability; a message both deliver is applied once
+#: obstacles, map and costmap are taken from latched (transient_local) and ordinary (volatile)
+#: publishers alike: one subscription of each durability; a message both deliver is applied once
 WORLD_QOS = (LATCHED, QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE))
 #: s, how often a service or action callback looks at its plan while it waits
 SERVICE_POLL = 0.05
 ACTION_POLL = 0.005
 #: executor threads beside the waiting queries: action goals waiting at once (the running one and
-#: the one preempting it), and free threads for everything else
-ACTION_WAITERS = 2
+#: the one preempting it, for our action and each of Nav2's two), and free threads for the rest
+ACTION_WAITERS = 6
 FREE_THREADS = 2
 #: action feedback messages the feedback topic keeps (a fast plan sends them in bursts)
 FEEDBACK_DEPTH = 100
@@ -56,53 +62,112 @@ ROBOT_POSE_MSGS = {"odometry": Odometry, "pose_stamped": PoseStamped,
                    "pose_with_covariance_stamped": PoseWithCovarianceStamped}
 
 
-class PlannerNode(Node):
-    """The planner node; state changes only through validated inputs."""
+class PlannerMixin:
+    """
+    The planner on a node (plain or lifecycle); state changes only through validated inputs.
 
-    def __init__(self, **kwargs):
-        super().__init__("planner_node", **kwargs)
+    ``_setup()`` declares the parameters and makes the world model; ``_create_interfaces()``
+    makes topics, services, actions, TF and the planning threads, ``_destroy_interfaces()`` ends
+    them. Goals are planned only while ``active``.
+    """
+
+    def _setup(self) -> None:
         self._settings = node_parameters.declare(self)
         self.add_pre_set_parameters_callback(node_parameters.coerce_before_set)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self._session = PlannerSession()
-        self._session.apply_scene(self._settings.scene)
+        self.session = PlannerSession()
+        self.session.apply_scene(self._settings.scene)
         self._throttle = RepeatThrottle()
-        self._recent = {"obstacles": RecentMessages(), "map": RecentMessages()}
+        self._recent = {k: RecentMessages() for k in ("obstacles", "map", "costmap")}
+        self.active = False
+        self._interfaces = []
+        self._tf = self._nav2 = self._nav = self._queries = None
 
+    @property
+    def settings(self):
+        """Return the current :class:`~mpa_planner.parameters.Settings`."""
+        return self._settings
+
+    def _create_interfaces(self) -> None:
+        s = self._settings
+        log = self.get_logger()
         self._plan_pub = self.create_publisher(Path, "plan", LATCHED)
         self._status_pub = self.create_publisher(PlannerStatus, "plan_status", RELIABLE)
         self._marker_pub = self.create_publisher(MarkerArray, "planner_markers", LATCHED)
-        self.create_subscription(PoseStamped, "goal_pose", self._on_goal, RELIABLE)
-        self.create_subscription(PoseStamped, "start_pose", self._on_start, RELIABLE)
-        self.create_subscription(
-            PoseWithCovarianceStamped, "initialpose", self._on_start, RELIABLE
-        )
+        subs = [
+            self.create_subscription(PoseStamped, "goal_pose", self._on_goal, RELIABLE),
+            self.create_subscription(PoseStamped, "start_pose", self._on_start, RELIABLE),
+            self.create_subscription(
+                PoseWithCovarianceStamped, "initialpose", self._on_start, RELIABLE
+            ),
+        ]
         for qos in WORLD_QOS:
-            self.create_subscription(ObstacleArray, "obstacles", self._on_obstacles, qos)
-            self.create_subscription(OccupancyGrid, "map", self._on_map, qos)
-        s = self._settings
+            subs.append(self.create_subscription(ObstacleArray, "obstacles", self._on_obstacles,
+                                                 qos))
+            subs.append(self.create_subscription(OccupancyGrid, "map", self._on_map, qos))
+            if s.costmap_topic:
+                subs.append(self.create_subscription(OccupancyGrid, s.costmap_topic,
+                                                     self._on_costmap, qos))
         if s.use_robot_pose:
-            self.create_subscription(ROBOT_POSE_MSGS[s.robot_pose_type], s.robot_pose_topic,
-                                     self._on_robot_pose, RELIABLE)
+            subs.append(self.create_subscription(ROBOT_POSE_MSGS[s.robot_pose_type],
+                                                 s.robot_pose_topic, self._on_robot_pose,
+                                                 RELIABLE))
         slow = ReentrantCallbackGroup()  # service/action callbacks wait for their plan
-        self.create_service(PlanPath, "plan_path", self._on_plan_path, callback_group=slow)
-        self.create_service(IsPathValid, "is_path_valid", self._on_is_path_valid)
+        services = [
+            self.create_service(PlanPath, "plan_path", self._on_plan_path, callback_group=slow)
+        ]
+        if s.is_path_valid_service:
+            services.append(self.create_service(IsPathValid, s.is_path_valid_service,
+                                                self._on_is_path_valid))
         self._action = ActionServer(
             self, ComputePath, "compute_path", self._execute_action,
-            goal_callback=lambda _goal: GoalResponse.ACCEPT,
+            goal_callback=self._accept_goal,
             cancel_callback=lambda _handle: CancelResponse.ACCEPT, callback_group=slow,
             feedback_pub_qos_profile=QoSProfile(depth=FEEDBACK_DEPTH))
-        log_error = self.get_logger().error
-        self._nav = PlannerWorker(
-            self._on_plan_done, mode="latest", on_error=log_error, name="mpa_planner_navigation"
+        self._interfaces = (
+            [self._plan_pub, self._status_pub, self._marker_pub], subs, services
         )
+        self._nav = PlannerWorker(self._on_plan_done, mode="latest", on_error=log.error,
+                                  name="mpa_planner_navigation")
         self._queries = PlannerWorker(self._on_plan_done, mode="queue",
-                                      max_pending=s.max_queued_queries, on_error=log_error,
+                                      max_pending=s.max_queued_queries, on_error=log.error,
                                       name="mpa_planner_queries")
-        self.get_logger().info(
-            f"ready: frame '{s.frame_id}', scene '{s.scene}', "
-            f"{len(self._session.obstacles)} obstacles, start {self._session.start}"
+        self._tf = TfPoses(self, lambda: self._settings) if HAVE_TF else None
+        self._nav2 = Nav2Server(self, slow) if HAVE_NAV2 else None
+        off = [what for what, have in (
+            ("Nav2 actions and is_path_valid service (nav2_msgs is not installed)", HAVE_NAV2),
+            ("robot pose and frames from TF (tf2_ros is not installed; the start comes from "
+             "start_pose or the robot pose topic, poses must be in global_frame)", HAVE_TF),
+        ) if not have]
+        for what in off:
+            log.info(f"off: {what}")
+        log.info(
+            f"ready: frame '{s.global_frame}', scene '{s.scene}', "
+            f"{len(self.session.obstacles)} obstacles, start {self.session.start}"
+            + (f", Nav2 actions '{s.compute_path_to_pose_action}', "
+               f"'{s.compute_path_through_poses_action}'" if HAVE_NAV2 else "")
         )
+
+    def _destroy_interfaces(self) -> None:
+        self.active = False
+        self.stop_planning()
+        if self._nav2 is not None:
+            self._nav2.destroy()
+            self._nav2 = None
+        if self._tf is not None:
+            self._tf.destroy()
+            self._tf = None
+        if not self._interfaces:
+            return
+        self._action.destroy()
+        pubs, subs, services = self._interfaces
+        for pub in pubs:
+            self.destroy_publisher(pub)
+        for sub in subs:
+            self.destroy_subscription(sub)
+        for srv in services:
+            self.destroy_service(srv)
+        self._interfaces = []
 
     # ------------------------------------------------------------ parameters
     def _on_set_parameters(self, params):
@@ -111,38 +176,56 @@ class PlannerNode(Node):
             self.get_logger().warn(f"parameter rejected: {result.reason}")
             return result
         if settings.scene != self._settings.scene:
-            self._session.apply_scene(settings.scene)
+            self.session.apply_scene(settings.scene)
         self._settings = settings
         return result
 
     # ------------------------------------------------------------------ inputs
+    def pose(self, field: str, msg):
+        """Return ``(x, y, yaw)`` of a pose message in global_frame (TF for another frame)."""
+        transform = self._tf.transform if self._tf is not None else None
+        return conv.pose_from_msg(field, msg, self._settings.global_frame, transform)
+
+    def robot_start(self):
+        """
+        Return the robot's pose, where a Nav2 goal with ``use_start`` false starts.
+
+        From TF (``global_frame -> robot_base_frame``) when tf2_ros is there; else the start
+        pose or robot pose topic; InputError TF_ERROR when there is none.
+        """
+        if self._tf is not None:
+            return self._tf.robot_pose()
+        start = self.session.default_start(self._settings)
+        if start is None:
+            raise InputError(Code.TF_ERROR, "robot pose: tf2_ros is not installed and no start "
+                             "pose or robot pose was received")
+        return start
+
     def _on_start(self, msg) -> None:
         s = self._settings
         try:
-            self._session.set_start(conv.pose_from_msg("start", msg, s.frame_id), s)
+            self.session.set_start(self.pose("start", msg), s)
         except InputError as e:
-            self._reject(e, "start")  # the last good start stays
+            self.reject(e, "start")  # the last good start stays
 
     def _on_robot_pose(self, msg) -> None:
         try:
-            self._session.set_robot_pose(
-                conv.pose_from_msg("robot_pose", msg, self._settings.frame_id)
-            )
+            self.session.set_robot_pose(self.pose("robot_pose", msg))
         except InputError as e:
-            self._reject(e, "robot pose", publish=False)
+            self.reject(e, "robot pose", publish=False)
 
     def _on_map(self, msg: OccupancyGrid) -> None:
         if not self._recent["map"].first(msg):  # the other durability's copy
             return
         s = self._settings
         try:
-            grid = conv.map_to_grid(msg, s.frame_id, s.map_occupied_threshold,
+            grid = conv.map_to_grid(msg, s.global_frame, s.map_occupied_threshold,
                                     s.map_unknown_is_occupied, s.max_map_cells)
         except InputError as e:
-            self._reject(e, "map")  # the last good map stays
+            self.reject(e, "map")  # the last good map stays
             return
         grid.clearance_lattice()  # once per map, not in the first plan
-        self._session.set_map(grid)
+        self.session.set_map(grid)
         self.get_logger().info(
             f"map {msg.info.width}x{msg.info.height} at {msg.info.resolution} m: "
             f"{int(grid.occupied.sum())} occupied cells, "
@@ -150,24 +233,49 @@ class PlannerNode(Node):
         )
         self._world_changed()
 
+    def _on_costmap(self, msg: OccupancyGrid) -> None:
+        if not self._recent["costmap"].first(msg):
+            return
+        s = self._settings
+        try:
+            costmap = conv.costmap_from_msg(msg, s.global_frame, s.cost_threshold,
+                                            s.allow_unknown, s.max_map_cells)
+        except InputError as e:
+            self.reject(e, "costmap")  # the last good costmap stays
+            return
+        first = self.session.costmap is None
+        if not self.session.set_costmap(costmap):
+            return  # the same obstacles (Nav2 publishes the whole costmap every cycle)
+        costmap.grid.clearance_lattice()
+        if first:
+            self.get_logger().info(
+                f"costmap {msg.info.width}x{msg.info.height} at {msg.info.resolution} m "
+                f"(cost >= {s.cost_threshold} is an obstacle): it replaces the map"
+            )
+        self._publish_markers(None)  # Nav2 replans through its behaviour tree
+
     def _on_obstacles(self, msg: ObstacleArray) -> None:
         if not self._recent["obstacles"].first(msg):
             return
         s = self._settings
         try:
-            self._session.set_obstacles(conv.obstacles_from_msg(msg, s.frame_id, s.max_obstacles))
+            self.session.set_obstacles(
+                conv.obstacles_from_msg(msg, s.global_frame, s.max_obstacles)
+            )
         except InputError as e:
-            self._reject(e, "obstacles")  # the last good obstacles stay
+            self.reject(e, "obstacles")  # the last good obstacles stay
             return
         self._world_changed()
 
     def _world_changed(self) -> None:
         """Markers, and a replan when the last published path no longer keeps the margin."""
         self._publish_markers(None)
+        if not self.active:
+            return
         try:
-            req = self._session.replan_request(self._settings)
+            req = self.session.replan_request(self._settings)
         except InputError as e:
-            self._reject(e, "replan")
+            self.reject(e, "replan")
             return
         if req is not None:
             self.get_logger().info("obstacles changed and block the last path: replanning")
@@ -175,16 +283,21 @@ class PlannerNode(Node):
 
     def _on_goal(self, msg: PoseStamped) -> None:
         s = self._settings
+        if not self.active:
+            self.reject(InputError(Code.UNKNOWN, "goal_pose: the node is not active"), "goal")
+            return
         try:
-            req = self._session.request(
-                conv.pose_from_msg("goal", msg, s.frame_id), s, source="topic"
-            )
+            req = self.session.request(self.pose("goal", msg), s, source="topic")
         except InputError as e:
-            self._reject(e, "goal_pose")
+            self.reject(e, "goal_pose")
             return
         self._nav.submit(req)
 
-    def _reject(self, err: InputError, what: str, publish: bool = True) -> None:
+    def submit_navigation(self, req: PlanRequest) -> None:
+        """Plan ``req`` on the navigation thread (it preempts the running navigation plan)."""
+        self._nav.submit(req)
+
+    def reject(self, err: InputError, what: str, publish: bool = True) -> None:
         """
         Log a rejected input and publish its status.
 
@@ -199,13 +312,13 @@ class PlannerNode(Node):
 
     def _status(self, code: int, message: str, result=None, algorithm: str | None = None):
         algorithm = self._settings.algorithm if algorithm is None else algorithm
-        return conv.status_msg(self.get_clock().now().to_msg(), self._settings.frame_id, code,
-                               message, result, algorithm=algorithm)
+        return conv.status_msg(self.get_clock().now().to_msg(), self._settings.global_frame,
+                               code, message, result, algorithm=algorithm)
 
     # ----------------------------------------------------------------- results
     def _on_plan_done(self, req: PlanRequest) -> None:
         """Worker thread: the status of every request; a navigation plan's path is published."""
-        frame = self._settings.frame_id
+        frame = self._settings.global_frame
         stamp = self.get_clock().now().to_msg()
         req.status = conv.status_msg(stamp, frame, req.code, req.message, req.result,
                                      algorithm=req.plan_kwargs.get("algorithm", ""))
@@ -215,7 +328,7 @@ class PlannerNode(Node):
         if req.code == Code.NONE:
             req.path = conv.path_to_msg(res.path, frame, stamp, req.goal_yaw)
             if req.source != "service":  # a query never replaces the robot's plan
-                self._session.record_success(req)
+                self.session.record_success(req)
                 self._plan_pub.publish(req.path)
                 self._publish_markers(res.middle_points)
             self.get_logger().info(
@@ -233,12 +346,12 @@ class PlannerNode(Node):
 
     def _publish_markers(self, middle_points) -> None:
         s = self._settings
-        if s.publish_markers:
+        if s.publish_markers and self._interfaces:
             stamp = self.get_clock().now().to_msg()
-            self._marker_pub.publish(conv.markers_msg(self._session.obstacles, s.margin,
-                                                      middle_points, s.frame_id, stamp))
+            self._marker_pub.publish(conv.markers_msg(self.session.obstacles, s.margin,
+                                                      middle_points, s.global_frame, stamp))
 
-    def _answer(self, req: PlanRequest):
+    def answer(self, req: PlanRequest):
         """``(path, status)`` of a finished request (an UNKNOWN status if answering it failed)."""
         if req.status is None:
             return self._empty_path(), self._status(
@@ -248,20 +361,23 @@ class PlannerNode(Node):
 
     def _empty_path(self) -> Path:
         path = Path()
-        path.header.frame_id = self._settings.frame_id
+        path.header.frame_id = self._settings.global_frame
         return path
 
     # ------------------------------------------------------- service / action
+    def _accept_goal(self, _goal) -> GoalResponse:
+        return GoalResponse.ACCEPT if self.active else GoalResponse.REJECT
+
     def _request_from(self, request, source: str, **kw) -> PlanRequest:
+        if not self.active:
+            raise InputError(Code.UNKNOWN, "the node is not active")
         s = self._settings
-        goal = conv.pose_from_msg("goal", request.goal, s.frame_id)
-        start = (
-            conv.pose_from_msg("start", request.start, s.frame_id) if request.use_start else None
-        )
-        return self._session.request(goal, s, start=start, source=source, **kw)
+        goal = self.pose("goal", request.goal)
+        start = self.pose("start", request.start) if request.use_start else None
+        return self.session.request(goal, s, start=start, source=source, **kw)
 
     def _refused(self, err: InputError):
-        self._reject(err, "request")
+        self.reject(err, "request")
         return self._empty_path(), self._status(err.code, str(err))
 
     def _on_plan_path(self, request, response):
@@ -274,7 +390,7 @@ class PlannerNode(Node):
         while not req.done.wait(SERVICE_POLL):
             if not rclpy.ok(context=self.context):
                 req.cancel.set()
-        response.path, response.status = self._answer(req)
+        response.path, response.status = self.answer(req)
         return response
 
     def _execute_action(self, goal_handle):
@@ -304,7 +420,7 @@ class PlannerNode(Node):
                 req.cancel.set()
             publish_updates()
         publish_updates()  # the last ones before the result
-        result.path, result.status = self._answer(req)
+        result.path, result.status = self.answer(req)
         if req.code == Code.NONE:
             goal_handle.succeed()
         elif req.code == Code.CANCELED and goal_handle.is_cancel_requested:
@@ -317,13 +433,13 @@ class PlannerNode(Node):
         s = self._settings
         response.is_valid, response.first_invalid_index = False, -1
         try:
-            pts = conv.path_from_msg(request.path, s.frame_id)
+            pts = conv.path_from_msg(request.path, s.global_frame)
         except InputError as e:  # not checked: said so, never "valid"
-            self._reject(e, "is_path_valid", publish=False)
+            self.reject(e, "is_path_valid", publish=False)
             response.min_clearance, response.error_code = float("nan"), e.code
             response.error_msg = str(e)
             return response
-        check = self._session.check_path(pts, s.margin)
+        check = self.session.check_path(pts, s.margin)
         response.is_valid, response.first_invalid_index = check.valid, check.first_invalid
         response.min_clearance = check.clearance + s.margin
         response.error_code = Code.NONE
@@ -334,19 +450,71 @@ class PlannerNode(Node):
         Threads the executor needs.
 
         Every waiting query and action goal holds one while it waits (queued queries, the running
-        one, an action goal and the one preempting it), and subscriptions, parameters and
+        one, action goals and the ones preempting them), and subscriptions, parameters and
         is_path_valid must still be served beside them.
         """
         return self._settings.max_queued_queries + 1 + ACTION_WAITERS + FREE_THREADS
 
     def stop_planning(self) -> None:
         """Stop the workers: running plans end within one iteration; their waiters are answered."""
-        self._nav.stop()
-        self._queries.stop()
+        for worker in (self._nav, self._queries):
+            if worker is not None:
+                worker.stop()
+        self._nav = self._queries = None
+
+
+class PlannerNode(PlannerMixin, Node):
+    """The plain planner node: configured and active from the start."""
+
+    def __init__(self, **kwargs):
+        super().__init__("planner_node", **kwargs)
+        self._setup()
+        self._create_interfaces()
+        self.active = True
 
     def destroy_node(self):
-        self.stop_planning()
-        self._action.destroy()
+        self._destroy_interfaces()
+        return super().destroy_node()
+
+
+class LifecyclePlannerNode(PlannerMixin, LifecycleNode):
+    """
+    The managed planner node (rclpy lifecycle), for ``nav2_lifecycle_manager``.
+
+    Parameters are declared at construction; ``configure`` makes topics, services, actions and
+    TF, ``activate`` starts planning (goals are rejected before), ``deactivate`` stops it (the
+    running plan is canceled), ``cleanup`` and ``shutdown`` remove everything.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__("planner_node", **kwargs)
+        self._setup()
+
+    def on_configure(self, state) -> TransitionCallbackReturn:
+        self._create_interfaces()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_activate(self, state) -> TransitionCallbackReturn:
+        self.active = True
+        return super().on_activate(state)
+
+    def on_deactivate(self, state) -> TransitionCallbackReturn:
+        self.active = False
+        for worker in (self._nav, self._queries):
+            if worker is not None:
+                worker.cancel_all()
+        return super().on_deactivate(state)
+
+    def on_cleanup(self, state) -> TransitionCallbackReturn:
+        self._destroy_interfaces()
+        return TransitionCallbackReturn.SUCCESS
+
+    def on_shutdown(self, state) -> TransitionCallbackReturn:
+        self._destroy_interfaces()
+        return TransitionCallbackReturn.SUCCESS
+
+    def destroy_node(self):
+        self._destroy_interfaces()
         return super().destroy_node()
 
 
@@ -354,9 +522,9 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def main(args=None):
+def _run(make_node, args=None) -> None:
     """
-    Entry point.
+    Spin a node made by ``make_node()``.
 
     Ctrl-C and SIGTERM stop the plan, let waiting callbacks answer, then close cleanly.
     """
@@ -366,7 +534,7 @@ def main(args=None):
     signal.signal(signal.SIGTERM, _raise_interrupt)
     node = executor = None
     try:
-        node = PlannerNode()
+        node = make_node()
         executor = MultiThreadedExecutor(num_threads=node.executor_threads())
         executor.add_node(node)
         while rclpy.ok():
@@ -383,6 +551,16 @@ def main(args=None):
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def main(args=None):
+    """Entry point of ``planner_node``: the plain node."""
+    _run(PlannerNode, args)
+
+
+def lifecycle_main(args=None):
+    """Entry point of ``lifecycle_planner_node``: the managed node (configure, activate...)."""
+    _run(LifecyclePlannerNode, args)
 
 
 if __name__ == "__main__":

@@ -30,11 +30,13 @@ class PathCheck:
     A polyline checked against the obstacles and map cells.
 
     ``clearance`` (m, beyond the margin: negative where it comes closer), ``first_invalid`` (index
-    of the first pose of the first segment that comes closer; -1 when none does).
+    of the first pose of the first segment that comes closer; -1 when none does), ``invalid``
+    (the first pose of every segment that comes closer).
     """
 
     clearance: float
     first_invalid: int
+    invalid: tuple = ()
 
     @property
     def valid(self) -> bool:
@@ -48,6 +50,17 @@ def _bounds(grid, settings: Settings):
     return settings.bounds_pairs
 
 
+def _check_clear(scene: Scene, margin: float, fields) -> None:
+    """``scene.check_clear(margin)`` with the errors naming ``fields`` (start, goal)."""
+    try:
+        scene.check_clear(margin)
+    except SceneError as e:
+        if fields == ("start", "goal") or e.field not in ("start", "goal"):
+            raise
+        e.field = fields[0] if e.field == "start" else fields[1]
+        raise type(e)(e.field, e.value, e.reason) from None
+
+
 class PlannerSession:
     """World model: start, robot pose, obstacles, map, last path (see the module docstring)."""
 
@@ -58,6 +71,7 @@ class PlannerSession:
         self.robot_pose = None  # (x, y, yaw) from the robot pose topic
         self.obstacles: tuple = ()  # CircleObstacle from the obstacles topic (or a scene)
         self.map = None  # OccupancyMap: the map's occupied cells, exactly
+        self.costmap = None  # Costmap from Nav2: while known it replaces the map
         self.last_goal = None  # (x, y, yaw) of the last successful plan
         self.last_path = None  # (K, 2) of the last published path
 
@@ -69,8 +83,12 @@ class PlannerSession:
         The map's extent while ``use_map_bounds``, else the parameter.
         """
         with self._lock:
-            grid = self.map
+            grid = self._obstacle_grid()
         return _bounds(grid, settings)
+
+    def _obstacle_grid(self):
+        """Return the costmap's cells while one is known, else the map's (lock held)."""
+        return self.costmap.grid if self.costmap is not None else self.map
 
     def apply_scene(self, name: str) -> None:
         """Start and obstacles of a built-in paper scene (``''``: nothing changes)."""
@@ -102,6 +120,14 @@ class PlannerSession:
         with self._lock:
             self.map = grid
 
+    def set_costmap(self, costmap) -> bool:
+        """Take a :class:`~mpa_planner.costmap.Costmap`; False when its obstacles are the same."""
+        with self._lock:
+            if costmap.same_obstacles(self.costmap):
+                return False
+            self.costmap = costmap
+            return True
+
     def record_success(self, req: PlanRequest) -> None:
         """Remember a published plan (its goal is replanned when obstacles block its path)."""
         with self._lock:
@@ -109,40 +135,56 @@ class PlannerSession:
             self.last_path = req.result.path
 
     # --------------------------------------------------------------- requests
-    def _scene(self, start, goal, settings: Settings) -> Scene:
+    def _scene(self, start, goal, settings: Settings, fields=("start", "goal")) -> Scene:
         with self._lock:
-            obstacles, grid = self.obstacles, self.map
+            obstacles, grid, costmap = self.obstacles, self.map, self.costmap
+        if costmap is not None:  # a start or goal in the inflation zone gets a way out
+            grid = costmap.grid_for(
+                [(fields[0], start[:2]), (fields[1], goal[:2])], settings.margin
+            )
         bounds = _bounds(grid, settings)
         return Scene(tuple(start[:2]), tuple(goal[:2]), obstacles, bounds, grid=grid)
 
+    def default_start(self, settings: Settings):
+        """Return the given start, or the robot pose (use_robot_pose) while none was given."""
+        with self._lock:
+            use_robot = (
+                settings.use_robot_pose and not self.start_given and self.robot_pose is not None
+            )
+            return self.robot_pose if use_robot else self.start
+
     def request(
-        self, goal, settings: Settings, start=None, source: str = "topic", **kw
+        self, goal, settings: Settings, start=None, source: str = "topic", vias=(), **kw
     ) -> PlanRequest:
         """
         Return a validated PlanRequest to ``goal`` ``(x, y, yaw)``, or raise InputError.
 
-        ``start`` defaults to the given start, or the robot pose while ``use_robot_pose`` and none
-        was given.
+        ``start`` defaults to :meth:`default_start`. ``vias``: poses to pass through, in order,
+        before ``goal`` (one leg each).
         """
         if start is None:
-            with self._lock:
-                use_robot = (
-                    settings.use_robot_pose
-                    and not self.start_given
-                    and self.robot_pose is not None
-                )
-                start = self.robot_pose if use_robot else self.start
+            start = self.default_start(settings)
         if start is None:
             raise InputError(Code.NO_START, "no start pose yet: publish start_pose or initialpose")
+        stops = [start, *vias, goal]
+        scenes = []
         try:
-            scene = self._scene(start, goal, settings)
-            scene.check_clear(settings.margin)
+            for k in range(1, len(stops)):
+                fields = (
+                    "start" if k == 1 else f"goals[{k - 2}]",
+                    "goal" if not vias else f"goals[{k - 1}]",
+                )
+                scene = self._scene(stops[k - 1], stops[k], settings, fields)
+                _check_clear(scene, settings.margin, fields)
+                scenes.append(scene)
         except SceneError as e:
             raise error_from_scene(e) from None
         return PlanRequest(
-            scene=scene,
+            scene=scenes[0],
+            legs=tuple(scenes[1:]),
             plan_kwargs=settings.plan_kwargs(),
             goal_yaw=goal[2],
+            time_limit=settings.max_planning_time,
             source=source,
             feedback_every=settings.feedback_every,
             **kw,
@@ -169,12 +211,14 @@ class PlannerSession:
         if len(pts) == 1:
             pts = np.vstack([pts, pts])
         with self._lock:
-            obstacles, grid = self.obstacles, self.map
+            obstacles, grid = self.obstacles, self._obstacle_grid()
         obs = np.array([o.as_tuple() for o in obstacles], dtype=float).reshape(-1, 3)
         squares = grid.exposed_squares() if grid is not None else None
         clearance, per_seg = polyline_clearance(pts[:, 0] + 1j * pts[:, 1], obs, squares=squares)
         bad = np.flatnonzero(per_seg < margin)
-        return PathCheck(float(clearance) - margin, int(bad[0]) if len(bad) else -1)
+        return PathCheck(
+            float(clearance) - margin, int(bad[0]) if len(bad) else -1, tuple(bad.tolist())
+        )
 
 
 class FeedbackLengths:

@@ -12,7 +12,7 @@ import enum
 
 from .core import OccupiedError, OutsideBoundsError, SceneError
 
-__all__ = ["Code", "InputError", "error_from_scene"]
+__all__ = ["Code", "InputError", "error_from_scene", "NAV2_ERRORS", "nav2_error_name"]
 
 
 class Code(enum.IntEnum):
@@ -32,6 +32,8 @@ class Code(enum.IntEnum):
     NO_START = 11  # no start pose known yet
     UNKNOWN = 12  # the plan failed unexpectedly (the node logs the traceback)
     BUSY = 13  # plan_path: max_queued_queries calls already wait
+    TF_ERROR = 14  # no transform to the robot's pose (global_frame -> robot_base_frame)
+    TIMEOUT = 15  # the plan ran longer than max_planning_time
 
 
 class InputError(ValueError):
@@ -51,3 +53,31 @@ def error_from_scene(exc: SceneError) -> InputError:
     else:
         code = Code.INVALID_INPUT
     return InputError(code, str(exc))
+
+
+#: Nav2's planner error (a constant's name in the ComputePathToPose / ComputePathThroughPoses
+#: result) for each of our codes; PREEMPTED and CANCELED end the goal with an empty result (code
+#: NONE), as Nav2's planner server does
+NAV2_ERRORS = {
+    Code.NONE: "NONE",
+    Code.INVALID_INPUT: "UNKNOWN",
+    Code.FRAME_MISMATCH: "TF_ERROR",
+    Code.START_OUTSIDE_BOUNDS: "START_OUTSIDE_MAP",
+    Code.GOAL_OUTSIDE_BOUNDS: "GOAL_OUTSIDE_MAP",
+    Code.START_OCCUPIED: "START_OCCUPIED",
+    Code.GOAL_OCCUPIED: "GOAL_OCCUPIED",
+    Code.NO_VALID_PATH: "NO_VALID_PATH",
+    Code.PREEMPTED: "NONE",
+    Code.CANCELED: "NONE",
+    Code.TOO_MANY_OBSTACLES: "UNKNOWN",
+    Code.NO_START: "TF_ERROR",
+    Code.UNKNOWN: "UNKNOWN",
+    Code.BUSY: "UNKNOWN",
+    Code.TF_ERROR: "TF_ERROR",
+    Code.TIMEOUT: "TIMEOUT",
+}
+
+
+def nav2_error_name(code: int) -> str:
+    """Return the name of Nav2's planner error for our ``code`` (see :data:`NAV2_ERRORS`)."""
+    return NAV2_ERRORS[Code(code)]

@@ -22,13 +22,16 @@ from __future__ import annotations
 
 import collections
 import itertools
+import math
 import logging
 import threading
 import traceback
 from dataclasses import dataclass, field
 from typing import Callable
 
-from .core import SceneError, plan
+import time
+
+from .core import SceneError, plan, plan_through
 from .status import Code, error_from_scene
 
 __all__ = ["PlanRequest", "PlannerWorker", "MODES"]
@@ -47,10 +50,17 @@ _log = logging.getLogger(__name__)
 
 @dataclass
 class PlanRequest:
-    """One planning job. ``plan_kwargs`` go to :func:`mpa_planner.core.plan` with ``scene``."""
+    """
+    One planning job. ``plan_kwargs`` go to :func:`mpa_planner.core.plan` with ``scene``.
+
+    ``legs``: more scenes after ``scene`` (via points: :func:`~mpa_planner.core.plan_through`);
+    ``time_limit`` (s, 0: none): a plan still running then is stopped and answered ``TIMEOUT``.
+    """
 
     scene: object
     plan_kwargs: dict
+    legs: tuple = ()
+    time_limit: float = 0.0
     goal_yaw: float | None = None
     source: str = "topic"
     feedback: Callable | None = None  # feedback(iteration, best_cost, best_x)
@@ -134,6 +144,17 @@ class PlannerWorker:
                 "planner; try again later",
             )
 
+    def cancel_all(self) -> None:
+        """Cancel the running and the queued requests (answered CANCELED); the thread goes on."""
+        with self._cv:
+            if self._running is not None:
+                self._running.cancel.set()
+            dropped = list(self._pending)
+            self._pending.clear()
+        for old in dropped:
+            old.cancel.set()
+            self._finish(old, Code.CANCELED, CANCELED_MESSAGE)
+
     def stop(self, timeout: float = 2.0) -> None:
         """Stop: the running plan ends within one iteration; queued ones are canceled."""
         with self._cv:
@@ -171,6 +192,7 @@ class PlannerWorker:
             self._finish(req, Code.PREEMPTED, PREEMPTED_MESSAGE)
             return
         every = max(1, int(req.feedback_every))
+        deadline = time.monotonic() + req.time_limit if req.time_limit > 0 else math.inf
 
         def callback(it, best_cost, best_x):
             if req.feedback is not None and it % every == 0:
@@ -178,11 +200,19 @@ class PlannerWorker:
                     req.feedback(it, best_cost, best_x)
                 except Exception:  # feedback must never kill the plan
                     pass
-            return req.cancel.is_set() or req.preempted.is_set() or self._stopping
+            return (
+                req.cancel.is_set()
+                or req.preempted.is_set()
+                or self._stopping
+                or time.monotonic() > deadline
+            )
 
         callback.on_cost = lambda cost: setattr(req, "cost", cost)  # what best_x is measured by
         try:
-            res = plan(req.scene, callback=callback, **req.plan_kwargs)
+            if req.legs:
+                res = plan_through((req.scene, *req.legs), callback=callback, **req.plan_kwargs)
+            else:
+                res = plan(req.scene, callback=callback, **req.plan_kwargs)
         except SceneError as e:
             req.error = e
             err = error_from_scene(e)
@@ -197,6 +227,10 @@ class PlannerWorker:
             self._finish(req, Code.CANCELED, CANCELED_MESSAGE)
         elif req.preempted.is_set():
             self._finish(req, Code.PREEMPTED, PREEMPTED_MESSAGE)
+        elif time.monotonic() > deadline:
+            self._finish(
+                req, Code.TIMEOUT, f"no path within max_planning_time={req.time_limit:g} s"
+            )
         elif res.success:
             self._finish(req, Code.NONE, "")
         else:  # no route at the margin, or none certified

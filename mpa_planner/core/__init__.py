@@ -14,7 +14,7 @@ from .geometry import Clearance, polyline_clearance, spline_clearance
 from .grid import OccupancyMap, load_map_file, map_from_grid, scene_from_grid
 from .objective import PathCost
 from .optimizers import minimize_mpa, minimize_pso
-from .planner import ALGORITHMS, PRESETS, PlanResult, PlanStatus, evaluate, plan
+from .planner import ALGORITHMS, PRESETS, PlanResult, PlanStatus, evaluate, plan, plan_through
 from .scene import (
     CircleObstacle,
     InvalidValueError,
@@ -36,6 +36,7 @@ __all__ = [
     "OccupiedError",
     "minimum_enclosing_circle",
     "plan",
+    "plan_through",
     "evaluate",
     "PlanResult",
     "PlanStatus",

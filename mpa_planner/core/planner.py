@@ -31,7 +31,7 @@ from .seeding import (
 )
 from .scene import InvalidValueError, Scene, points_array
 
-__all__ = ["plan", "evaluate", "PlanResult", "PlanStatus", "PRESETS", "ALGORITHMS"]
+__all__ = ["plan", "plan_through", "evaluate", "PlanResult", "PlanStatus", "PRESETS", "ALGORITHMS"]
 
 ALGORITHMS = ("mpa", "pso")
 
@@ -84,6 +84,10 @@ MIN_SAMPLES = 100
 #: the samples of a grid route are between these many cells apart
 MIN_SPACING_CELLS = 0.1
 MAX_SPACING_CELLS = 2.0
+#: path_spacing: the arc length is measured on this many samples per spline piece; a spacing
+#: whose chords cut a corner of the margin is halved up to this many times
+SPACING_FINE = 64
+SPACING_HALVINGS = 3
 #: initial step of the final refinement, as a fraction of the bounds
 REFINE_SIGMA = 0.002
 
@@ -180,6 +184,7 @@ def _build_result(
     message="",
     settings=None,
     path_density=2,
+    path_spacing=None,
     margin=None,
 ) -> PlanResult:
     margin = cost.margin if margin is None else margin
@@ -199,16 +204,17 @@ def _build_result(
     # checked exactly and, if it cut a corner, the certified M-point one is used.
     m = basis.num_interpolation_points
     t = np.linspace(0.0, 1.0, (m - 1) * path_density + 1)
-    piece = np.clip(np.searchsorted(basis.knots_t, t, side="right") - 1, 0, basis.num_pieces - 1)
-    u = t - basis.knots_t[piece]
-    c3, c2, c1, c0 = coef[:, piece]  # the pieces, by Horner's rule
-    dense = ((c3 * u + c2) * u + c1) * u + c0
+    dense = _evaluate(coef, basis.knots_t, t)
     path_clr, _ = polyline_clearance(dense, obs, squares=sq)
     if feasible and path_clr < margin:
         coarse = cost.samples(np.asarray(x, float)[None, :])[0]
         coarse_clr, _ = polyline_clearance(coarse, obs, squares=sq)
         if coarse_clr > path_clr:
             dense, path_clr = coarse, coarse_clr
+    if path_spacing:
+        spaced, spaced_clr = _spaced_path(coef, basis.knots_t, path_spacing, obs, sq, margin)
+        if spaced_clr >= margin or not feasible:
+            dense, path_clr = spaced, spaced_clr
     path = np.column_stack([dense.real, dense.imag])
     path[0], path[-1] = scene.start, scene.goal
     return PlanResult(
@@ -233,6 +239,39 @@ def _build_result(
         message=message,
         settings=dict(settings or {}),
     )
+
+
+def _evaluate(coef: np.ndarray, knots_t: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Return the spline (piece coefficients ``(4, P)``, knots ``(P + 1,)``) at ``t`` (complex)."""
+    piece = np.clip(np.searchsorted(knots_t, t, side="right") - 1, 0, len(knots_t) - 2)
+    u = t - knots_t[piece]
+    c3, c2, c1, c0 = coef[:, piece]  # the pieces, by Horner's rule
+    return ((c3 * u + c2) * u + c1) * u + c0
+
+
+def _spaced_path(coef, knots_t, spacing: float, obs, squares, margin: float):
+    """
+    Return ``(points, clearance)``: the spline at about ``spacing`` m of arc length apart.
+
+    The points are equally spaced along a fine sampling of the curve (chords at most ``spacing``
+    long); ``clearance`` is the exact clearance of their polyline. Where a chord cuts a corner of
+    the margin, up to SPACING_HALVINGS finer spacings are tried.
+    """
+    fine_t = np.linspace(0.0, 1.0, SPACING_FINE * (len(knots_t) - 1) + 1)
+    fine = _evaluate(coef, knots_t, fine_t)
+    arc = np.concatenate([[0.0], np.cumsum(np.abs(np.diff(fine)))])
+    best = None
+    for k in range(SPACING_HALVINGS + 1):
+        n = max(2, int(np.ceil(arc[-1] / (spacing / 2**k))) + 1)
+        t = np.interp(np.linspace(0.0, arc[-1], n), arc, fine_t)
+        t[0], t[-1] = 0.0, 1.0
+        pts = _evaluate(coef, knots_t, t)
+        clr, _ = polyline_clearance(pts, obs, squares=squares)
+        if best is None or clr > best[1]:
+            best = (pts, float(clr))
+        if clr >= margin:
+            break
+    return best
 
 
 def _check_int(name, value, low):
@@ -260,6 +299,7 @@ def plan(
     objective: str = "certified",
     refine: int | None = None,
     route_seed: bool | None = None,
+    path_spacing: float | None = None,
     callback=None,
     **options,
 ) -> PlanResult:
@@ -277,6 +317,8 @@ def plan(
     When no route exists at the margin (checked whenever a route is needed, and
     always on a map) it returns at once with ``status="unreachable"``; when start and
     goal coincide, at once with the two-pose path there (length 0).
+    ``path_spacing`` (m): the returned ``path`` has poses about this far apart along the curve
+    (None: twice the M samples); its polyline keeps the margin whenever the plan is feasible.
     ``callback(iteration, best_cost, best_x)`` after every iteration; returning
     true stops the run (the result then has ``status == "stopped"``). A callback with
     an ``on_cost`` attribute gets ``callback.on_cost(cost)`` first: the
@@ -308,6 +350,15 @@ def plan(
         else num_interpolation_points
     )
     n_int = None if n_int is None else _check_int("num_interpolation_points", n_int, 2)
+    if path_spacing is not None:
+        if (
+            isinstance(path_spacing, (bool, np.bool_))
+            or not isinstance(path_spacing, (int, float, np.integer, np.floating))
+            or not np.isfinite(path_spacing)
+            or path_spacing <= 0
+        ):
+            raise InvalidValueError("path_spacing", path_spacing, "must be a finite number > 0 m")
+        path_spacing = float(path_spacing)
     refine_given = refine
     refine = _check_int("refine", p["refine"] if refine is None else refine, 0)
     penalty = p["penalty"] if penalty is None else penalty
@@ -459,6 +510,7 @@ def plan(
         status=status,
         message=res.message if status == PlanStatus.OK else "stopped by callback",
         settings=settings,
+        path_spacing=path_spacing,
         margin=margin,
     )
     if status == PlanStatus.OK and not out.feasible:
@@ -467,6 +519,73 @@ def plan(
             f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)"
         )
     return out
+
+
+def plan_through(legs, callback=None, **kwargs) -> PlanResult:
+    """
+    Plan one path through consecutive scenes ``legs`` (each leg starts where the last one ended).
+
+    Every leg is :func:`plan` with the same ``kwargs`` (and a seed drawn from ``seed``); the result
+    joins them: ``path`` the legs' paths end to end (each joint once), ``length`` and the counts
+    summed, ``min_clearance`` and ``path_clearance`` the least, ``middle_points`` every leg's with
+    the via points between them, ``feasible`` only when every leg is. The first leg that does not
+    succeed ends the run; its ``status`` and (prefixed with the leg) ``message`` are the result's.
+    ``callback(iteration, best_cost, best_x)`` sees the iterations counted across the legs.
+    """
+    legs = list(legs)
+    if not legs or not all(isinstance(sc, Scene) for sc in legs):
+        raise InvalidValueError("legs", legs, "must be a non-empty sequence of Scene")
+    for i in range(1, len(legs)):
+        if not np.allclose(legs[i].start, legs[i - 1].goal, rtol=0.0, atol=1e-9):
+            raise InvalidValueError(
+                f"legs[{i}].start", tuple(legs[i].start), "must be where the leg before ends"
+            )
+    t0 = time.perf_counter()
+    rng, seed_used = make_rng(kwargs.pop("seed", None))
+    done_iterations = [0]
+
+    def leg_callback(it, cost, x):
+        return callback(done_iterations[0] + it, cost, x)
+
+    if callback is not None:
+        leg_callback.on_cost = getattr(callback, "on_cost", lambda cost: None)
+    results = []
+    for i, sc in enumerate(legs):
+        res = plan(sc, seed=int(rng.integers(0, 2**62)),
+                   callback=None if callback is None else leg_callback, **kwargs)
+        results.append(res)
+        done_iterations[0] += res.iterations
+        if not res.success:
+            break
+    last = results[-1]
+    paths = [results[0].path] + [r.path[1:] for r in results[1:]]
+    middle = [results[0].middle_points]
+    for sc, r in zip(legs[1:], results[1:]):
+        middle += [np.asarray(sc.start, float)[None, :], r.middle_points]
+    failed = not last.success
+    message = f"leg {len(results)} of {len(legs)}: {last.message}" if failed else last.message
+    return PlanResult(
+        length=float(sum(r.length for r in results)),
+        cost=float(sum(r.cost for r in results)),
+        violation=float(sum(r.violation for r in results)),
+        feasible=all(r.feasible for r in results) and len(results) == len(legs),
+        min_clearance=float(min(r.min_clearance for r in results)),
+        middle_points=np.vstack(middle),
+        path=np.vstack(paths) if not failed else last.path,
+        path_clearance=float(min(r.path_clearance for r in results)),
+        inside_bounds=all(r.inside_bounds for r in results),
+        history=np.concatenate([r.history for r in results]),
+        evaluations=int(sum(r.evaluations for r in results)),
+        iterations=int(sum(r.iterations for r in results)),
+        wall_time=time.perf_counter() - t0,
+        seed=seed_used,
+        algorithm=last.algorithm,
+        objective=last.objective,
+        margin=last.margin,
+        status=last.status,
+        message=message,
+        settings=dict(last.settings, legs=len(legs)),
+    )
 
 
 def _sample_spacing(bend: float, cell: float) -> float:

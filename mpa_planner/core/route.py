@@ -52,6 +52,8 @@ TANGENT_TURN_TOLERANCE = 0.01
 GRID_TURN_TOLERANCE = 0.25
 #: cells along the longer side of the raster of a circle scene
 RASTER_CELLS = 400
+#: least clearance (cells) of a grid route, also at margin 0 (inside a square the distance is 0)
+MIN_SQUARE_CLEARANCE = 1e-6
 #: how far (in cells) from start and goal the cells they join may be
 JOIN_RADIUS_CELLS = 2
 #: above this many cells in the component, Dijkstra runs first on blocks of cells (coarse) and then
@@ -211,7 +213,7 @@ class _GridRoute:
     """One grid route query (see the module docstring)."""
 
     def __init__(self, scene, margin: float):
-        self.scene, self.margin = scene, float(margin)
+        self.scene, self.asked = scene, float(margin)
         self.circles, self.squares = scene.obstacle_array, scene.square_array
         grid = scene.grid
         if grid is None:  # raster of a circle scene
@@ -220,6 +222,8 @@ class _GridRoute:
             h, w = int(np.ceil((y1 - y0) / res)), int(np.ceil((x1 - x0) / res))
             grid = OccupancyMap(np.zeros((h, w), dtype=bool), res, (x0, y0))
         self.grid = grid
+        # the distance to a square is 0 inside it too: at margin 0 a route must keep a hair off
+        self.margin = max(self.asked, MIN_SQUARE_CLEARANCE * grid.resolution)
         clr = np.array(grid.centre_clearance(), dtype=np.float64)
         if len(self.circles):
             clr = np.minimum(clr, self._circle_clearance(grid, self.circles, self.margin))
@@ -277,7 +281,7 @@ class _GridRoute:
             np.zeros((0, 2)),
             np.inf,
             "unreachable",
-            f"no path exists at margin {self.margin:g}: {why}",
+            f"no path exists at margin {self.asked:g}: {why}",
             "grid",
         )
 

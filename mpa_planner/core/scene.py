@@ -288,7 +288,7 @@ class Scene:
             if len(sq):
                 d = box_distance(complex(*p), sq)
                 j = int(np.argmin(d))
-                if d[j] < margin:
+                if d[j] < margin or d[j] <= 0.0:  # (inside or on a cell at margin 0)
                     i_, j_ = self.grid.cell_of(sq[j, 0], sq[j, 1])
                     raise OccupiedError(
                         name,

@@ -2,7 +2,7 @@
 # by the plan_path service and the compute_path action).
 uint16 NONE=0
 uint16 INVALID_INPUT=1         # NaN/inf in a pose, a bad radius or polygon, a bad request
-uint16 FRAME_MISMATCH=2        # header.frame_id differs from the frame_id parameter
+uint16 FRAME_MISMATCH=2        # header.frame_id is not global_frame and TF cannot transform it
 uint16 START_OUTSIDE_BOUNDS=3
 uint16 GOAL_OUTSIDE_BOUNDS=4
 uint16 START_OCCUPIED=5        # start inside an obstacle inflated by robot_radius + safety_distance
@@ -14,6 +14,8 @@ uint16 TOO_MANY_OBSTACLES=10   # more obstacles than max_obstacles
 uint16 NO_START=11             # no start pose known yet
 uint16 UNKNOWN=12              # the plan failed unexpectedly (the node logs the traceback)
 uint16 BUSY=13                 # plan_path: max_queued_queries calls already wait; try again later
+uint16 TF_ERROR=14             # no transform global_frame -> robot_base_frame for the robot's pose
+uint16 TIMEOUT=15              # the plan ran longer than max_planning_time
 
 std_msgs/Header header
 bool success

@@ -19,6 +19,7 @@ from mpa_planner.core import (
     PathCost,
     load_map_file,
     plan,
+    plan_through,
     scene_from_grid,
     spline_clearance,
 )
@@ -280,3 +281,48 @@ def test_turtlebot3_world_plans_keep_the_margin_against_the_cells():
     assert r.success, r.message
     assert true_clearance(r.path, sc.grid.occupied, res, origin[:2]) >= 0.15 - 1e-9
     assert math.isclose(r.path[0][0], -2.0) and math.isclose(r.path[-1][1], 0.5)
+
+
+def test_margin_zero_never_passes_through_a_wall_nor_starts_inside_one():
+    """The distance to a cell square is 0 inside it as on it: margin 0 must still keep out."""
+    data = np.zeros((20, 20), dtype=np.int8)
+    data[:, 10] = 100  # a full 1-cell wall
+    sc = scene_from_grid(data, 1.0, start=(3.5, 10.5), goal=(16.5, 10.5))
+    res = plan(sc, margin=0.0, seed=1)
+    assert not res.success and res.status == "unreachable"
+    data[12, 10] = 0  # a door: now it plans, through the door
+    sc = scene_from_grid(data, 1.0, start=(3.5, 10.5), goal=(16.5, 10.5))
+    res = plan(sc, margin=0.0, seed=1)
+    assert res.success
+    crossing = res.path[np.argmin(np.abs(res.path[:, 0] - 10.5))]
+    assert 12.0 <= crossing[1] <= 13.0
+    with pytest.raises(OccupiedError):
+        scene_from_grid(data, 1.0, start=(10.5, 3.5), goal=(16.5, 10.5)).check_clear(0.0)
+
+
+def test_path_spacing_gives_evenly_spaced_poses_that_keep_the_margin():
+    data = np.zeros((40, 40), dtype=np.int8)
+    data[10:30, 20] = 100
+    sc = scene_from_grid(data, 0.05, start=(0.3, 1.0), goal=(1.7, 1.0))
+    for spacing in (0.05, 0.2):
+        res = plan(sc, margin=0.1, seed=2, path_spacing=spacing)
+        assert res.success
+        seg = np.hypot(*np.diff(res.path, axis=0).T)
+        assert seg.max() <= spacing + 1e-9  # halved where a chord would cut the margin
+        assert seg.min() >= 0.99 * seg.max()  # even, within one spacing's rounding
+        assert res.path_clearance >= 0.1
+        assert np.allclose(res.path[0], sc.start) and np.allclose(res.path[-1], sc.goal)
+        assert seg.sum() == pytest.approx(res.length, rel=2e-3)
+    with pytest.raises(InvalidValueError):
+        plan(sc, margin=0.1, path_spacing=0.0)
+
+
+def test_plan_through_refuses_legs_that_do_not_join():
+    data = np.zeros((20, 20), dtype=np.int8)
+    a = scene_from_grid(data, 1.0, start=(1.5, 1.5), goal=(10.5, 10.5))
+    b = scene_from_grid(data, 1.0, start=(10.5, 11.5), goal=(18.5, 1.5))
+    with pytest.raises(InvalidValueError, match=r"legs\[1\]\.start"):
+        plan_through([a, b])
+    res = plan_through([a, b.with_endpoints(start=(10.5, 10.5))], seed=4)
+    assert res.success and res.settings["legs"] == 2
+    assert np.allclose(res.path[0], (1.5, 1.5)) and np.allclose(res.path[-1], (18.5, 1.5))

@@ -39,7 +39,7 @@ def test_an_integer_is_accepted_where_a_double_is_wanted():
         ("bounds", [0.0, 1.0, 2.0], "must be 4 finite numbers"),
         ("bounds", [1.0, 0.0, 0.0, 1.0], "need xmin < xmax"),
         ("bounds", "0 1 0 1", "must be a list of numbers"),
-        ("frame_id", "", "frame_id='': must be a non-empty string"),
+        ("global_frame", "", "global_frame='': must be a non-empty string"),
         ("scene", "9z", "scene='9z': must be one of"),
         ("robot_pose_type", "twist", "must be one of"),
         ("use_map_bounds", 1, "must be true or false"),
@@ -60,3 +60,29 @@ def test_every_parameter_has_a_description_and_a_valid_default():
         "robot_pose_topic",
         "robot_pose_type",
     }
+
+
+def test_the_two_is_path_valid_services_may_not_share_a_name():
+    from mpa_planner.parameters import check_all
+
+    with pytest.raises(ValueError, match="nav2_is_path_valid_service='is_path_valid'"):
+        check_all({"is_path_valid_service": "is_path_valid",
+                   "nav2_is_path_valid_service": "is_path_valid"})
+    check_all({"is_path_valid_service": "", "nav2_is_path_valid_service": ""})
+
+
+def test_planner_ids_are_strings():
+    from mpa_planner.parameters import coerce
+
+    assert coerce("planner_ids", ["GridBased", "MPA"]) == ("GridBased", "MPA")
+    for bad in ("GridBased", [1, 2]):
+        with pytest.raises(ValueError, match="planner_ids"):
+            coerce("planner_ids", bad)
+
+
+def test_every_code_has_a_nav2_error():
+    from mpa_planner.status import NAV2_ERRORS, Code
+
+    assert set(NAV2_ERRORS) == set(Code)
+    assert NAV2_ERRORS[Code.START_OUTSIDE_BOUNDS] == "START_OUTSIDE_MAP"
+    assert NAV2_ERRORS[Code.FRAME_MISMATCH] == "TF_ERROR"

@@ -171,3 +171,25 @@ def test_a_stopped_plan_reports_the_work_it_did():
     assert res.status == "stopped" and res.iterations >= len(its) > 0
     assert res.evaluations >= res.iterations and res.wall_time > 0.1
     w.stop()
+
+
+def test_a_plan_longer_than_its_time_limit_is_answered_timeout():
+    import numpy as np
+
+    from mpa_planner.core import scene_from_grid
+
+    rng = np.random.default_rng(0)
+    data = (rng.random((300, 300)) < 0.25).astype(np.int8) * 100
+    data[:5, :] = data[-5:, :] = 0
+    sc = scene_from_grid(data, 0.05, start=(0.1, 0.1), goal=(14.9, 14.9))
+    done = []
+    w = PlannerWorker(done.append)
+    req = PlanRequest(scene=sc, plan_kwargs=dict(seed=1, max_iterations=100000, margin=0.0),
+                      time_limit=0.2)
+    t0 = time.perf_counter()
+    w.submit(req)
+    assert req.done.wait(60)
+    w.stop()
+    assert req.code == Code.TIMEOUT and "max_planning_time=0.2" in req.message
+    assert req.result is not None and req.result.iterations < 100000
+    assert time.perf_counter() - t0 < 30  # stopped, not run to its 100000 iterations

@@ -241,7 +241,7 @@ def test_runtime_parameters(ros):
         ("algorithm", "ga", "algorithm='ga'"),
         ("num_agents", 1, ""),
         ("bounds", [5.0, -5.0, -1.0, 1.0], "xmin < xmax"),
-        ("frame_id", "", "frame_id"),
+        ("global_frame", "", "global_frame"),
         ("scene", "9z", "scene='9z'"),
         ("penalty", -3.0, ""),
     ]:
@@ -251,7 +251,7 @@ def test_runtime_parameters(ros):
     assert (
         _get(ros, "algorithm") == "mpa"
         and _get(ros, "num_agents") == 12
-        and _get(ros, "frame_id") == "map"
+        and _get(ros, "global_frame") == "map"
     )
     assert _set(ros, algorithm="pso")[0].successful
     st, _ = _goal_and_wait(ros, 8.0, 8.0)

@@ -1,0 +1,170 @@
+"""
+Nav2's costmap as obstacles (ROS-free): threshold, unknown cells, a way out of the inflation zone.
+
+Checked against the costmap's own cells (squares), independently of the planner's model: a
+dense sampling of the returned polyline, its distance to each cell square by brute force.
+"""
+
+import numpy as np
+import pytest
+
+from mpa_planner.core import plan
+from mpa_planner.core.scene import OccupiedError
+from mpa_planner.costmap import Costmap
+from mpa_planner.parameters import PARAMETERS, Settings
+from mpa_planner.session import PlannerSession
+from mpa_planner.status import Code, InputError
+from mpa_planner.worker import PlannerWorker
+
+RES = 0.05
+
+
+def settings(**kw):
+    return Settings.from_values({**{n: s.default for n, s in PARAMETERS.items()}, **kw})
+
+
+def room_costmap():
+    """
+    60 x 60 cells (3 m): a lethal wall along column 30 with a door (rows 25-34), inflated.
+
+    Nav2-like costs: 99 (inscribed) up to 3 cells from a lethal cell, then 60 ... 1 decaying out to
+    8 cells; unknown (-1) in the top-right corner.
+    """
+    h = w = 60
+    lethal = np.zeros((h, w), bool)
+    lethal[:, 30] = True
+    lethal[25:35, 30] = False
+    from scipy import ndimage
+
+    d = ndimage.distance_transform_edt(~lethal)  # cells to the nearest lethal cell
+    cost = np.where(d <= 3, 99, np.clip(np.round(60 * (8 - d) / 5), 0, 60)).astype(np.int8)
+    cost[lethal] = 100
+    cost[50:, 50:] = -1
+    return cost
+
+
+def _dense(path, step=0.002):
+    out = [path[0]]
+    for a, b in zip(path[:-1], path[1:]):
+        n = max(1, int(np.ceil(np.hypot(*(b - a)) / step)))
+        out.append(a + (b - a) * np.linspace(0, 1, n + 1)[1:, None])
+    return np.vstack([np.atleast_2d(p) for p in out])
+
+
+def distance_to_cells(points, mask, res=RES, origin=(0.0, 0.0)):
+    """Least distance (m) from ``points`` (P, 2) to the squares of the cells in ``mask``."""
+    rows, cols = np.nonzero(mask)
+    x0 = origin[0] + cols * res
+    y0 = origin[1] + rows * res
+    best = np.inf
+    for chunk in np.array_split(points, max(1, len(points) // 500)):
+        dx = np.maximum(np.maximum(x0[None] - chunk[:, :1], chunk[:, :1] - (x0[None] + res)), 0)
+        dy = np.maximum(np.maximum(y0[None] - chunk[:, 1:], chunk[:, 1:] - (y0[None] + res)), 0)
+        best = min(best, float(np.hypot(dx, dy).min()))
+    return best
+
+
+def test_cells_at_the_threshold_are_obstacles_and_unknown_ones_as_configured():
+    cost = room_costmap()
+    free_unknown = Costmap(cost, RES, (0, 0), threshold=99, allow_unknown=True)
+    assert np.array_equal(free_unknown.grid.occupied, cost >= 99)
+    assert np.array_equal(free_unknown.lethal, cost == 100)
+    blocked_unknown = Costmap(cost, RES, (0, 0), threshold=50, allow_unknown=False)
+    assert np.array_equal(blocked_unknown.grid.occupied, (cost >= 50) | (cost < 0))
+    assert np.array_equal(blocked_unknown.lethal, (cost == 100) | (cost < 0))
+    assert free_unknown.same_obstacles(Costmap(cost.copy(), RES, (0, 0), threshold=99,
+                                               allow_unknown=True))
+    assert not free_unknown.same_obstacles(blocked_unknown)
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.04])
+def test_a_start_in_the_inflation_zone_gets_a_certified_way_out(margin):
+    cost = room_costmap()
+    cm = Costmap(cost, RES, (0, 0), threshold=99, allow_unknown=True)
+    s, ses = settings(robot_radius=margin, path_spacing=0.05), PlannerSession()
+    ses.set_costmap(cm)
+    start = (28.5 * RES, 10.5 * RES, None)  # 1.5 cells from the wall: cost 99 (inscribed)
+    goal = (45.5 * RES, 45.5 * RES, None)  # through the door
+    assert cost[10, 28] == 99
+    req = ses.request(goal, s, start=start)
+    res = plan(req.scene, seed=3, **{k: v for k, v in req.plan_kwargs.items() if k != "seed"})
+    assert res.success, res.message
+    pts = _dense(res.path)
+    # independent of the planner: never closer than the margin to a lethal cell ...
+    assert distance_to_cells(pts, cost == 100) >= margin - 1e-9
+    # ... and, once out of the zone freed around the start, never in an inscribed (99) cell
+    far = np.hypot(pts[:, 0] - start[0], pts[:, 1] - start[1]) > 0.3
+    assert distance_to_cells(pts[far], cost >= 99) >= margin - 1e-9
+    spacing = np.hypot(*np.diff(res.path, axis=0).T)
+    assert spacing.max() <= 0.05 + 1e-9
+
+
+def test_a_start_or_goal_in_a_lethal_cell_is_occupied():
+    cost = room_costmap()
+    cm = Costmap(cost, RES, (0, 0), threshold=99, allow_unknown=True)
+    with pytest.raises(OccupiedError) as e:
+        cm.grid_for([("start", (30.5 * RES, 5.5 * RES))], 0.0)
+    assert e.value.field == "start" and "lethal" in str(e.value)
+    s, ses = settings(), PlannerSession()
+    ses.set_costmap(cm)
+    for start, goal, code in (
+        ((30.5 * RES, 5.5 * RES, None), (45 * RES, 45 * RES, None), Code.START_OCCUPIED),
+        ((10 * RES, 10 * RES, None), (30.5 * RES, 50.5 * RES, None), Code.GOAL_OCCUPIED),
+    ):
+        with pytest.raises(InputError) as e:
+            ses.request(goal, s, start=start)
+        assert e.value.code == code
+
+
+def test_a_start_that_keeps_the_margin_plans_on_the_costmap_unchanged():
+    cm = Costmap(room_costmap(), RES, (0, 0), threshold=99, allow_unknown=True)
+    assert cm.grid_for([("start", (10.5 * RES, 10.5 * RES))], 0.05) is cm.grid
+
+
+def test_unknown_cells_block_when_not_allowed():
+    cost = np.zeros((40, 40), np.int8)
+    cost[:, 20] = -1  # an unknown band splits the map
+    s = settings()
+    for allow, reachable in ((True, True), (False, False)):
+        ses = PlannerSession()
+        ses.set_costmap(Costmap(cost, RES, (0, 0), threshold=99, allow_unknown=allow))
+        req = ses.request((35 * RES, 20 * RES, None), s, start=(5 * RES, 20 * RES, None))
+        res = plan(req.scene, seed=1, **{k: v for k, v in req.plan_kwargs.items() if k != "seed"})
+        assert res.success is reachable
+        if not reachable:
+            assert res.status == "unreachable"
+
+
+def test_via_poses_make_one_path_through_each_in_order():
+    cm = Costmap(room_costmap(), RES, (0, 0), threshold=99, allow_unknown=True)
+    s, ses = settings(seed=5), PlannerSession()
+    ses.set_costmap(cm)
+    vias = [(10 * RES, 50 * RES, None), (45 * RES, 30 * RES, None)]
+    req = ses.request((45 * RES, 5 * RES, 0.5), s, start=(5 * RES, 5 * RES, None), vias=vias)
+    assert len(req.legs) == 2
+    done = []
+    w = PlannerWorker(done.append)
+    w.submit(req)
+    assert req.done.wait(60)
+    w.stop()
+    assert req.code == Code.NONE, req.message
+    path = req.result.path
+    for v in vias:  # each via point is a pose of the path
+        assert np.min(np.hypot(path[:, 0] - v[0], path[:, 1] - v[1])) < 1e-9
+    assert np.allclose(path[0], (5 * RES, 5 * RES)) and np.allclose(path[-1], (45 * RES, 5 * RES))
+    assert distance_to_cells(_dense(path), room_costmap() >= 99) >= 0.0
+    # the order: the first via point comes before the second
+    i0 = int(np.argmin(np.hypot(*(path - vias[0][:2]).T)))
+    i1 = int(np.argmin(np.hypot(*(path - vias[1][:2]).T)))
+    assert 0 < i0 < i1 < len(path) - 1
+    assert req.result.length == pytest.approx(np.hypot(*np.diff(path, axis=0).T).sum(), rel=0.01)
+
+
+def test_a_via_pose_in_a_lethal_cell_names_it():
+    cm = Costmap(room_costmap(), RES, (0, 0), threshold=99, allow_unknown=True)
+    s, ses = settings(), PlannerSession()
+    ses.set_costmap(cm)
+    with pytest.raises(InputError) as e:
+        ses.request((45 * RES, 5 * RES, None), s, start=(5 * RES, 5 * RES, None),
+                    vias=[(30.5 * RES, 10.5 * RES, None)])
+    assert e.value.code == Code.GOAL_OCCUPIED and "goals[0]" in str(e.value)
