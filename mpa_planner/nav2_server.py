@@ -7,7 +7,8 @@ INVALID_PLANNER), the start from TF when ``use_start`` is false, poses in other 
 transformed by TF, Nav2's error codes (:data:`~mpa_planner.status.NAV2_ERRORS`), a newer goal
 aborts the older one with an empty result, a cancel ends the goal canceled. Goals run on the
 node's navigation worker (the latest wins there). ``IsPathValid`` (nav2_msgs) checks a path from
-its pose nearest the robot on, exactly, against the obstacles, map and costmap with the margin.
+its pose nearest the robot on, exactly, against the obstacles, map and costmap with the margin
+(the way out of the inflation zone around the robot that a plan may take counts as free).
 """
 
 from __future__ import annotations
@@ -142,13 +143,13 @@ class Nav2Server:
         except InputError as e:
             node.reject(e, "nav2 is_path_valid", publish=False)
             return response
-        first = 0
+        first, robot = 0, None
         try:  # as Nav2: the poses the robot has passed are not checked
-            x, y, _ = node.robot_start()
-            first = int(np.argmin(np.hypot(pts[:, 0] - x, pts[:, 1] - y)))
+            robot = node.robot_start()
+            first = int(np.argmin(np.hypot(pts[:, 0] - robot[0], pts[:, 1] - robot[1])))
         except InputError:
             pass
-        check = node.session.check_path(pts[first:], s.margin)
+        check = node.session.check_path(pts[first:], s.margin, robot=robot)
         response.is_valid = check.valid
         response.invalid_pose_indices = [first + i for i in check.invalid]
         return response

@@ -205,13 +205,23 @@ class PlannerSession:
             return None
         return self.request(goal, settings, source="replan")
 
-    def check_path(self, pts: np.ndarray, margin: float) -> PathCheck:
-        """Exact check of the polyline ``(K, 2)`` (K >= 1) against the obstacles and map cells."""
+    def check_path(self, pts: np.ndarray, margin: float, robot=None) -> PathCheck:
+        """
+        Exact check of the polyline ``(K, 2)`` (K >= 1) against the obstacles and map cells.
+
+        ``robot`` ``(x, y)``: on a costmap, the way out of the inflation zone that a plan from
+        there may take (see :meth:`~mpa_planner.costmap.Costmap.grid_for`) counts as free.
+        """
         pts = np.asarray(pts, dtype=float).reshape(-1, 2)
         if len(pts) == 1:
             pts = np.vstack([pts, pts])
         with self._lock:
-            obstacles, grid = self.obstacles, self._obstacle_grid()
+            obstacles, grid, costmap = self.obstacles, self._obstacle_grid(), self.costmap
+        if costmap is not None and robot is not None:
+            try:
+                grid = costmap.grid_for([("robot", robot[:2])], margin)
+            except SceneError:  # in a lethal cell: nothing is freed
+                pass
         obs = np.array([o.as_tuple() for o in obstacles], dtype=float).reshape(-1, 3)
         squares = grid.exposed_squares() if grid is not None else None
         clearance, per_seg = polyline_clearance(pts[:, 0] + 1j * pts[:, 1], obs, squares=squares)

@@ -39,11 +39,22 @@ def ros_env() -> dict:
     return env
 
 
-def node_executable() -> str:
-    """Return ``<prefix>/lib/mpa_planner/planner_node`` (the ament index, as ``ros2 run``)."""
+def node_executable(name: str = "planner_node") -> str:
+    """Return ``<prefix>/lib/mpa_planner/<name>`` (the ament index, as ``ros2 run``)."""
     from ament_index_python.packages import get_package_prefix
 
-    return os.path.join(get_package_prefix("mpa_planner"), "lib", "mpa_planner", "planner_node")
+    return os.path.join(get_package_prefix("mpa_planner"), "lib", "mpa_planner", name)
+
+
+def env_without_extras() -> dict:
+    """Return :func:`ros_env` without ``.ros-extras`` (no nav2_msgs, tf2_ros, ros2 command)."""
+    env = ros_env()
+    for var in ("PYTHONPATH", "AMENT_PREFIX_PATH", "LD_LIBRARY_PATH", "PATH", "CMAKE_PREFIX_PATH"):
+        if var in env:
+            env[var] = os.pathsep.join(
+                p for p in env[var].split(os.pathsep) if ".ros-extras" not in p
+            )
+    return env
 
 
 class NodeProcess:
@@ -54,19 +65,22 @@ class NodeProcess:
     is no scene).
     """
 
-    def __init__(self, params: dict | None = None):
-        args = []
+    def __init__(self, params: dict | None = None, executable: str = "planner_node", env=None,
+                 namespace: str = ""):
+        args = ["-r", f"__ns:={namespace}"] if namespace else []
         for k, v in {"scene": "1a", **(params or {})}.items():
             if isinstance(v, str) and v == "":
                 v = "''"
             elif isinstance(v, bool):
                 v = "true" if v else "false"
+            elif isinstance(v, (list, tuple)) and all(isinstance(x, str) for x in v):
+                v = "[" + ",".join(v) + "]"
             elif isinstance(v, (list, tuple)):
                 v = "[" + ",".join(repr(float(x)) for x in v) + "]"
             args += ["-p", f"{k}:={v}"]
         self.proc = subprocess.Popen(
-            [node_executable(), "--ros-args", *args],
-            env=ros_env(),
+            [node_executable(executable), "--ros-args", *args],
+            env=ros_env() if env is None else env,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
             text=True,
@@ -212,6 +226,8 @@ def parameter_value(v):
         pv.type, pv.double_value = ParameterType.PARAMETER_DOUBLE, v
     elif isinstance(v, str):
         pv.type, pv.string_value = ParameterType.PARAMETER_STRING, v
+    elif all(isinstance(x, str) for x in v):
+        pv.type, pv.string_array_value = ParameterType.PARAMETER_STRING_ARRAY, list(v)
     else:
         pv.type, pv.double_array_value = ParameterType.PARAMETER_DOUBLE_ARRAY, list(v)
     return pv
