@@ -29,8 +29,9 @@ except ImportError:  # nav2_msgs is not on PyPI: a ROS install, or ../shared/ros
 
 __all__ = ["HAVE_NAV2", "Nav2Server"]
 
-#: s, how often an action callback looks at its plan while it waits
-POLL = 0.005
+#: s, how often an action callback looks at its plan while it waits (for a cancel request; the
+#: end of the plan wakes it at once)
+POLL = 0.05
 
 
 class Nav2Refusal(Exception):

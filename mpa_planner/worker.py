@@ -195,6 +195,7 @@ class PlannerWorker:
         deadline = time.monotonic() + req.time_limit if req.time_limit > 0 else math.inf
 
         def callback(it, best_cost, best_x):
+            time.sleep(0)  # hand the interpreter to the node's callbacks (goals wait for it)
             if req.feedback is not None and it % every == 0:
                 try:
                     req.feedback(it, best_cost, best_x)
