@@ -48,7 +48,7 @@ INSCRIBED, INFLATION, SCALING = 0.15, 0.55, 3.0
 
 
 def nav2_costmap(occupied: np.ndarray, unknown: np.ndarray, res: float) -> np.ndarray:
-    """OccupancyGrid values as Nav2's costmap publishes them (100 lethal, 99 inscribed, ...)."""
+    """Return the OccupancyGrid values Nav2's costmap publishes (100 lethal, 99 inscribed...)."""
     d = ndimage.distance_transform_edt(~occupied) * res
     cost = 252.0 * np.exp(-SCALING * np.maximum(d - INSCRIBED, 0.0))  # the inflation layer
     grid = np.where(d <= INSCRIBED, 99, np.rint(1 + 97 * (cost - 1) / 251)).astype(np.int8)

@@ -40,9 +40,16 @@ class TfPoses:
         from rclpy.node import Node
 
         self._settings = settings
+        # not the process's global arguments (a ``__node:=`` remap would give it the planner's
+        # name), but the planner's own remaps of /tf and /tf_static (a namespaced robot's)
+        remaps = [
+            a for t in ("/tf", "/tf_static") for a in ("-r", f"{t}:={node.resolve_topic_name(t)}")
+        ]
         self._node = Node(
             f"{node.get_name()}_tf_listener", namespace=node.get_namespace(),
-            context=node.context, start_parameter_services=False,
+            context=node.context, start_parameter_services=False, use_global_arguments=False,
+            cli_args=["--ros-args", *remaps],
+            parameter_overrides=[node.get_parameter("use_sim_time")],
         )
         self.buffer = Buffer(node=self._node)
         self._listener = TransformListener(self.buffer, self._node)

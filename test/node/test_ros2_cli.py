@@ -66,7 +66,8 @@ class Started:
         """Return the PID of the planner_node process under it (``ros2`` starts it as a child)."""
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
-            cmd = ["pgrep", "-g", str(self.proc.pid), "-f", "lib/mpa_planner/planner_node"]
+            cmd = ["pgrep", "-g", str(self.proc.pid), "-f",
+                   "lib/mpa_planner/(lifecycle_)?planner_node"]
             out = subprocess.run(cmd, capture_output=True, text=True).stdout.split()
             if out:
                 return int(out[0])
@@ -178,4 +179,39 @@ def test_ros2_launch_with_a_params_file_and_ctrl_c(client):
     finally:
         os.unlink(f.name)
     assert took < EXIT_WITHIN, f"planner_node took {took:.2f} s to exit after SIGINT"
+    assert "Traceback" not in node.output, node.output
+
+
+def test_ros2_launch_beside_nav2_lifecycle_set_and_a_nav2_goal(client):
+    """Run launch/nav2_planner.launch.py; ``ros2 lifecycle set`` brings it up (no manager here)."""
+    try:
+        from geometry_msgs.msg import TransformStamped
+        from tf2_ros import StaticTransformBroadcaster
+    except ImportError as e:
+        pytest.skip(f"tf2_ros is not available ({e})")
+    tf = StaticTransformBroadcaster(client.node)
+    t = TransformStamped()
+    t.header.frame_id, t.child_frame_id = "map", "base_link"
+    t.header.stamp = client.node.get_clock().now().to_msg()
+    t.transform.translation.x, t.transform.rotation.w = 1.0, 1.0
+    tf.sendTransform(t)
+    node = Started("launch", "mpa_planner", "nav2_planner.launch.py")
+    try:
+        node.node_pid()
+        out = ros2_until("unconfigured", "lifecycle", "get", "--no-daemon", "/mpa/planner_server")
+        assert "unconfigured" in out, out
+        for transition in ("configure", "activate"):
+            rc, out = ros2("lifecycle", "set", "--no-daemon", "/mpa/planner_server", transition)
+            assert rc == 0 and "Transitioning successful" in out, out
+        rc, out = ros2("lifecycle", "get", "--no-daemon", "/mpa/planner_server")
+        assert "active [3]" in out, out
+        client.spin_for(0.5)
+        goal = ("{goal: {header: {frame_id: map}, pose: {position: {x: 4.0, y: 6.0}, "
+                "orientation: {w: 1.0}}}, planner_id: GridBased, use_start: false}")
+        rc, out = ros2("action", "send_goal", "/mpa/compute_path_to_pose",
+                       "nav2_msgs/action/ComputePathToPose", goal, timeout=60)
+        assert "Goal finished with status: SUCCEEDED" in out and "error_code: 0" in out, out
+    finally:
+        took = node.interrupt()
+    assert took < EXIT_WITHIN, f"lifecycle_planner_node took {took:.2f} s to exit after SIGINT"
     assert "Traceback" not in node.output, node.output
