@@ -79,6 +79,10 @@ SAMPLE_SLACK = 0.02
 MIN_SAMPLES_PER_PIECE = 4
 MIN_GRID_SAMPLES = 50
 
+#: below this margin (cells) the samples are spaced as at this one: at margin 0 (a Nav2 costmap,
+#: whose inflation holds the robot) a path then passes a cell's corner a hair (~0.14 cell) wider,
+#: with a third of the samples
+MIN_BEND_CELLS = 0.5
 #: at least this many samples (the paper's M) when M is chosen automatically
 MIN_SAMPLES = 100
 #: the samples of a grid route are between these many cells apart
@@ -592,9 +596,11 @@ def _sample_spacing(bend: float, cell: float) -> float:
     """
     Return the spacing (m) of the samples along a grid route that bends round radius ``bend``.
 
-    ``bend``: the margin on a map, margin + smallest radius among circles; half chords l with
-    ``sqrt(b^2 + l^2) <= b + SAMPLE_SLACK * max(cell, b)``, between 0.1 and 2 cells.
+    ``bend``: the margin on a map, margin + smallest radius among circles, at least
+    MIN_BEND_CELLS; half chords l with ``sqrt(b^2 + l^2) <= b + SAMPLE_SLACK * max(cell, b)``,
+    between 0.1 and 2 cells.
     """
+    bend = max(bend, MIN_BEND_CELLS * cell)
     d = SAMPLE_SLACK * max(cell, bend)
     spacing = 2.0 * np.sqrt(2.0 * bend * d + d * d)
     return float(np.clip(spacing, MIN_SPACING_CELLS * cell, MAX_SPACING_CELLS * cell))

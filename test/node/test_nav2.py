@@ -228,9 +228,10 @@ def test_every_error_code_is_reachable_from_outside(ros):
     assert status == GoalStatus.STATUS_SUCCEEDED
 
 
-def _through(goals, use_start=False, planner_id="GridBased"):
+def _through(goals, use_start=False, planner_id="GridBased", start=(0.0, 0.0), frame="map"):
     g = ComputePathThroughPoses.Goal()
-    g.goals, g.planner_id, g.use_start = [pose(x, y) for x, y in goals], planner_id, use_start
+    g.goals = [pose(x, y, frame=frame) for x, y in goals]
+    g.planner_id, g.use_start, g.start = planner_id, use_start, pose(*start)
     return g
 
 
@@ -250,6 +251,11 @@ def test_through_poses_gives_one_path_through_every_pose_in_order(ros):
         ("INVALID_PLANNER", _through(vias, planner_id="Smac")),
         ("GOAL_OCCUPIED", _through([(1.0, 5.0), (3.02, 5.0), (5.0, 4.5)])),
         ("NO_VALID_PATH", _through([(1.0, 5.0), POCKET])),
+        ("TF_ERROR", _through(vias, frame="no_such_frame")),
+        ("START_OUTSIDE_MAP", _through(vias, use_start=True, start=(-1.0, 1.0))),
+        ("GOAL_OUTSIDE_MAP", _through([(1.0, 5.0), (9.0, 1.0)])),
+        ("START_OCCUPIED", _through(vias, use_start=True, start=(3.02, 1.0))),
+        ("UNKNOWN", _through([(1.0, float("inf"))])),
     ):
         status, r = run(c, c.through, goal)
         assert status == GoalStatus.STATUS_ABORTED, name
