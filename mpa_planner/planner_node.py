@@ -201,6 +201,21 @@ class PlannerMixin:
                              "pose or robot pose was received")
         return start
 
+    def _known_start(self):
+        """
+        Return the start of a request that names none.
+
+        The given start or robot pose topic (see the session), else the robot's pose from TF when
+        tf2_ros is there and knows it; None when nothing is known (the request says NO_START).
+        """
+        start = self.session.default_start(self._settings)
+        if start is None and self._tf is not None:
+            try:
+                start = self._tf.robot_pose()
+            except InputError:
+                pass
+        return start
+
     def _on_start(self, msg) -> None:
         s = self._settings
         try:
@@ -287,7 +302,8 @@ class PlannerMixin:
             self.reject(InputError(Code.UNKNOWN, "goal_pose: the node is not active"), "goal")
             return
         try:
-            req = self.session.request(self.pose("goal", msg), s, source="topic")
+            req = self.session.request(self.pose("goal", msg), s, start=self._known_start(),
+                                       source="topic")
         except InputError as e:
             self.reject(e, "goal_pose")
             return
@@ -373,7 +389,7 @@ class PlannerMixin:
             raise InputError(Code.UNKNOWN, "the node is not active")
         s = self._settings
         goal = self.pose("goal", request.goal)
-        start = self.pose("start", request.start) if request.use_start else None
+        start = self.pose("start", request.start) if request.use_start else self._known_start()
         return self.session.request(goal, s, start=start, source=source, **kw)
 
     def _refused(self, err: InputError):

@@ -186,6 +186,19 @@ def test_a_goal_in_another_frame_is_transformed_by_tf(ros):
     assert r.path.header.frame_id == "map"
 
 
+def test_goal_pose_in_another_frame_starts_at_the_robot_from_tf(ros):
+    """Our own goal_pose topic: no start was given, so the robot's pose from TF is the start."""
+    c = ros
+    c.listen_to_planner()
+    assert c.spin_until(lambda: c.goal.get_subscription_count() > 0, 10)
+    n = len(c.statuses)
+    c.goal.publish(pose(1.0, -0.5, 0.0, frame="odom"))
+    assert c.spin_until(lambda: len(c.statuses) > n and c.paths, 30)
+    assert c.statuses[-1].success, c.statuses[-1].error_msg
+    pts = [(p.pose.position.x, p.pose.position.y) for p in c.paths[-1].poses]
+    assert pts[0] == pytest.approx(ROBOT) and pts[-1] == pytest.approx((1.5, 1.5))
+
+
 def _start_goal(x, y, sx, sy, planner_id="GridBased"):
     g = ComputePathToPose.Goal()
     g.goal, g.start, g.use_start, g.planner_id = pose(x, y), pose(sx, sy), True, planner_id
