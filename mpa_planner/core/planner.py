@@ -97,7 +97,7 @@ REFINE_SIGMA = 0.002
 
 #: on a grid route the final refinement runs at least this many iterations per turn of the route
 #: (each iteration moves a run of a few middle points)
-GRID_REFINE_PER_TURN = 12
+GRID_REFINE_PER_TURN = 20
 
 #: spread of the seeded population around the route guess, as a fraction of the bounds
 SEED_NOISE = 0.01
