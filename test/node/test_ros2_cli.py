@@ -201,9 +201,14 @@ def test_ros2_launch_beside_nav2_lifecycle_set_and_a_nav2_goal(client):
         out = ros2_until("unconfigured", "lifecycle", "get", "--no-daemon", "/mpa/planner_server")
         assert "unconfigured" in out, out
         for transition in ("configure", "activate"):
-            rc, out = ros2("lifecycle", "set", "--no-daemon", "/mpa/planner_server", transition)
+            for _ in range(5):  # a fresh --no-daemon process may not have discovered it yet
+                rc, out = ros2("lifecycle", "set", "--no-daemon", "/mpa/planner_server",
+                               transition)
+                if "Node not found" not in out:
+                    break
+                time.sleep(0.5)
             assert rc == 0 and "Transitioning successful" in out, out
-        rc, out = ros2("lifecycle", "get", "--no-daemon", "/mpa/planner_server")
+        out = ros2_until("active [3]", "lifecycle", "get", "--no-daemon", "/mpa/planner_server")
         assert "active [3]" in out, out
         client.spin_for(0.5)
         goal = ("{goal: {header: {frame_id: map}, pose: {position: {x: 4.0, y: 6.0}, "
