@@ -229,15 +229,26 @@ class PlannerMixin:
         except InputError as e:
             self.reject(e, "robot pose", publish=False)
 
-    def _on_map(self, msg: OccupancyGrid) -> None:
-        if not self._recent["map"].first(msg):  # the other durability's copy
-            return
-        s = self._settings
+    def _converted(self, kind: str, msg, convert):
+        """
+        Return ``convert(msg, settings)`` for a new message on ``kind``.
+
+        None for the other durability's copy of one already taken, or a rejected one (logged and
+        answered; the last good one stays).
+        """
+        if not self._recent[kind].first(msg):
+            return None
         try:
-            grid = conv.map_to_grid(msg, s.global_frame, s.map_occupied_threshold,
-                                    s.map_unknown_is_occupied, s.max_map_cells)
+            return convert(msg, self._settings)
         except InputError as e:
-            self.reject(e, "map")  # the last good map stays
+            self.reject(e, kind)
+            return None
+
+    def _on_map(self, msg: OccupancyGrid) -> None:
+        grid = self._converted("map", msg, lambda m, s: conv.map_to_grid(
+            m, s.global_frame, s.map_occupied_threshold, s.map_unknown_is_occupied,
+            s.max_map_cells))
+        if grid is None:
             return
         grid.clearance_lattice()  # once per map, not in the first plan
         self.session.set_map(grid)
@@ -249,14 +260,10 @@ class PlannerMixin:
         self._world_changed()
 
     def _on_costmap(self, msg: OccupancyGrid) -> None:
-        if not self._recent["costmap"].first(msg):
-            return
         s = self._settings
-        try:
-            costmap = conv.costmap_from_msg(msg, s.global_frame, s.cost_threshold,
-                                            s.allow_unknown, s.max_map_cells)
-        except InputError as e:
-            self.reject(e, "costmap")  # the last good costmap stays
+        costmap = self._converted("costmap", msg, lambda m, s: conv.costmap_from_msg(
+            m, s.global_frame, s.cost_threshold, s.allow_unknown, s.max_map_cells))
+        if costmap is None:
             return
         first = self.session.costmap is None
         if not self.session.set_costmap(costmap):
@@ -270,16 +277,11 @@ class PlannerMixin:
         self._publish_markers(None)  # Nav2 replans through its behaviour tree
 
     def _on_obstacles(self, msg: ObstacleArray) -> None:
-        if not self._recent["obstacles"].first(msg):
+        obstacles = self._converted("obstacles", msg, lambda m, s: conv.obstacles_from_msg(
+            m, s.global_frame, s.max_obstacles))
+        if obstacles is None:
             return
-        s = self._settings
-        try:
-            self.session.set_obstacles(
-                conv.obstacles_from_msg(msg, s.global_frame, s.max_obstacles)
-            )
-        except InputError as e:
-            self.reject(e, "obstacles")  # the last good obstacles stay
-            return
+        self.session.set_obstacles(obstacles)
         self._world_changed()
 
     def _world_changed(self) -> None:

@@ -57,8 +57,8 @@ def _check_clear(scene: Scene, margin: float, fields) -> None:
     except SceneError as e:
         if fields == ("start", "goal") or e.field not in ("start", "goal"):
             raise
-        e.field = fields[0] if e.field == "start" else fields[1]
-        raise type(e)(e.field, e.value, e.reason) from None
+        field = fields[0] if e.field == "start" else fields[1]
+        raise type(e)(field, e.value, e.reason) from None
 
 
 class PlannerSession:
