@@ -4,8 +4,8 @@
 planner_node:
   ros__parameters:
     algorithm: mpa                 # mpa | pso
-    num_agents: 20                 # search agents per population (the node runs 2 populations)
-    max_iterations: 150            # optimiser iterations (then 100 refinement iterations)
+    num_agents: 0                  # search agents per population; 0: the planner's (20; on a map first 10)
+    max_iterations: 0              # optimiser iterations; 0: the planner's (150; on a map first 80), then refinement
     num_middle_points: 0           # N, spline middle points (2N decision variables); 0: from the route
     num_interpolation_points: 0    # M, spline samples for length and violation; 0: from N (and the route)
     penalty: 100.0                 # rho in L (1 + rho V)

@@ -51,8 +51,14 @@ PARAMETERS: dict[str, Spec] = {
         "optimiser: mpa (Marine Predators Algorithm) or pso (the paper's " "baseline)",
         choices=ALGORITHMS,
     ),
-    "num_agents": Spec(20, int, "search agents per population", 2, 10000),
-    "max_iterations": Spec(150, int, "optimiser iterations", 1, 100000),
+    "num_agents": Spec(
+        0, int, "search agents per population; 0: the planner's (20; on a map a quick first "
+        "attempt with 10)", 0, 10000
+    ),
+    "max_iterations": Spec(
+        0, int, "optimiser iterations; 0: the planner's (150; on a map a quick first attempt "
+        "with 80)", 0, 100000
+    ),
     "num_middle_points": Spec(
         0,
         int,
@@ -231,6 +237,8 @@ def coerce(name: str, value):
         value = [float(v) for v in items]
     if spec.low is not None and not spec.low <= value <= spec.high:
         raise bad(f"must be in [{spec.low:g}, {spec.high:g}]")
+    if name == "num_agents" and value == 1:
+        raise bad("must be 0 (the planner's) or in [2, 10000]")
     if spec.choices is not None and value not in spec.choices:
         raise bad(f"must be one of {spec.choices}")
     if name in ("global_frame", "robot_base_frame") and not value:
@@ -322,8 +330,8 @@ class Settings:
         """Keyword arguments of :func:`mpa_planner.core.plan` (0 for N or M: automatic)."""
         return dict(
             algorithm=self.algorithm,
-            num_agents=self.num_agents,
-            max_iterations=self.max_iterations,
+            num_agents=self.num_agents or None,
+            max_iterations=self.max_iterations or None,
             num_middle_points=self.num_middle_points or None,
             num_interpolation_points=self.num_interpolation_points or None,
             penalty=self.penalty,

@@ -98,6 +98,11 @@ REFINE_SIGMA = 0.002
 #: on a grid route the final refinement runs at least this many iterations per turn of the route
 #: (each iteration moves a run of a few middle points)
 GRID_REFINE_PER_TURN = 20
+#: the quick first attempt on a grid route (the default preset, agents and iterations not given):
+#: agents and optimiser iterations; a second attempt with the full budget follows only when it
+#: found no certified path
+GRID_QUICK_AGENTS = 10
+GRID_QUICK_ITERATIONS = 80
 
 #: spread of the seeded population around the route guess, as a fraction of the bounds
 SEED_NOISE = 0.01
@@ -323,6 +328,10 @@ def plan(
     goal coincide, at once with the two-pose path there (length 0).
     ``path_spacing`` (m): the returned ``path`` has poses about this far apart along the curve
     (None: twice the M samples); its polyline keeps the margin whenever the plan is feasible.
+    On a map (the default preset, the certified objective, N, ``num_agents`` and
+    ``max_iterations`` not given) a quick attempt with GRID_QUICK_AGENTS agents and
+    GRID_QUICK_ITERATIONS iterations runs first; when it certifies no path, the plan is
+    made again with the full budget from the same seed (``settings["attempts"]``: 1 or 2).
     ``callback(iteration, best_cost, best_x)`` after every iteration; returning
     true stops the run (the result then has ``status == "stopped"``). A callback with
     an ``on_cost`` attribute gets ``callback.on_cost(cost)`` first: the
@@ -331,6 +340,63 @@ def plan(
     ``levy_beta``, ``levy_scale``, ``variant``, ``num_populations``, ``init``;
     PSO: ``inertia``, ``inertia_damping``, ``c1``, ``c2``, ``alpha``, ``init``).
     """
+    kw = dict(algorithm=algorithm, preset=preset, num_middle_points=num_middle_points,
+              num_interpolation_points=num_interpolation_points, penalty=penalty, margin=margin,
+              objective=objective, refine=refine, route_seed=route_seed,
+              path_spacing=path_spacing, **options)
+    quick = (
+        isinstance(scene, Scene) and scene.grid is not None and preset == "default"
+        and objective == "certified" and algorithm in (None, "mpa") and num_agents is None
+        and max_iterations is None and num_middle_points is None and route_seed in (None, True)
+    )
+    if not quick:
+        return _plan_once(scene, seed=seed, num_agents=num_agents,
+                          max_iterations=max_iterations, callback=callback, **kw)
+    t0 = time.perf_counter()
+    if isinstance(seed, np.random.Generator):
+        seed = int(seed.integers(0, 2**62))
+    else:
+        seed = make_rng(seed)[1]  # (validated) the same seed for both attempts
+    first = _plan_once(scene, seed=seed, num_agents=GRID_QUICK_AGENTS,
+                       max_iterations=GRID_QUICK_ITERATIONS, callback=callback, **kw)
+    if first.success or first.status != PlanStatus.OK:
+        return first
+    done = first.iterations
+
+    def later(it, best_cost, best_x):  # the second attempt's iterations follow the first's
+        return callback(done + it, best_cost, best_x)
+
+    if callback is not None and hasattr(callback, "on_cost"):
+        later.on_cost = callback.on_cost
+    out = _plan_once(scene, seed=seed, callback=None if callback is None else later, **kw)
+    out.evaluations += first.evaluations
+    out.history = np.concatenate([first.history, out.history])
+    out.iterations = len(out.history)
+    out.wall_time = time.perf_counter() - t0
+    out.settings["attempts"] = 2
+    return out
+
+
+def _plan_once(
+    scene: Scene,
+    algorithm: str | None = None,
+    *,
+    preset: str = "default",
+    seed=None,
+    num_agents: int | None = None,
+    max_iterations: int | None = None,
+    num_middle_points: int | None = None,
+    num_interpolation_points: int | None = None,
+    penalty: float | None = None,
+    margin: float = 0.0,
+    objective: str = "certified",
+    refine: int | None = None,
+    route_seed: bool | None = None,
+    path_spacing: float | None = None,
+    callback=None,
+    **options,
+) -> PlanResult:
+    """Plan once (see :func:`plan`)."""
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
         raise InvalidValueError("scene", type(scene).__name__, "must be a Scene")
@@ -434,55 +500,17 @@ def plan(
         objective=objective,
         knots_t=knots_t,
     )
-    if route_seed:
-        guess = route_guess(cost, starts, rng)
-        on_grid = route.method == "grid"
-        if on_grid and algorithm == "mpa" and "num_populations" not in options:
+    guess = route_guess(cost, starts, rng) if route_seed else None
+    if route_seed and route.method == "grid" and algorithm == "mpa":
+        if "num_populations" not in options:
             opts["num_populations"] = 1  # see GRID_SEED_NOISE
-        pops = opts.get("num_populations", 1) if algorithm == "mpa" else 1
-        init = initial_population(
-            opts.get("init", "uniform"), pops * num_agents, cost.lower, cost.upper, rng
-        )
-        spread = GRID_SEED_NOISE if on_grid else SEED_NOISE
-        noise = rng.normal(0.0, spread, (num_agents - 1, cost.dim)) * (cost.upper - cost.lower)
-        init[0] = guess
-        init[1:num_agents] = np.clip(guess + noise, cost.lower, cost.upper)
-        opts["init"] = init
     if callback is not None and callable(getattr(callback, "on_cost", None)):
         callback.on_cost(cost)
-    minimize = minimize_mpa if algorithm == "mpa" else minimize_pso
-    res = minimize(
-        cost,
-        cost.lower,
-        cost.upper,
-        num_agents=num_agents,
-        max_iterations=max_iterations,
-        seed=rng,
-        callback=callback,
-        **opts,
+    if grid_points is not None and refine_given is None:  # a winding grid route: more to mend
+        refine = max(refine, GRID_REFINE_PER_TURN * (len(route.corners) - 2)) if refine else 0
+    x, history, nfev, status, message, used = _optimise(
+        cost, algorithm, opts, num_agents, max_iterations, rng, guess, route, refine, callback,
     )
-    x, history, nfev = res.x, res.history, res.nfev
-    status = PlanStatus.STOPPED if res.status == 1 else PlanStatus.OK
-    if refine and status == PlanStatus.OK:
-        starts = res.get("population_best", res.x[None, :])
-        if grid_points is not None and refine_given is None:  # a winding grid route: more to mend
-            turns = len(route.corners) - 2
-            refine = max(refine, GRID_REFINE_PER_TURN * turns)
-        ref = refine_population(
-            cost,
-            starts,
-            rng,
-            iterations=refine,
-            callback=callback,
-            iteration_offset=res.nit,
-            sigma0=REFINE_SIGMA,
-        )
-        if ref.fun < res.fun:
-            x = ref.x
-        history = np.concatenate([history, np.minimum(ref.history, res.fun)])
-        nfev += ref.nfev
-        if ref.status == 1:
-            status = PlanStatus.STOPPED
     # a penalty method ends on the boundary, often a hair inside it: the shortest agent that was
     # certified clear (V == 0) on the way wins then
     if safeguards and cost.best_feasible is not None:
@@ -491,6 +519,7 @@ def plan(
             x = cost.best_feasible
     settings = dict(
         preset=preset,
+        attempts=1,
         num_agents=num_agents,
         max_iterations=max_iterations,
         num_middle_points=n_mid,
@@ -499,7 +528,7 @@ def plan(
         refine=refine,
         route_seed=route_seed,
         route=route.method if route else "none",
-        **{k: (v if isinstance(v, (str, int, float)) else "array") for k, v in opts.items()},
+        **{k: (v if isinstance(v, (str, int, float)) else "array") for k, v in used.items()},
     )
     out = _build_result(
         scene,
@@ -512,7 +541,7 @@ def plan(
         seed=seed_used,
         algorithm=algorithm,
         status=status,
-        message=res.message if status == PlanStatus.OK else "stopped by callback",
+        message=message if status == PlanStatus.OK else "stopped by callback",
         settings=settings,
         path_spacing=path_spacing,
         margin=margin,
@@ -590,6 +619,50 @@ def plan_through(legs, callback=None, **kwargs) -> PlanResult:
         message=message,
         settings=dict(last.settings, legs=len(legs)),
     )
+
+
+def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refine, callback):
+    """
+    One run of the optimiser and the final refinement on ``cost``.
+
+    The first population is seeded around ``guess`` (when given). Returns ``(x, history, nfev,
+    status, message, opts)``.
+    """
+    opts = dict(opts)
+    if guess is not None:
+        on_grid = route.method == "grid"
+        pops = opts.get("num_populations", 1) if algorithm == "mpa" else 1
+        init = initial_population(
+            opts.get("init", "uniform"), pops * agents, cost.lower, cost.upper, rng
+        )
+        spread = GRID_SEED_NOISE if on_grid else SEED_NOISE
+        noise = rng.normal(0.0, spread, (agents - 1, cost.dim)) * (cost.upper - cost.lower)
+        init[0] = guess
+        init[1:agents] = np.clip(guess + noise, cost.lower, cost.upper)
+        opts["init"] = init
+
+    minimize = minimize_mpa if algorithm == "mpa" else minimize_pso
+    res = minimize(cost, cost.lower, cost.upper, num_agents=agents, max_iterations=iterations,
+                   seed=rng, callback=callback, **opts)
+    x, history, nfev = res.x, res.history, res.nfev
+    status = PlanStatus.STOPPED if res.status == 1 else PlanStatus.OK
+    if refine and status == PlanStatus.OK:
+        ref = refine_population(
+            cost,
+            res.get("population_best", res.x[None, :]),
+            rng,
+            iterations=refine,
+            callback=callback,
+            iteration_offset=res.nit,
+            sigma0=REFINE_SIGMA,
+        )
+        if ref.fun < res.fun:
+            x = ref.x
+        history = np.concatenate([history, np.minimum(ref.history, res.fun)])
+        nfev += ref.nfev
+        if ref.status == 1:
+            status = PlanStatus.STOPPED
+    return x, history, nfev, status, res.message, opts
 
 
 def _sample_spacing(bend: float, cell: float) -> float:

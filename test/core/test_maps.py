@@ -326,3 +326,38 @@ def test_plan_through_refuses_legs_that_do_not_join():
     res = plan_through([a, b.with_endpoints(start=(10.5, 10.5))], seed=4)
     assert res.success and res.settings["legs"] == 2
     assert np.allclose(res.path[0], (1.5, 1.5)) and np.allclose(res.path[-1], (18.5, 1.5))
+
+
+def test_a_grid_route_tries_a_quick_attempt_first_and_the_full_budget_only_when_it_fails(
+    monkeypatch,
+):
+    import mpa_planner.core.planner as planner
+
+    data = np.zeros((40, 40), dtype=np.int8)
+    data[10:30, 20] = 100
+    sc = scene_from_grid(data, 0.05, start=(0.3, 1.0), goal=(1.7, 1.0))
+    res = plan(sc, margin=0.1, seed=2)
+    assert res.success and res.settings["attempts"] == 1
+    assert (res.settings["num_agents"], res.settings["max_iterations"]) == (
+        planner.GRID_QUICK_AGENTS, planner.GRID_QUICK_ITERATIONS)
+    res = plan(sc, margin=0.1, seed=2, num_agents=20)  # told: one attempt, as told
+    assert res.settings["attempts"] == 1 and res.settings["num_agents"] == 20
+    assert res.settings["max_iterations"] == 150
+
+    calls, real = [], planner._plan_once
+
+    def first_fails(*args, **kw):
+        calls.append((kw.get("num_agents"), kw.get("max_iterations"), kw["seed"]))
+        out = real(*args, **kw)
+        if len(calls) == 1:  # as if the quick attempt had certified nothing
+            out.feasible = False
+        return out
+
+    monkeypatch.setattr(planner, "_plan_once", first_fails)
+    res = plan(sc, margin=0.1, seed=2)
+    quick = (planner.GRID_QUICK_AGENTS, planner.GRID_QUICK_ITERATIONS, 2)
+    assert calls == [quick, (None, None, 2)]  # then the full budget, from the same seed
+    assert res.success and res.settings["attempts"] == 2
+    assert res.iterations == len(res.history) > 150
+    full = real(sc, margin=0.1, seed=2)
+    assert res.length == full.length  # the second attempt is the plan without a quick one

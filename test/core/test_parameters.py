@@ -29,7 +29,8 @@ def test_an_integer_is_accepted_where_a_double_is_wanted():
 @pytest.mark.parametrize(
     "name, value, words",
     [
-        ("num_agents", -3, "num_agents=-3: must be in [2, 10000]"),
+        ("num_agents", -3, "num_agents=-3: must be in [0, 10000]"),
+        ("num_agents", 1, "num_agents=1: must be 0 (the planner's) or in [2, 10000]"),
         ("num_agents", 2.5, "num_agents=2.5: must be an integer"),
         ("num_agents", True, "must be an integer"),
         ("penalty", "high", "penalty='high': must be a number"),

@@ -235,7 +235,7 @@ def test_parameter_file_slips():
     code, out = _run_with_params("penalty: 50\nbounds: [-5, 5, -5, 5]\nrobot_radius: 1")
     assert "ready" in out and "Traceback" not in out, out  # ints for doubles: accepted
     for text, words in (
-        ("num_agents: -3", "num_agents=-3: must be in [2, 10000]"),
+        ("num_agents: -3", "num_agents=-3: must be in [0, 10000]"),
         ("penalty: fifty", "penalty='fifty': must be a number"),
         ("algorithm: ga", "algorithm='ga'"),
     ):
