@@ -340,63 +340,17 @@ def plan(
     ``levy_beta``, ``levy_scale``, ``variant``, ``num_populations``, ``init``;
     PSO: ``inertia``, ``inertia_damping``, ``c1``, ``c2``, ``alpha``, ``init``).
     """
-    kw = dict(algorithm=algorithm, preset=preset, num_middle_points=num_middle_points,
-              num_interpolation_points=num_interpolation_points, penalty=penalty, margin=margin,
-              objective=objective, refine=refine, route_seed=route_seed,
-              path_spacing=path_spacing, **options)
     quick = (
         isinstance(scene, Scene) and scene.grid is not None and preset == "default"
         and objective == "certified" and algorithm in (None, "mpa") and num_agents is None
         and max_iterations is None and num_middle_points is None and route_seed in (None, True)
     )
-    if not quick:
-        return _plan_once(scene, seed=seed, num_agents=num_agents,
-                          max_iterations=max_iterations, callback=callback, **kw)
-    t0 = time.perf_counter()
-    if isinstance(seed, np.random.Generator):
-        seed = int(seed.integers(0, 2**62))
-    else:
-        seed = make_rng(seed)[1]  # (validated) the same seed for both attempts
-    first = _plan_once(scene, seed=seed, num_agents=GRID_QUICK_AGENTS,
-                       max_iterations=GRID_QUICK_ITERATIONS, callback=callback, **kw)
-    if first.success or first.status != PlanStatus.OK:
-        return first
-    done = first.iterations
-
-    def later(it, best_cost, best_x):  # the second attempt's iterations follow the first's
-        return callback(done + it, best_cost, best_x)
-
-    if callback is not None and hasattr(callback, "on_cost"):
-        later.on_cost = callback.on_cost
-    out = _plan_once(scene, seed=seed, callback=None if callback is None else later, **kw)
-    out.evaluations += first.evaluations
-    out.history = np.concatenate([first.history, out.history])
-    out.iterations = len(out.history)
-    out.wall_time = time.perf_counter() - t0
-    out.settings["attempts"] = 2
-    return out
-
-
-def _plan_once(
-    scene: Scene,
-    algorithm: str | None = None,
-    *,
-    preset: str = "default",
-    seed=None,
-    num_agents: int | None = None,
-    max_iterations: int | None = None,
-    num_middle_points: int | None = None,
-    num_interpolation_points: int | None = None,
-    penalty: float | None = None,
-    margin: float = 0.0,
-    objective: str = "certified",
-    refine: int | None = None,
-    route_seed: bool | None = None,
-    path_spacing: float | None = None,
-    callback=None,
-    **options,
-) -> PlanResult:
-    """Plan once (see :func:`plan`)."""
+    if quick:
+        kw = dict(algorithm=algorithm, preset=preset,
+                  num_interpolation_points=num_interpolation_points, penalty=penalty,
+                  margin=margin, objective=objective, refine=refine, route_seed=route_seed,
+                  path_spacing=path_spacing, **options)
+        return _quick_then_full(scene, seed, callback, kw)
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
         raise InvalidValueError("scene", type(scene).__name__, "must be a Scene")
@@ -551,6 +505,41 @@ def _plan_once(
             f"the optimiser found no certified collision-free path (best: min clearance "
             f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)"
         )
+    return out
+
+
+def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
+    """
+    Plan with the quick budget; again with the full one, from the same seed, if that failed.
+
+    ``kw``: the other arguments of :func:`plan`. The result of a second attempt counts the work of
+    both (evaluations, iterations, history, wall time).
+    """
+    t0 = time.perf_counter()
+    if isinstance(seed, np.random.Generator):
+        seed = int(seed.integers(0, 2**62))
+    else:
+        seed = make_rng(seed)[1]  # (validated) the same seed for both attempts
+    first = plan(scene, seed=seed, num_agents=GRID_QUICK_AGENTS,
+                 max_iterations=GRID_QUICK_ITERATIONS, callback=callback, **kw)
+    if first.success or first.status != PlanStatus.OK:
+        return first
+    done = first.iterations
+
+    def later(it, best_cost, best_x):  # the second attempt's iterations follow the first's
+        return callback(done + it, best_cost, best_x)
+
+    if callback is not None and hasattr(callback, "on_cost"):
+        later.on_cost = callback.on_cost
+    full = PRESETS[kw["preset"]]
+    out = plan(scene, seed=seed, num_agents=full["num_agents"],
+               max_iterations=full["max_iterations"],
+               callback=None if callback is None else later, **kw)
+    out.evaluations += first.evaluations
+    out.history = np.concatenate([first.history, out.history])
+    out.iterations = len(out.history)
+    out.wall_time = time.perf_counter() - t0
+    out.settings["attempts"] = 2
     return out
 
 

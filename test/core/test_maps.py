@@ -344,7 +344,7 @@ def test_a_grid_route_tries_a_quick_attempt_first_and_the_full_budget_only_when_
     assert res.settings["attempts"] == 1 and res.settings["num_agents"] == 20
     assert res.settings["max_iterations"] == 150
 
-    calls, real = [], planner._plan_once
+    calls, real = [], planner.plan
 
     def first_fails(*args, **kw):
         calls.append((kw.get("num_agents"), kw.get("max_iterations"), kw["seed"]))
@@ -353,11 +353,11 @@ def test_a_grid_route_tries_a_quick_attempt_first_and_the_full_budget_only_when_
             out.feasible = False
         return out
 
-    monkeypatch.setattr(planner, "_plan_once", first_fails)
-    res = plan(sc, margin=0.1, seed=2)
+    monkeypatch.setattr(planner, "plan", first_fails)  # what the two attempts call
+    res = real(sc, margin=0.1, seed=2)
     quick = (planner.GRID_QUICK_AGENTS, planner.GRID_QUICK_ITERATIONS, 2)
-    assert calls == [quick, (None, None, 2)]  # then the full budget, from the same seed
+    assert calls == [quick, (20, 150, 2)]  # then the full budget, from the same seed
     assert res.success and res.settings["attempts"] == 2
     assert res.iterations == len(res.history) > 150
-    full = real(sc, margin=0.1, seed=2)
+    full = real(sc, margin=0.1, seed=2, num_agents=20, max_iterations=150)
     assert res.length == full.length  # the second attempt is the plan without a quick one

@@ -198,17 +198,19 @@ def test_ros2_launch_beside_nav2_lifecycle_set_and_a_nav2_goal(client):
     node = Started("launch", "mpa_planner", "nav2_planner.launch.py")
     try:
         node.node_pid()
-        out = ros2_until("unconfigured", "lifecycle", "get", "--no-daemon", "/mpa/planner_server")
+        out = ros2_until("unconfigured", "lifecycle", "get", "--no-daemon", "/mpa/planner_server",
+                         tries=10)
         assert "unconfigured" in out, out
         for transition in ("configure", "activate"):
-            for _ in range(5):  # a fresh --no-daemon process may not have discovered it yet
+            for _ in range(10):  # a fresh --no-daemon process may not have discovered it yet
                 rc, out = ros2("lifecycle", "set", "--no-daemon", "/mpa/planner_server",
                                transition)
                 if "Node not found" not in out:
                     break
                 time.sleep(0.5)
             assert rc == 0 and "Transitioning successful" in out, out
-        out = ros2_until("active [3]", "lifecycle", "get", "--no-daemon", "/mpa/planner_server")
+        out = ros2_until("active [3]", "lifecycle", "get", "--no-daemon", "/mpa/planner_server",
+                         tries=10)
         assert "active [3]" in out, out
         client.spin_for(0.5)
         goal = ("{goal: {header: {frame_id: map}, pose: {position: {x: 4.0, y: 6.0}, "
