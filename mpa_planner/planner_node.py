@@ -548,13 +548,20 @@ def _run(make_node, args=None) -> None:
     """
     # Our own handlers, so the context stays valid until the callbacks have finished.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    signal.signal(signal.SIGINT, _raise_interrupt)
-    signal.signal(signal.SIGTERM, _raise_interrupt)
+    # a signal while the node is being made is taken once it is whole (an interrupt inside the
+    # constructors of tf2_ros or rclpy objects leaves them half made, and their finalisers abort)
+    deferred = []
+    signal.signal(signal.SIGINT, lambda signum, frame: deferred.append(signum))
+    signal.signal(signal.SIGTERM, lambda signum, frame: deferred.append(signum))
     node = executor = None
     try:
         node = make_node()
         executor = MultiThreadedExecutor(num_threads=node.executor_threads())
         executor.add_node(node)
+        signal.signal(signal.SIGINT, _raise_interrupt)
+        signal.signal(signal.SIGTERM, _raise_interrupt)
+        if deferred:
+            raise KeyboardInterrupt
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -26,6 +26,9 @@ except ImportError:  # tf2_ros is not on PyPI: a ROS install, or ../shared/ros-e
 
 __all__ = ["HAVE_TF", "TfPoses"]
 
+#: s, how often the listener's thread looks whether it should stop
+SPIN_PERIOD = 0.05
+
 
 class TfPoses:
     """
@@ -55,14 +58,17 @@ class TfPoses:
         self._listener = TransformListener(self.buffer, self._node)
         self._executor = SingleThreadedExecutor(context=node.context)
         self._executor.add_node(self._node)
+        self._stop = threading.Event()
         self._thread = threading.Thread(
             target=self._spin, name="mpa_planner_tf", daemon=True
         )
         self._thread.start()
 
     def _spin(self) -> None:
+        """Take TF messages until :meth:`destroy` (checked every SPIN_PERIOD)."""
         try:
-            self._executor.spin()
+            while not self._stop.is_set() and self._node.context.ok():
+                self._executor.spin_once(timeout_sec=SPIN_PERIOD)
         except Exception:  # the context went down first: nothing left to listen to
             pass
 
@@ -101,7 +107,10 @@ class TfPoses:
 
     def destroy(self) -> None:
         """Stop listening: the listener's thread ends and its node is destroyed."""
-        self._executor.shutdown(timeout_sec=1.0)
-        self._thread.join(1.0)
+        self._stop.set()
+        self._thread.join(10 * SPIN_PERIOD)
+        if self._thread.is_alive():  # still inside a callback: leave it to the process's end
+            return
+        self._executor.shutdown(timeout_sec=0.0)
         self._listener.unregister()
         self._node.destroy_node()
