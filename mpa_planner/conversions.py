@@ -18,7 +18,7 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .core import CircleObstacle, InvalidValueError, SceneError
-from .core.grid import map_from_grid
+from .core.grid import grid_geometry, grid_values, map_from_grid
 from .costmap import Costmap
 from .frames import yaw_of
 from .status import Code, InputError, error_from_scene  # noqa: F401 (re-exported)
@@ -162,12 +162,8 @@ def costmap_from_msg(msg, frame_id: str, threshold: int, allow_unknown: bool, ma
     """Return the :class:`~mpa_planner.costmap.Costmap` of Nav2's costmap as an OccupancyGrid."""
     data, resolution, origin = _grid_data(msg, "costmap", frame_id, max_cells)
     try:
-        map_from_grid(data[:1, :1], resolution, origin)  # validates resolution and origin
-        bad = (data < -1) | (data > 100)
-        if bad.any():
-            i, j = np.argwhere(bad)[0]
-            raise InvalidValueError(f"data[{i}, {j}]", int(data[i, j]), "cost must be -1..100")
-        return Costmap(data, resolution, origin[:2], threshold=threshold,
+        res, xy = grid_geometry(resolution, origin)
+        return Costmap(grid_values(data), res, xy, threshold=threshold,
                        allow_unknown=allow_unknown)
     except SceneError as e:
         raise InputError(Code.INVALID_INPUT, f"costmap.{e}") from None

@@ -171,7 +171,8 @@ class OccupancyMap:
         return self.clearance_lattice()[1::2, 1::2]
 
 
-def _occupancy_mask(data, occupied_threshold, unknown_is_occupied) -> np.ndarray:
+def grid_values(data) -> np.ndarray:
+    """Return ``data`` as an ``(H, W)`` integer array of -1..100, or raise InvalidValueError."""
     try:
         grid = np.asarray(data)
     except (TypeError, ValueError):
@@ -186,6 +187,32 @@ def _occupancy_mask(data, occupied_threshold, unknown_is_occupied) -> np.ndarray
     if bad.any():
         i, j = np.argwhere(bad)[0]
         raise InvalidValueError(f"data[{i}, {j}]", int(grid[i, j]), "occupancy must be -1..100")
+    return grid
+
+
+def grid_geometry(resolution, origin) -> tuple[float, tuple[float, float]]:
+    """Return ``(resolution, (x, y))`` of a grid, validated (a rotated origin is refused)."""
+    try:
+        res = float(resolution)
+    except (TypeError, ValueError):
+        raise InvalidValueError("resolution", resolution, "is not a number") from None
+    if not math.isfinite(res) or res <= 0:
+        raise InvalidValueError("resolution", resolution, "must be finite and > 0")
+    try:
+        o = [float(v) for v in origin]
+    except (TypeError, ValueError):
+        raise InvalidValueError("origin", origin, "must be (x, y) or (x, y, yaw)") from None
+    if len(o) not in (2, 3) or not all(math.isfinite(v) for v in o):
+        raise InvalidValueError("origin", origin, "must be finite (x, y) or (x, y, yaw)")
+    if len(o) == 3 and abs(o[2]) > 1e-9:
+        raise InvalidValueError(
+            "origin.yaw", o[2], "rotated maps are not supported (Nav2 ignores it too)"
+        )
+    return res, (o[0], o[1])
+
+
+def _occupancy_mask(data, occupied_threshold, unknown_is_occupied) -> np.ndarray:
+    grid = grid_values(data)
     thr = occupied_threshold
     if isinstance(thr, bool) or not isinstance(thr, (int, np.integer)) or not 0 <= thr <= 101:
         raise InvalidValueError("occupied_threshold", thr, "must be an integer 0..101")
@@ -206,23 +233,8 @@ def map_from_grid(
     unknown_is_occupied: bool = True,
 ) -> OccupancyMap:
     """Return the :class:`OccupancyMap` of ``data`` ``(H, W)`` (see :func:`scene_from_grid`)."""
-    try:
-        res = float(resolution)
-    except (TypeError, ValueError):
-        raise InvalidValueError("resolution", resolution, "is not a number") from None
-    if not math.isfinite(res) or res <= 0:
-        raise InvalidValueError("resolution", resolution, "must be finite and > 0")
-    try:
-        o = [float(v) for v in origin]
-    except (TypeError, ValueError):
-        raise InvalidValueError("origin", origin, "must be (x, y) or (x, y, yaw)") from None
-    if len(o) not in (2, 3) or not all(math.isfinite(v) for v in o):
-        raise InvalidValueError("origin", origin, "must be finite (x, y) or (x, y, yaw)")
-    if len(o) == 3 and abs(o[2]) > 1e-9:
-        raise InvalidValueError(
-            "origin.yaw", o[2], "rotated maps are not supported (Nav2 ignores it too)"
-        )
-    return OccupancyMap(_occupancy_mask(data, occupied_threshold, unknown_is_occupied), res, o[:2])
+    res, o = grid_geometry(resolution, origin)
+    return OccupancyMap(_occupancy_mask(data, occupied_threshold, unknown_is_occupied), res, o)
 
 
 def scene_from_grid(
