@@ -450,18 +450,24 @@ class _GridGraph:
     """
 
     def __init__(self, allowed: np.ndarray, res: float, right=None, up=None):
-        self.allowed, self.res = allowed, res
-        h, w = allowed.shape
-        self.right = (
-            allowed[:, :-1] & allowed[:, 1:]
-            if right is None
-            else right & allowed[:, :-1] & allowed[:, 1:]
-        )
-        self.up = (
-            allowed[:-1, :] & allowed[1:, :]
-            if up is None
-            else up & allowed[:-1, :] & allowed[1:, :]
-        )
+        self.res = res
+        self.full_width = allowed.shape[1]
+        # the graph lives on the bounding box of the allowed cells (a corridor across a big map
+        # is a small part of it): offset (r0, c0) of that box in the full grid
+        rows, cols = np.flatnonzero(allowed.any(axis=1)), np.flatnonzero(allowed.any(axis=0))
+        if len(rows):
+            r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        else:
+            r0 = r1 = c0 = c1 = 0
+        self.offset = (int(r0), int(c0))
+        allowed = allowed[r0:r1, c0:c1]
+        self.allowed = allowed
+        self.right = allowed[:, :-1] & allowed[:, 1:]
+        if right is not None:
+            self.right &= right[r0:r1, c0:c1 - 1]
+        self.up = allowed[:-1, :] & allowed[1:, :]
+        if up is not None:
+            self.up &= up[r0:r1 - 1, c0:c1]
 
     def shortest(self, s_idx, s_d, g_idx, g_d) -> np.ndarray | None:
         """
@@ -471,11 +477,15 @@ class _GridGraph:
         """
         allowed, res = self.allowed, self.res
         h, w = allowed.shape
+        if not allowed.size:
+            return None
         nodes = np.flatnonzero(allowed.ravel())
         local = np.full(h * w, -1, dtype=np.int64)
         local[nodes] = np.arange(len(nodes))
-        s_idx, g_idx = np.asarray(s_idx), np.asarray(g_idx)
-        s_ok, g_ok = local[s_idx] >= 0, local[g_idx] >= 0
+        s_idx, s_ok = self._to_box(s_idx)
+        g_idx, g_ok = self._to_box(g_idx)
+        s_ok[s_ok] = local[s_idx[s_ok]] >= 0
+        g_ok[g_ok] = local[g_idx[g_ok]] >= 0
         if not s_ok.any() or not g_ok.any():
             return None
         src, dst = len(nodes), len(nodes) + 1
@@ -524,4 +534,13 @@ class _GridGraph:
         while k != src:
             chain.append(k)
             k = pred[k]
-        return nodes[np.array(chain[::-1], dtype=np.int64)]
+        r, c = np.divmod(nodes[np.array(chain[::-1], dtype=np.int64)], w)
+        return (r + self.offset[0]) * self.full_width + c + self.offset[1]
+
+    def _to_box(self, idx):
+        """Return flat indices of the full grid as indices of the box, and which lie in it."""
+        r, c = np.divmod(np.asarray(idx, dtype=np.int64), self.full_width)
+        r, c = r - self.offset[0], c - self.offset[1]
+        h, w = self.allowed.shape
+        inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+        return np.where(inside, r * w + c, 0), inside
