@@ -59,6 +59,10 @@ class _Circles:
     def take(self, index):
         return _Circles(self.obs[index])
 
+    def tree(self):
+        """Return a k-d tree of the centres."""
+        return cKDTree(self.obs[:, :2])
+
     def point(self, z, k):
         return np.abs(z - self.centres[k]) - self.obs[k, 2]
 
@@ -68,13 +72,39 @@ class _Circles:
 
 
 class _Squares(_Circles):
-    """Axis-aligned squares ``(K, 3)`` (cx, cy, half side): exact signed distances."""
+    """
+    Axis-aligned squares ``(K, 3)`` (cx, cy, half side): exact signed distances.
 
-    def __init__(self, sq: np.ndarray):
+    ``grid``: the :class:`~mpa_planner.core.grid.OccupancyMap` whose exposed squares they are (or
+    None): its k-d tree is reused and its clearance lattice bounds which parts of a path can
+    hold the minimum.
+    """
+
+    def __init__(self, sq: np.ndarray, grid=None):
         self.obs = sq
         self.centres = sq[:, 0] + 1j * sq[:, 1]
         self.outer = np.sqrt(2.0) * sq[:, 2]
         self.inner = sq[:, 2]
+        self.grid = grid
+
+    def tree(self):
+        if self.grid is not None:
+            return self.grid.square_tree()
+        return super().tree()
+
+    def can_hold_minimum(self, on_curve, mid, reach):
+        """
+        Return which pieces ``(P,)`` (within ``reach`` of ``mid``) may hold the least clearance.
+
+        ``on_curve``: points of the path; its least clearance is at most their least upper bound
+        from the lattice, and a piece whose lower bound exceeds that cannot hold it (all True
+        without the grid). A piece that enters a square always may (its lower bound is <= 0).
+        """
+        if self.grid is None:
+            return np.ones(len(mid), dtype=bool)
+        _, hi = self.grid.clearance_bounds(np.column_stack([on_curve.real, on_curve.imag]))
+        lo, _ = self.grid.clearance_bounds(np.column_stack([mid.real, mid.imag]))
+        return lo - reach <= float(hi.min())
 
     def take(self, index):
         return _Squares(self.obs[index])
@@ -136,10 +166,11 @@ def segment_box_distances(a, b, h):
 TREE_FIRST_PASS = 256
 
 
-def _kinds(obstacles, squares):
+def _kinds(obstacles, squares, grid=None):
     obs = np.asarray(obstacles, dtype=float).reshape(-1, 3)
     sq = np.zeros((0, 3)) if squares is None else np.asarray(squares, dtype=float).reshape(-1, 3)
-    return [k for k in (_Circles(obs), _Squares(sq)) if len(k.obs)]
+    own = grid is not None and squares is grid.exposed_squares()  # else the grid says nothing
+    return [k for k in (_Circles(obs), _Squares(sq, grid if own else None)) if len(k.obs)]
 
 
 def candidate_obstacles(
@@ -162,7 +193,7 @@ def candidate_obstacles(
     if len(kind.obs) <= dense_below or not len(pts):
         return None
     xy = np.column_stack([pts.real, pts.imag])
-    tree = cKDTree(kind.obs[:, :2])
+    tree = kind.tree()
     d, i = tree.query(xy)
     upper = float(np.min(d - kind.inner[i]))
     lists = tree.query_ball_point(xy, max(upper, 0.0) + float(kind.outer.max()) + float(reach))
@@ -170,37 +201,50 @@ def candidate_obstacles(
 
 
 def polyline_clearance(
-    points: np.ndarray, obstacles: np.ndarray, chunk: int = 1 << 20, squares=None
+    points: np.ndarray, obstacles: np.ndarray, chunk: int = 1 << 20, squares=None, grid=None
 ):
     """
     Return the exact clearance of the polyline through ``points`` ``(S,)`` complex.
 
     Obstacles: circles ``(K, 3)`` and squares ``(Q, 3)`` (cx, cy, half side), if given.
+    ``grid``: the :class:`~mpa_planner.core.grid.OccupancyMap` whose ``exposed_squares()`` are
+    ``squares`` (the same array), if any: its clearance lattice skips the segments that cannot
+    hold the minimum (same clearance, found faster).
 
     Returns ``(clearance, per_segment)``: the minimum over segments and
     obstacles of the signed distance (``inf`` without obstacles) and the per-segment
     clearances ``(S - 1,)``, exact where negative or the minimum (above about
     64 obstacles only those that can matter are checked, see
-    :func:`candidate_obstacles`; elsewhere a segment's value may be larger).
+    :func:`candidate_obstacles`; elsewhere a segment's value may be larger; with ``grid``, a
+    segment skipped gets a lower bound of its distance to the squares, above the minimum).
     """
     pts = np.asarray(points)
     nseg = max(len(pts) - 1, 1)
     a = pts[:-1] if len(pts) > 1 else pts
     b = pts[1:] if len(pts) > 1 else pts
     per_seg = np.full(nseg, np.inf)
-    for kind in _kinds(obstacles, squares):
-        if nseg > 1:
-            seg = np.abs(b - a)
+    for kind in _kinds(obstacles, squares, grid):
+        rows = np.arange(nseg)
+        if isinstance(kind, _Squares) and kind.grid is not None:
+            mid, half = 0.5 * (a + b), 0.5 * np.abs(b - a)
+            rows = np.flatnonzero(kind.can_hold_minimum(pts, mid, half))
+            lo, _ = kind.grid.clearance_bounds(np.column_stack([mid.real, mid.imag]))
+            skipped = np.ones(nseg, dtype=bool)
+            skipped[rows] = False
+            per_seg[skipped] = np.minimum(per_seg[skipped], (lo - half)[skipped])
+        ka, kb = a[rows], b[rows]
+        if len(rows) > 1:
+            seg = np.abs(kb - ka)
             near = candidate_obstacles(
-                pts, 0.5 * float(seg.max()), None, kind=kind
+                np.concatenate([ka, kb]), 0.5 * float(seg.max()), None, kind=kind
             )  # within half a segment of an end
             if near is not None:
                 kind = kind.take(near)
-        step = max(1, chunk // max(nseg, 1))
+        step = max(1, chunk // max(len(rows), 1))
         for k0 in range(0, len(kind.obs), step):
             k = np.arange(k0, min(k0 + step, len(kind.obs)))
-            d = kind.segment(a[:, None], b[:, None], k[None, :])
-            per_seg = np.minimum(per_seg, np.min(d, axis=1))
+            d = kind.segment(ka[:, None], kb[:, None], k[None, :])
+            per_seg[rows] = np.minimum(per_seg[rows], np.min(d, axis=1))
     return float(per_seg.min()), per_seg
 
 
@@ -264,17 +308,19 @@ def spline_clearance(
     initial: int = 32,
     max_iter: int = 80,
     squares=None,
+    grid=None,
 ) -> Clearance:
     """
     Certified clearance of a piecewise-cubic path to circles ``(K, 3)`` and squares ``(Q, 3)``.
 
     ``coef`` ``(4, P)`` complex power-basis coefficients per piece in the local
     variable ``u = t - breaks[p]``; ``breaks`` ``(P + 1,)``. ``Clearance.obstacle``
-    indexes the circles, then the squares (``K + q``).
+    indexes the circles, then the squares (``K + q``). ``grid``: as in
+    :func:`polyline_clearance` (the intervals that cannot hold the minimum are dropped at once).
     """
     best = Clearance(np.inf, np.inf, 0.0, -1)
     offset = 0
-    for kind in _kinds(obstacles, squares):
+    for kind in _kinds(obstacles, squares, grid):
         c = _kind_clearance(coef, breaks, kind, tol, initial, max_iter)
         if c.upper < best.upper:
             best = Clearance(min(c.lower, best.lower), c.upper, c.t, c.obstacle + offset)
@@ -322,6 +368,9 @@ def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
     dev = (b - a) ** 2 / 8.0 * np.maximum(aa, ab)
     mid = 0.5 * (za + zb)
     reach = 0.5 * np.abs(zb - za) + dev  # curve within this of mid
+    if isinstance(kind, _Squares) and kind.grid is not None:
+        keep = np.flatnonzero(kind.can_hold_minimum(np.concatenate([za, zb]), mid, reach))
+        piece, a, b, za, zb, mid, reach = (v[keep] for v in (piece, a, b, za, zb, mid, reach))
     # Many obstacles: only those that can hold the minimum (the ends lie on the curve,
     # every curve point within reach of an end + half its chord).
     near = candidate_obstacles(

@@ -40,6 +40,8 @@ __all__ = ["OccupancyMap", "scene_from_grid", "load_map_file", "map_from_grid"]
 #: GB
 #: while it is built); a 1000 x 1700 warehouse map has 1.7 M
 MAX_CELLS = 25_000_000
+#: relative rounding of the float32 clearance lattice allowed for in :meth:`clearance_bounds`
+LATTICE_ROUNDING = 2.0**-22
 
 
 class OccupancyMap:
@@ -158,9 +160,10 @@ class OccupancyMap:
         v = (pts[:, 1] - self.origin[1]) / step
         j = np.clip(np.rint(u), 0, lat.shape[1] - 1).astype(np.intp)
         i = np.clip(np.rint(v), 0, lat.shape[0] - 1).astype(np.intp)
-        D = lat[i, j]
+        D = lat[i, j].astype(np.float64)
         r = step * np.hypot(u - j, v - i)
-        return D - r, D + r
+        # the lattice holds float32: its rounding (< 2^-24 relative) kept out of the bounds
+        return D * (1.0 - LATTICE_ROUNDING) - r, D * (1.0 + LATTICE_ROUNDING) + r
 
     def centre_clearance(self) -> np.ndarray:
         """

@@ -202,7 +202,7 @@ def _build_result(
     knots = _spline_knots(scene, x)
     obs, sq = scene.obstacle_array, scene.square_array
     coef = piece_coefficients(basis, knots)
-    clr = spline_clearance(coef, basis.knots_t, obs, squares=sq)
+    clr = spline_clearance(coef, basis.knots_t, obs, squares=sq, grid=scene.grid)
     (ex0, ex1), (ey0, ey1) = spline_extent(coef, basis.knots_t)
     (bx0, bx1), (by0, by1) = scene.bounds
     tol = 1e-9 * max(1.0, abs(bx0), abs(bx1), abs(by0), abs(by1))
@@ -214,14 +214,16 @@ def _build_result(
     m = basis.num_interpolation_points
     t = np.linspace(0.0, 1.0, (m - 1) * path_density + 1)
     dense = _evaluate(coef, basis.knots_t, t)
-    path_clr, _ = polyline_clearance(dense, obs, squares=sq)
+    path_clr, _ = polyline_clearance(dense, obs, squares=sq, grid=scene.grid)
     if feasible and path_clr < margin:
         coarse = cost.samples(np.asarray(x, float)[None, :])[0]
-        coarse_clr, _ = polyline_clearance(coarse, obs, squares=sq)
+        coarse_clr, _ = polyline_clearance(coarse, obs, squares=sq, grid=scene.grid)
         if coarse_clr > path_clr:
             dense, path_clr = coarse, coarse_clr
     if path_spacing:
-        spaced, spaced_clr = _spaced_path(coef, basis.knots_t, path_spacing, obs, sq, margin)
+        spaced, spaced_clr = _spaced_path(
+            coef, basis.knots_t, path_spacing, obs, sq, margin, scene.grid
+        )
         if spaced_clr >= margin or not feasible:
             dense, path_clr = spaced, spaced_clr
     path = np.column_stack([dense.real, dense.imag])
@@ -258,7 +260,7 @@ def _evaluate(coef: np.ndarray, knots_t: np.ndarray, t: np.ndarray) -> np.ndarra
     return ((c3 * u + c2) * u + c1) * u + c0
 
 
-def _spaced_path(coef, knots_t, spacing: float, obs, squares, margin: float):
+def _spaced_path(coef, knots_t, spacing: float, obs, squares, margin: float, grid=None):
     """
     Return ``(points, clearance)``: the spline at about ``spacing`` m of arc length apart.
 
@@ -275,7 +277,7 @@ def _spaced_path(coef, knots_t, spacing: float, obs, squares, margin: float):
         t = np.interp(np.linspace(0.0, arc[-1], n), arc, fine_t)
         t[0], t[-1] = 0.0, 1.0
         pts = _evaluate(coef, knots_t, t)
-        clr, _ = polyline_clearance(pts, obs, squares=squares)
+        clr, _ = polyline_clearance(pts, obs, squares=squares, grid=grid)
         if best is None or clr > best[1]:
             best = (pts, float(clr))
         if clr >= margin:
@@ -705,7 +707,9 @@ def _at_goal(scene, margin, objective, algorithm, seed, t0) -> PlanResult:
     """Return the answer when start and goal coincide: the two-pose path there."""
     path = np.array([scene.start, scene.goal], dtype=float)
     z = path[:, 0] + 1j * path[:, 1]
-    clr, _ = polyline_clearance(z, scene.obstacle_array, squares=scene.square_array)
+    clr, _ = polyline_clearance(
+        z, scene.obstacle_array, squares=scene.square_array, grid=scene.grid
+    )
     return _without_plan(
         margin, objective, algorithm, seed, t0, length=0.0, cost=0.0, violation=0.0,
         feasible=True, min_clearance=float(clr), path=path, path_clearance=float(clr),

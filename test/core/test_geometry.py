@@ -174,3 +174,30 @@ def test_clearance_with_thousands_of_obstacles_near_the_curve_matches_brute_forc
         dense = float(np.min(np.where((dx < 0) & (dy < 0), np.maximum(dx, dy), out)))
     assert len(obs) > 256
     assert clr.lower <= dense + 1e-12 and dense - clr.lower < 1e-3
+
+
+def test_clearance_pruned_by_a_map_lattice_equals_every_square_checked():
+    # a map's lattice bounds skip the parts of a path that cannot hold the minimum: the
+    # clearances stay those found against every exposed square, also for paths through walls
+    from mpa_planner.core import map_from_grid
+    from mpa_planner.core.geometry import segment_box_distances
+
+    rng = np.random.default_rng(11)
+    occ = rng.random((60, 80)) < 0.08
+    occ[30, 10:70] = True  # a long wall
+    grid = map_from_grid(np.where(occ, 100, 0), 0.05, (-1.0, 0.5))
+    sq = grid.exposed_squares()
+    c = sq[:, 0] + 1j * sq[:, 1]
+    basis = SplineBasis(5, 60)
+    for trial in range(12):
+        knots = np.column_stack([rng.uniform(-1.0, 3.0, 7), rng.uniform(0.5, 3.5, 7)])
+        coef = piece_coefficients(basis, knots[:, 0] + 1j * knots[:, 1])
+        plain = spline_clearance(coef, basis.knots_t, np.zeros((0, 3)), squares=sq)
+        pruned = spline_clearance(coef, basis.knots_t, np.zeros((0, 3)), squares=sq, grid=grid)
+        assert pruned.lower == pytest.approx(plain.lower, abs=1e-9)
+        assert pruned.upper == pytest.approx(plain.upper, abs=1e-9)
+        z = basis.values @ (knots[:, 0] + 1j * knots[:, 1])
+        brute = float(np.min(segment_box_distances(z[:-1, None] - c, z[1:, None] - c, sq[:, 2])))
+        got, per_seg = polyline_clearance(z, np.zeros((0, 3)), squares=sq, grid=grid)
+        assert got == pytest.approx(brute, abs=1e-12)
+        assert np.all(per_seg >= got)
