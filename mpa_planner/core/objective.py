@@ -277,7 +277,15 @@ class PathCost:
         self.layout = BufferLayout(
             block=B, num_queries=nq, num_blocks=nb, linear=x_block, rows=pos,
             summed=boxes.start if self.certified else pos, box=boxes, **r)
-        self._W = np.ascontiguousarray(np.vstack(W))  # (rows - linear, 2N+1)
+        W = np.vstack(W)  # (rows - linear, 2N+1)
+        # a row of W sees only the x (or only the y) coordinates and the constant: four products
+        # of half the width, (rows of the buffer from ``linear`` on, coordinate, matrix)
+        cols = [np.r_[np.arange(comp, 2 * n, 2), 2 * n] for comp in (0, 1)]
+        runs = [(slice(0, B), 0), (slice(B, 2 * B), 1)]
+        if self.certified:
+            c = len(ctrl)
+            runs += [(slice(2 * B, 2 * B + 2 * c), 0), (slice(2 * B + 2 * c, 2 * B + 4 * c), 1)]
+        self._W_runs = [(sl, comp, np.ascontiguousarray(W[sl][:, cols[comp]])) for sl, comp in runs]
 
     @staticmethod
     def _inner_control_points(b) -> np.ndarray:
@@ -373,8 +381,11 @@ class PathCost:
         n = X.shape[0]
         self.evaluations += n
         w = self._workspace(n)
-        w.xa[:-1] = X.T
-        np.matmul(self._W, w.xa, out=w.lin)  # X, Y (and box) blocks
+        nm = self.num_middle_points
+        w.xa[0, :nm] = X[:, 0::2].T
+        w.xa[1, :nm] = X[:, 1::2].T
+        for rows, comp, Wc in self._W_runs:  # X, Y (and box) blocks
+            np.matmul(Wc, w.xa[comp], out=w.lin[rows])
         np.square(w.xy, out=w.sq)
         np.add(w.sq_x, w.sq_y, out=w.QQ)  # |q|^2, (half chord)^2 (, |c''|^2)
         np.sqrt(w.e, out=w.es)
@@ -703,8 +714,8 @@ class _Workspace:
         lay, m = cost.layout, cost.num_interpolation_points
         nq, B, R = lay.num_queries, lay.block, lay.rows
         k = 0 if cost.use_pairs else cost.num_obstacles  # the pair path has no dense terms
-        self.xa = np.empty((cost.dim + 1, n))
-        self.xa[-1] = 1.0
+        self.xa = np.empty((2, cost.num_middle_points + 1, n))  # x and y of the middle points, 1
+        self.xa[:, -1] = 1.0
         self.buf = np.zeros((R + k * nq + 1, n))
         self.A = A = self.buf[:R]
         A[lay.one] = 1.0
