@@ -285,7 +285,9 @@ class PathCost:
         if self.certified:
             c = len(ctrl)
             runs += [(slice(2 * B, 2 * B + 2 * c), 0), (slice(2 * B + 2 * c, 2 * B + 4 * c), 1)]
-        self._W_runs = [(sl, comp, np.ascontiguousarray(W[sl][:, cols[comp]])) for sl, comp in runs]
+        self._W_runs = [
+            (sl, comp, np.ascontiguousarray(W[sl][:, cols[comp]])) for sl, comp in runs
+        ]
 
     @staticmethod
     def _inner_control_points(b) -> np.ndarray:

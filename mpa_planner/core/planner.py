@@ -21,6 +21,7 @@ from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
 from .route import Route, find_route
 from .seeding import (
+    FLANK_CELLS,
     SAMPLES_PER_PIECE,
     chord_parameters,
     clearance_estimate,
@@ -98,11 +99,20 @@ REFINE_SIGMA = 0.002
 #: on a grid route the final refinement runs at least this many iterations per turn of the route
 #: (each iteration moves a run of a few middle points)
 GRID_REFINE_PER_TURN = 20
-#: the quick first attempt on a grid route (the default preset, agents and iterations not given):
-#: agents and optimiser iterations; a second attempt with the full budget follows only when it
-#: found no certified path
+#: the quick attempts on a grid route (the default preset, agents and iterations not given):
+#: agents and optimiser iterations
 GRID_QUICK_AGENTS = 10
 GRID_QUICK_ITERATIONS = 80
+#: a tighter flank (cells) around the turns, for the second attempt: a curve that has to turn
+#: right behind a door often needs it (on a maze of 1-cell corridors it costs length, hence second)
+TIGHT_FLANK_CELLS = 1.0
+#: the attempts on a map, in turn until one certifies a path: (agents, iterations, flank cells),
+#: None for the preset's budget
+GRID_ATTEMPTS = (
+    (GRID_QUICK_AGENTS, GRID_QUICK_ITERATIONS, FLANK_CELLS),
+    (GRID_QUICK_AGENTS, GRID_QUICK_ITERATIONS, TIGHT_FLANK_CELLS),
+    (None, None, FLANK_CELLS),
+)
 
 #: spread of the seeded population around the route guess, as a fraction of the bounds
 SEED_NOISE = 0.01
@@ -311,6 +321,7 @@ def plan(
     refine: int | None = None,
     route_seed: bool | None = None,
     path_spacing: float | None = None,
+    flank_cells: float | None = None,
     callback=None,
     **options,
 ) -> PlanResult:
@@ -330,10 +341,13 @@ def plan(
     goal coincide, at once with the two-pose path there (length 0).
     ``path_spacing`` (m): the returned ``path`` has poses about this far apart along the curve
     (None: twice the M samples); its polyline keeps the margin whenever the plan is feasible.
-    On a map (the default preset, the certified objective, N, ``num_agents`` and
-    ``max_iterations`` not given) a quick attempt with GRID_QUICK_AGENTS agents and
-    GRID_QUICK_ITERATIONS iterations runs first; when it certifies no path, the plan is
-    made again with the full budget from the same seed (``settings["attempts"]``: 1 or 2).
+    ``flank_cells``: on a grid route (N chosen from it), how far (cells) before and after each
+    turn a middle point pins the curve (None: FLANK_CELLS, 1.5).
+    On a map (the default preset, the certified objective, N, ``num_agents``,
+    ``max_iterations`` and ``flank_cells`` not given) the attempts of GRID_ATTEMPTS run in
+    turn, from the same seed, until one certifies a path: quick ones (GRID_QUICK_AGENTS agents,
+    GRID_QUICK_ITERATIONS iterations) with the usual flank and then a tighter one, and last the
+    full budget (``settings["attempts"]``: how many ran).
     ``callback(iteration, best_cost, best_x)`` after every iteration; returning
     true stops the run (the result then has ``status == "stopped"``). A callback with
     an ``on_cost`` attribute gets ``callback.on_cost(cost)`` first: the
@@ -346,6 +360,7 @@ def plan(
         isinstance(scene, Scene) and scene.grid is not None and preset == "default"
         and objective == "certified" and algorithm in (None, "mpa") and num_agents is None
         and max_iterations is None and num_middle_points is None and route_seed in (None, True)
+        and flank_cells is None
     )
     if quick:
         kw = dict(algorithm=algorithm, preset=preset,
@@ -385,6 +400,15 @@ def plan(
         ):
             raise InvalidValueError("path_spacing", path_spacing, "must be a finite number > 0 m")
         path_spacing = float(path_spacing)
+    if flank_cells is None:
+        flank_cells = FLANK_CELLS
+    elif (
+        isinstance(flank_cells, (bool, np.bool_))
+        or not isinstance(flank_cells, (int, float, np.integer, np.floating))
+        or not np.isfinite(flank_cells)
+        or flank_cells <= 0
+    ):
+        raise InvalidValueError("flank_cells", flank_cells, "must be a finite number > 0 cells")
     refine_given = refine
     refine = _check_int("refine", p["refine"] if refine is None else refine, 0)
     penalty = p["penalty"] if penalty is None else penalty
@@ -420,7 +444,7 @@ def plan(
     grid_points = None
     if n_mid is None:
         if route is not None and route.method == "grid" and route_seed and scene.grid is not None:
-            grid_points = grid_route_points(scene, route, plan_margin)
+            grid_points = grid_route_points(scene, route, plan_margin, float(flank_cells))
             n_mid = len(grid_points) // 2
         else:
             n_mid = middle_points_for(route) if route is not None else 4
@@ -484,6 +508,7 @@ def plan(
         refine=refine,
         route_seed=route_seed,
         route=route.method if route else "none",
+        flank_cells=float(flank_cells),
         **{k: (v if isinstance(v, (str, int, float)) else "array") for k, v in used.items()},
     )
     out = _build_result(
@@ -512,36 +537,40 @@ def plan(
 
 def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
     """
-    Plan with the quick budget; again with the full one, from the same seed, if that failed.
+    Plan with each attempt of GRID_ATTEMPTS in turn, from the same seed, until one certifies.
 
-    ``kw``: the other arguments of :func:`plan`. The result of a second attempt counts the work of
-    both (evaluations, iterations, history, wall time).
+    ``kw``: the other arguments of :func:`plan`. The result of a later attempt counts the work of
+    all (evaluations, iterations, history, wall time).
     """
     t0 = time.perf_counter()
     if isinstance(seed, np.random.Generator):
         seed = int(seed.integers(0, 2**62))
     else:
-        seed = make_rng(seed)[1]  # (validated) the same seed for both attempts
-    first = plan(scene, seed=seed, num_agents=GRID_QUICK_AGENTS,
-                 max_iterations=GRID_QUICK_ITERATIONS, callback=callback, **kw)
-    if first.success or first.status != PlanStatus.OK:
-        return first
-    done = first.iterations
-
-    def later(it, best_cost, best_x):  # the second attempt's iterations follow the first's
-        return callback(done + it, best_cost, best_x)
-
-    if callback is not None and hasattr(callback, "on_cost"):
-        later.on_cost = callback.on_cost
+        seed = make_rng(seed)[1]  # (validated) the same seed for every attempt
     full = PRESETS[kw["preset"]]
-    out = plan(scene, seed=seed, num_agents=full["num_agents"],
-               max_iterations=full["max_iterations"],
-               callback=None if callback is None else later, **kw)
-    out.evaluations += first.evaluations
-    out.history = np.concatenate([first.history, out.history])
+    done, evaluations, history = 0, 0, []
+    for k, (agents, iterations, flank) in enumerate(GRID_ATTEMPTS):
+
+        def later(it, best_cost, best_x, done=done):  # iterations follow the earlier attempts'
+            return callback(done + it, best_cost, best_x)
+
+        if callback is not None and hasattr(callback, "on_cost"):
+            later.on_cost = callback.on_cost
+        out = plan(
+            scene, seed=seed,
+            num_agents=full["num_agents"] if agents is None else agents,
+            max_iterations=full["max_iterations"] if iterations is None else iterations,
+            flank_cells=flank, callback=None if callback is None else later, **kw)
+        evaluations += out.evaluations
+        history.append(out.history)
+        done += out.iterations
+        if out.success or out.status != PlanStatus.OK:
+            break
+    out.evaluations = evaluations
+    out.history = np.concatenate(history)
     out.iterations = len(out.history)
     out.wall_time = time.perf_counter() - t0
-    out.settings["attempts"] = 2
+    out.settings["attempts"] = k + 1
     return out
 
 

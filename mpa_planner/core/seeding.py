@@ -109,12 +109,12 @@ def corner_points(route, num_middle_points: int) -> np.ndarray | None:
     return np.vstack(out).ravel()
 
 
-def grid_route_points(scene, route, margin: float) -> np.ndarray:
+def grid_route_points(scene, route, margin: float, flank_cells: float = FLANK_CELLS) -> np.ndarray:
     """
     ``(2N,)`` points that pin a chord-length spline to a grid route (N follows from the route).
 
     Every turn of its simplification, moved outwards by up to ``PUSH_ROOM_CELLS`` cells where there
-    is room; on every leg, points graded from both ends (``FLANK_CELLS`` cells from the end, then
+    is room; on every leg, points graded from both ends (``flank_cells`` cells from the end, then
     ``GRADE`` times farther each, up to the leg's middle) so that neighbouring gaps differ by at
     most ``GRADE``; and a point where a leg grazes an obstacle, moved away from it. At most
     ``MAX_MIDDLE_POINTS`` (the grading coarsens until they fit).
@@ -123,8 +123,8 @@ def grid_route_points(scene, route, margin: float) -> np.ndarray:
     legs = np.hypot(*np.diff(pts, axis=0).T)
     res = route.resolution
     room = PUSH_ROOM_CELLS * res
-    graze = [_grazing(scene, pts[i], pts[i + 1], margin, res) for i in range(len(legs))]
-    flank = FLANK_CELLS * res
+    flank = flank_cells * res
+    graze = [_grazing(scene, pts[i], pts[i + 1], margin, res, flank) for i in range(len(legs))]
     while True:
         fracs = []
         for L, gz in zip(legs, graze):
@@ -165,12 +165,12 @@ def _normal(v):
     return np.array([-u[1], u[0]])
 
 
-def _grazing(scene, a, b, margin, res) -> list:
+def _grazing(scene, a, b, margin, res, flank) -> list:
     """
     Return the fractions of the leg ``a -> b`` where it grazes an obstacle.
 
     Where it passes within ``PUSH_ROOM_CELLS`` cells of the margin to an obstacle: the least clear
-    sample of each run of such samples.
+    sample of each run of such samples, more than ``flank`` (m) from both ends.
     """
     L = float(np.hypot(*(b - a)))
     n = max(2, int(np.ceil(2.0 * L / res)) + 1)
@@ -182,7 +182,7 @@ def _grazing(scene, a, b, margin, res) -> list:
     for run in np.split(np.arange(n), np.flatnonzero(np.diff(low.astype(int))) + 1):
         if len(run) and low[run[0]]:
             j = run[int(np.argmin(clr[run]))]
-            if FLANK_CELLS * res < f[j] * L < L - FLANK_CELLS * res:
+            if flank < f[j] * L < L - flank:
                 out.append(float(f[j]))
     return out
 

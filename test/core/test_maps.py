@@ -328,10 +328,11 @@ def test_plan_through_refuses_legs_that_do_not_join():
     assert np.allclose(res.path[0], (1.5, 1.5)) and np.allclose(res.path[-1], (18.5, 1.5))
 
 
-def test_a_grid_route_tries_a_quick_attempt_first_and_the_full_budget_only_when_it_fails(
+def test_a_grid_route_tries_quick_attempts_first_and_the_full_budget_only_when_they_fail(
     monkeypatch,
 ):
     import mpa_planner.core.planner as planner
+    from mpa_planner.core.seeding import FLANK_CELLS
 
     data = np.zeros((40, 40), dtype=np.int8)
     data[10:30, 20] = 100
@@ -340,24 +341,35 @@ def test_a_grid_route_tries_a_quick_attempt_first_and_the_full_budget_only_when_
     assert res.success and res.settings["attempts"] == 1
     assert (res.settings["num_agents"], res.settings["max_iterations"]) == (
         planner.GRID_QUICK_AGENTS, planner.GRID_QUICK_ITERATIONS)
+    assert res.settings["flank_cells"] == FLANK_CELLS
     res = plan(sc, margin=0.1, seed=2, num_agents=20)  # told: one attempt, as told
     assert res.settings["attempts"] == 1 and res.settings["num_agents"] == 20
     assert res.settings["max_iterations"] == 150
+    res = plan(sc, margin=0.1, seed=2, flank_cells=1.0)  # told the flank: one attempt
+    assert res.settings["attempts"] == 1 and res.settings["num_agents"] == 20
+    assert res.settings["flank_cells"] == 1.0
+    with pytest.raises(InvalidValueError, match="flank_cells"):
+        plan(sc, margin=0.1, flank_cells=0.0)
 
-    calls, real = [], planner.plan
+    for fail_first in (1, 2):
+        calls, real = [], planner.plan
 
-    def first_fails(*args, **kw):
-        calls.append((kw.get("num_agents"), kw.get("max_iterations"), kw["seed"]))
-        out = real(*args, **kw)
-        if len(calls) == 1:  # as if the quick attempt had certified nothing
-            out.feasible = False
-        return out
+        def failing(*args, **kw):
+            calls.append((kw.get("num_agents"), kw.get("max_iterations"), kw["flank_cells"],
+                          kw["seed"]))
+            out = real(*args, **kw)
+            if len(calls) <= fail_first:  # as if that attempt had certified nothing
+                out.feasible = False
+            return out
 
-    monkeypatch.setattr(planner, "plan", first_fails)  # what the two attempts call
-    res = real(sc, margin=0.1, seed=2)
-    quick = (planner.GRID_QUICK_AGENTS, planner.GRID_QUICK_ITERATIONS, 2)
-    assert calls == [quick, (20, 150, 2)]  # then the full budget, from the same seed
-    assert res.success and res.settings["attempts"] == 2
-    assert res.iterations == len(res.history) > 150
+        monkeypatch.setattr(planner, "plan", failing)  # what the attempts call
+        res = real(sc, margin=0.1, seed=2)
+        monkeypatch.setattr(planner, "plan", real)
+        quick = (planner.GRID_QUICK_AGENTS, planner.GRID_QUICK_ITERATIONS)
+        attempts = [quick + (FLANK_CELLS, 2), quick + (planner.TIGHT_FLANK_CELLS, 2),
+                    (20, 150, FLANK_CELLS, 2)]  # from the same seed, the full budget last
+        assert calls == attempts[:fail_first + 1]
+        assert res.success and res.settings["attempts"] == fail_first + 1
+        assert res.iterations == len(res.history) > (fail_first + 1) * 80
     full = real(sc, margin=0.1, seed=2, num_agents=20, max_iterations=150)
-    assert res.length == full.length  # the second attempt is the plan without a quick one
+    assert res.length == full.length  # the last attempt is the plan without quick ones
