@@ -305,6 +305,17 @@ def _check_int(name, value, low):
     return int(value)
 
 
+def _check_positive(name, value, unit):
+    if (
+        isinstance(value, (bool, np.bool_))
+        or not isinstance(value, (int, float, np.integer, np.floating))
+        or not np.isfinite(value)
+        or value <= 0
+    ):
+        raise InvalidValueError(name, value, f"must be a finite number > 0 {unit}")
+    return float(value)
+
+
 def plan(
     scene: Scene,
     algorithm: str | None = None,
@@ -392,23 +403,10 @@ def plan(
     )
     n_int = None if n_int is None else _check_int("num_interpolation_points", n_int, 2)
     if path_spacing is not None:
-        if (
-            isinstance(path_spacing, (bool, np.bool_))
-            or not isinstance(path_spacing, (int, float, np.integer, np.floating))
-            or not np.isfinite(path_spacing)
-            or path_spacing <= 0
-        ):
-            raise InvalidValueError("path_spacing", path_spacing, "must be a finite number > 0 m")
-        path_spacing = float(path_spacing)
+        path_spacing = _check_positive("path_spacing", path_spacing, "m")
     if flank_cells is None:
         flank_cells = FLANK_CELLS
-    elif (
-        isinstance(flank_cells, (bool, np.bool_))
-        or not isinstance(flank_cells, (int, float, np.integer, np.floating))
-        or not np.isfinite(flank_cells)
-        or flank_cells <= 0
-    ):
-        raise InvalidValueError("flank_cells", flank_cells, "must be a finite number > 0 cells")
+    flank_cells = _check_positive("flank_cells", flank_cells, "cells")
     refine_given = refine
     refine = _check_int("refine", p["refine"] if refine is None else refine, 0)
     penalty = p["penalty"] if penalty is None else penalty
@@ -444,7 +442,7 @@ def plan(
     grid_points = None
     if n_mid is None:
         if route is not None and route.method == "grid" and route_seed and scene.grid is not None:
-            grid_points = grid_route_points(scene, route, plan_margin, float(flank_cells))
+            grid_points = grid_route_points(scene, route, plan_margin, flank_cells)
             n_mid = len(grid_points) // 2
         else:
             n_mid = middle_points_for(route) if route is not None else 4
@@ -508,7 +506,7 @@ def plan(
         refine=refine,
         route_seed=route_seed,
         route=route.method if route else "none",
-        flank_cells=float(flank_cells),
+        flank_cells=flank_cells,
         **{k: (v if isinstance(v, (str, int, float)) else "array") for k, v in used.items()},
     )
     out = _build_result(
