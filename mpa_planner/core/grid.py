@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 import os
 import threading
+from collections import OrderedDict
 
 import numpy as np
 from scipy import ndimage
@@ -40,6 +41,8 @@ __all__ = ["OccupancyMap", "scene_from_grid", "load_map_file", "map_from_grid"]
 #: GB
 #: while it is built); a 1000 x 1700 warehouse map has 1.7 M
 MAX_CELLS = 25_000_000
+#: margins whose route structures (:meth:`OccupancyMap.per_margin`) a map keeps, the latest used
+PER_MARGIN_KEPT = 2
 #: relative rounding of the float32 clearance lattice allowed for in :meth:`clearance_bounds`
 LATTICE_ROUNDING = 2.0**-22
 
@@ -98,6 +101,25 @@ class OccupancyMap:
             if key not in self._cache:
                 self._cache[key] = build()
             return self._cache[key]
+
+    def per_margin(self, margin: float, build):
+        """
+        Return ``build()`` for ``margin``, kept for the last PER_MARGIN_KEPT margins asked.
+
+        For derived data that depends on the margin too (the route's free cells and their
+        components): a robot plans at one margin, a margin sweep does not fill the memory.
+        """
+        with self._lock:
+            kept = self._cache.setdefault("per_margin", OrderedDict())
+            if margin in kept:
+                kept.move_to_end(margin)
+                return kept[margin]
+        value = build()  # outside the lock: a plan at another margin need not wait
+        with self._lock:
+            kept[margin] = value
+            while len(kept) > PER_MARGIN_KEPT:
+                kept.popitem(last=False)
+            return value
 
     def exposed_squares(self) -> np.ndarray:
         """Return ``(K, 3)`` (cx, cy, half side) of the occupied cells with a free 4-neighbour."""

@@ -224,11 +224,18 @@ class _GridRoute:
         self.grid = grid
         # the distance to a square is 0 inside it too: at margin 0 a route must keep a hair off
         self.margin = max(self.asked, MIN_SQUARE_CLEARANCE * grid.resolution)
-        clr = np.array(grid.centre_clearance(), dtype=np.float64)
         if len(self.circles):
-            clr = np.minimum(clr, self._circle_clearance(grid, self.circles, self.margin))
+            clr = np.minimum(
+                grid.centre_clearance(), self._circle_clearance(grid, self.circles, self.margin)
+            )
+            self.free = _FreeCells(clr >= self.margin, grid.resolution)
+        else:  # the map alone: the same for every route at this margin
+            clr = grid.centre_clearance()
+            self.free = grid.per_margin(
+                self.margin, lambda: _FreeCells(clr >= self.margin, grid.resolution)
+            )
         self.clearance = clr
-        self.traversable = clr >= self.margin
+        self.traversable = self.free.traversable
         self.checker = SegmentChecker(self.circles, self.squares, scene.grid)
 
     @staticmethod
@@ -308,19 +315,23 @@ class _GridRoute:
                 f"the {which} sees no cell of the free space at "
                 f"{g.resolution:g} m resolution that keeps the margin"
             )
-        labels, _ = ndimage.label(self.traversable)
+        labels = self.free.labels
         common = np.intersect1d(labels.ravel()[s_idx], labels.ravel()[g_idx])
         if not len(common):
             return self._unreachable(
                 "start and goal are not connected in the free space inflated by it "
                 f"(map cells at {g.resolution:g} m)"
             )
-        comp = labels == common[0]
+        label = int(common[0])
         cells = None
-        if comp.sum() > COARSE_ABOVE_CELLS:
-            cells = self._dijkstra(self._corridor(comp, s_idx, g_idx), s_idx, s_d, g_idx, g_d)
+        if self.free.sizes[label] > COARSE_ABOVE_CELLS:
+            box, offset = self._corridor(label, s_idx, g_idx)
+            if box is not None:
+                cells = _GridGraph(box, g.resolution, offset=offset, full_width=g.width).shortest(
+                    s_idx, s_d, g_idx, g_d
+                )
         if cells is None:  # small, or the corridor was cut
-            cells = self._dijkstra(comp, s_idx, s_d, g_idx, g_d)
+            cells = self._dijkstra(labels == label, s_idx, s_d, g_idx, g_d)
         rows, cols = self._safe_steps(*np.divmod(cells, g.width))
         pts = np.vstack([start, g.cell_centres(rows, cols), goal])
         path = self._shortcut(pts)
@@ -329,38 +340,33 @@ class _GridRoute:
             path, length, "ok", "", "grid", GRID_TURN_TOLERANCE * g.resolution, g.resolution
         )
 
-    def _corridor(self, comp: np.ndarray, s_idx, g_idx) -> np.ndarray:
+    def _corridor(self, label: int, s_idx, g_idx):
         """
-        Return the cells of ``comp`` near a shortest route over blocks of ``f x f`` cells.
+        Return the cells of component ``label`` near a shortest route over its blocks.
 
-        A block is open when it holds a cell of ``comp``; two blocks side by side are joined
-        when two of their cells facing each other across the shared edge are in ``comp``
-        (diagonal steps when both side steps are joined). Blocks may join cells that are not
-        joined inside them, so the fine search falls back to the whole component when the
-        corridor does not connect.
+        ``(box, offset)``: the cells ``(h, w)`` bool of the box at ``offset`` (row, column) that
+        holds them, or ``(None, None)`` when the blocks do not connect start and goal (see
+        :class:`_Blocks`).
         """
-        h, w = comp.shape
-        f = max(2, int(np.ceil(np.sqrt(comp.sum() / COARSE_TARGET_CELLS))))
-        hb, wb = -(-h // f), -(-w // f)
-        pad = np.zeros((hb * f, wb * f), dtype=bool)
-        pad[:h, :w] = comp
-        blocks = pad.reshape(hb, f, wb, f)
-        open_ = blocks.any(axis=(1, 3))
-        right = (blocks[:, :, :-1, -1] & blocks[:, :, 1:, 0]).any(axis=1)  # (hb, wb - 1)
-        up = (blocks[:-1, -1, :, :] & blocks[1:, 0, :, :]).any(axis=2)  # (hb - 1, wb)
-        coarse = _GridGraph(open_, f * self.grid.resolution, right=right, up=up)
+        h, w = self.traversable.shape
+        blocks = self.free.blocks(label)
+        f, (hb, wb) = blocks.f, blocks.shape
         src = np.unique((np.column_stack(np.divmod(s_idx, w)) // f) @ [wb, 1])
         dst = np.unique((np.column_stack(np.divmod(g_idx, w)) // f) @ [wb, 1])
-        chain = coarse.shortest(src, np.zeros(len(src)), dst, np.zeros(len(dst)))
+        chain = blocks.graph.shortest(src, np.zeros(len(src)), dst, np.zeros(len(dst)))
         if chain is None:
-            return comp
+            return None, None
         on = np.zeros((hb, wb), dtype=bool)
         on.ravel()[chain] = True
         on = ndimage.binary_dilation(
             on, structure=np.ones((3, 3), bool), iterations=CORRIDOR_BLOCKS
         )
-        near = np.repeat(np.repeat(on, f, axis=0), f, axis=1)[:h, :w]
-        return comp & near
+        rows, cols = np.flatnonzero(on.any(axis=1)), np.flatnonzero(on.any(axis=0))
+        b0, b1, a0, a1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+        r0, c0 = b0 * f, a0 * f
+        r1, c1 = min(b1 * f, h), min(a1 * f, w)
+        near = np.repeat(np.repeat(on[b0:b1, a0:a1], f, axis=0), f, axis=1)[:r1 - r0, :c1 - c0]
+        return near & (self.free.labels[r0:r1, c0:c1] == label), (r0, c0)
 
     def _safe_steps(self, rows: np.ndarray, cols: np.ndarray):
         """
@@ -441,25 +447,78 @@ class _GridRoute:
         return np.array(out)
 
 
+class _FreeCells:
+    """
+    The traversable cells ``(H, W)`` of a grid at one margin and their 4-connected components.
+
+    ``labels`` ``(H, W)`` (0: not traversable), ``sizes`` cells per label; the blocks of a large
+    component (:meth:`blocks`) are made when first asked for and kept.
+    """
+
+    def __init__(self, traversable: np.ndarray, res: float):
+        self.traversable, self.res = traversable, res
+        self._blocks: dict = {}
+
+    @cached_property
+    def labels(self) -> np.ndarray:
+        return ndimage.label(self.traversable)[0]
+
+    @cached_property
+    def sizes(self) -> np.ndarray:
+        return np.bincount(self.labels.ravel())
+
+    def blocks(self, label: int) -> "_Blocks":
+        got = self._blocks.get(label)
+        if got is None:
+            got = self._blocks[label] = _Blocks(self.labels == label, self.res)
+        return got
+
+
+class _Blocks:
+    """
+    The coarse graph of a component ``comp`` ``(H, W)``: blocks of ``f x f`` cells.
+
+    A block is open when it holds a cell of ``comp``; two blocks side by side are joined when two
+    of their cells facing each other across the shared edge are in ``comp`` (diagonal steps when
+    both side steps are joined). Blocks may join cells that are not joined inside them, so the
+    fine search falls back to the whole component when the corridor does not connect.
+    """
+
+    def __init__(self, comp: np.ndarray, res: float):
+        h, w = comp.shape
+        f = self.f = max(2, int(np.ceil(np.sqrt(comp.sum() / COARSE_TARGET_CELLS))))
+        hb, wb = self.shape = -(-h // f), -(-w // f)
+        pad = np.zeros((hb * f, wb * f), dtype=bool)
+        pad[:h, :w] = comp
+        blocks = pad.reshape(hb, f, wb, f)
+        open_ = blocks.any(axis=(1, 3))
+        right = (blocks[:, :, :-1, -1] & blocks[:, :, 1:, 0]).any(axis=1)  # (hb, wb - 1)
+        up = (blocks[:-1, -1, :, :] & blocks[1:, 0, :, :]).any(axis=2)  # (hb - 1, wb)
+        self.graph = _GridGraph(open_, f * res, right=right, up=up)
+
+
 class _GridGraph:
     """
     The 8-connected graph of the ``allowed`` cells ``(H, W)`` of side ``res``.
 
     Diagonal steps only where both side steps exist. ``right`` ``(H, W - 1)`` / ``up`` ``(H - 1,
-    W)`` optionally restrict the side steps.
+    W)`` optionally restrict the side steps. ``allowed`` may be a box of a larger grid:
+    ``offset`` (row, column) of the box in it and ``full_width`` its columns, which the flat
+    cell indices in and out refer to.
     """
 
-    def __init__(self, allowed: np.ndarray, res: float, right=None, up=None):
+    def __init__(self, allowed: np.ndarray, res: float, right=None, up=None, offset=(0, 0),
+                 full_width=None):
         self.res = res
-        self.full_width = allowed.shape[1]
+        self.full_width = allowed.shape[1] if full_width is None else full_width
         # the graph lives on the bounding box of the allowed cells (a corridor across a big map
-        # is a small part of it): offset (r0, c0) of that box in the full grid
+        # is a small part of it)
         rows, cols = np.flatnonzero(allowed.any(axis=1)), np.flatnonzero(allowed.any(axis=0))
         if len(rows):
             r0, r1, c0, c1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
         else:
             r0 = r1 = c0 = c1 = 0
-        self.offset = (int(r0), int(c0))
+        self.offset = (int(offset[0] + r0), int(offset[1] + c0))
         allowed = allowed[r0:r1, c0:c1]
         self.allowed = allowed
         self.right = allowed[:, :-1] & allowed[:, 1:]
@@ -468,27 +527,15 @@ class _GridGraph:
         self.up = allowed[:-1, :] & allowed[1:, :]
         if up is not None:
             self.up &= up[r0:r1 - 1, c0:c1]
+        self.nodes = np.flatnonzero(allowed.ravel())
+        self.local = np.full(allowed.size, -1, dtype=np.int64)
+        self.local[self.nodes] = np.arange(len(self.nodes))
+        self._cells_csr = None
 
-    def shortest(self, s_idx, s_d, g_idx, g_d) -> np.ndarray | None:
-        """
-        Return the cells (flat indices) of a shortest chain from sources to targets, or None.
-
-        Sources ``s_idx`` joined at distances ``s_d``, targets ``g_idx`` at ``g_d``.
-        """
-        allowed, res = self.allowed, self.res
-        h, w = allowed.shape
-        if not allowed.size:
-            return None
-        nodes = np.flatnonzero(allowed.ravel())
-        local = np.full(h * w, -1, dtype=np.int64)
-        local[nodes] = np.arange(len(nodes))
-        s_idx, s_ok = self._to_box(s_idx)
-        g_idx, g_ok = self._to_box(g_idx)
-        s_ok[s_ok] = local[s_idx[s_ok]] >= 0
-        g_ok[g_ok] = local[g_idx[g_ok]] >= 0
-        if not s_ok.any() or not g_ok.any():
-            return None
-        src, dst = len(nodes), len(nodes) + 1
+    def _edges(self):
+        """Return the steps between cells: ``(rows, cols, weights)`` over the node numbers."""
+        res, local = self.res, self.local
+        w = self.allowed.shape[1]
         right, up = self.right, self.up
         # steps (16-connected, so that routes are at most ~2.7 % longer than any-angle ones):
         # (mask over start cells, di, dj, first column); a step is allowed when the side
@@ -516,24 +563,62 @@ class _GridGraph:
             rows.append(local[r0 * w + c0])
             cols.append(local[(r0 + di) * w + c0 + dj])
             wts.append(np.full(len(r0), wt))
-        rows.append(np.full(int(s_ok.sum()), src))
-        cols.append(local[s_idx[s_ok]])
-        wts.append(np.maximum(np.asarray(s_d, float)[s_ok], 1e-12))
-        rows.append(local[g_idx[g_ok]])
-        cols.append(np.full(int(g_ok.sum()), dst))
-        wts.append(np.maximum(np.asarray(g_d, float)[g_ok], 1e-12))
-        graph = csr_matrix(
-            (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(len(nodes) + 2, len(nodes) + 2),
-        )
-        _, pred = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
-        if pred[dst] < 0:
+        return rows, cols, wts
+
+    def shortest(self, s_idx, s_d, g_idx, g_d) -> np.ndarray | None:
+        """
+        Return the cells (flat indices) of a shortest chain from sources to targets, or None.
+
+        Sources ``s_idx`` joined at distances ``s_d``, targets ``g_idx`` at ``g_d``. When every
+        join distance is 0 (the coarse graph) the graph of the cells alone is searched, and kept
+        for the next search.
+        """
+        if not self.allowed.size:
             return None
-        chain = []
-        k = pred[dst]
-        while k != src:
-            chain.append(k)
-            k = pred[k]
+        nodes, local = self.nodes, self.local
+        s_idx, s_ok = self._to_box(s_idx)
+        g_idx, g_ok = self._to_box(g_idx)
+        s_ok[s_ok] = local[s_idx[s_ok]] >= 0
+        g_ok[g_ok] = local[g_idx[g_ok]] >= 0
+        if not s_ok.any() or not g_ok.any():
+            return None
+        sources, targets = local[s_idx[s_ok]], local[g_idx[g_ok]]
+        s_d, g_d = np.asarray(s_d, float)[s_ok], np.asarray(g_d, float)[g_ok]
+        if not s_d.any() and not g_d.any():
+            if self._cells_csr is None:
+                rows, cols, wts = self._edges()
+                n = len(nodes)
+                self._cells_csr = csr_matrix(
+                    (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
+                    shape=(n, n),
+                )
+            dist, pred, _ = dijkstra(self._cells_csr, directed=False, indices=sources,
+                                     return_predecessors=True, min_only=True)
+            k = int(targets[np.argmin(dist[targets])])
+            if not np.isfinite(dist[k]):
+                return None
+            chain = [k]
+            while pred[chain[-1]] >= 0:
+                chain.append(pred[chain[-1]])
+        else:
+            src, dst = len(nodes), len(nodes) + 1
+            rows, cols, wts = self._edges()
+            rows += [np.full(len(sources), src), targets]
+            cols += [sources, np.full(len(targets), dst)]
+            wts += [np.maximum(s_d, 1e-12), np.maximum(g_d, 1e-12)]
+            graph = csr_matrix(
+                (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
+                shape=(len(nodes) + 2, len(nodes) + 2),
+            )
+            _, pred = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
+            if pred[dst] < 0:
+                return None
+            chain = []
+            k = pred[dst]
+            while k != src:
+                chain.append(k)
+                k = pred[k]
+        w = self.allowed.shape[1]
         r, c = np.divmod(nodes[np.array(chain[::-1], dtype=np.int64)], w)
         return (r + self.offset[0]) * self.full_width + c + self.offset[1]
 

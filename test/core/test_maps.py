@@ -373,3 +373,26 @@ def test_a_grid_route_tries_quick_attempts_first_and_the_full_budget_only_when_t
         assert res.iterations == len(res.history) > (fail_first + 1) * 80
     full = real(sc, margin=0.1, seed=2, num_agents=20, max_iterations=150)
     assert res.length == full.length  # the last attempt is the plan without quick ones
+
+
+def test_a_map_keeps_its_route_structures_for_the_last_margins_only():
+    # the free cells and components of a margin are kept on the map (a robot plans at one
+    # margin), for the PER_MARGIN_KEPT latest margins; the routes are those of a fresh map
+    from mpa_planner.core import grid as grid_mod
+
+    data = rooms(0)[0]
+    sc = scene_from_grid(data, 1.0, start=(3.5, 3.5), goal=(500.5, 500.5))
+    fresh = [find_route(scene_from_grid(data, 1.0, start=(3.5, 3.5), goal=(500.5, 500.5)), m)
+             for m in (0.25, 0.3)]
+    for _ in range(2):
+        again = [find_route(sc, m) for m in (0.25, 0.3)]
+        for a, b in zip(fresh, again):
+            assert a.found and np.array_equal(a.path, b.path)
+    kept = sc.grid._cache["per_margin"]
+    assert list(kept) == [0.25, 0.3]
+    find_route(sc, 0.35)
+    assert len(kept) == grid_mod.PER_MARGIN_KEPT and 0.25 not in kept
+    for m in (0.6, 0.35):  # evicted or not, the answers of a fresh map
+        fresh = find_route(scene_from_grid(data, 1.0, start=(3.5, 3.5), goal=(500.5, 500.5)), m)
+        got = find_route(sc, m)
+        assert got.status == fresh.status and np.array_equal(got.path, fresh.path)
