@@ -104,7 +104,8 @@ GRID_REFINE_PER_TURN = 20
 GRID_QUICK_AGENTS = 10
 GRID_QUICK_ITERATIONS = 80
 #: a tighter flank (cells) around the turns, for the second attempt: a curve that has to turn
-#: right behind a door often needs it (on a maze of 1-cell corridors it costs length, hence second)
+#: right behind a door often needs it (as the only flank it cost the maze 1 of 50 pairs and 0.7 %
+#: of length, hence second)
 TIGHT_FLANK_CELLS = 1.0
 #: the attempts on a map, in turn until one certifies a path: (agents, iterations, flank cells),
 #: None for the preset's budget

@@ -12,7 +12,10 @@ The route seed: a near-shortest collision-free polyline, and whether any exists 
   component, there is no route at this margin (answered in milliseconds). Else
   Dijkstra on the 8-connected cells (diagonal steps only between two traversable
   side neighbours) gives a route, and line-of-sight shortcuts, each segment
-  checked exactly against the obstacles, pull it taut (any-angle).
+  checked exactly against the obstacles, pull it taut (any-angle). On a large
+  component Dijkstra runs first on blocks of cells, then on the cells near the
+  blocks' route. A map keeps the traversable cells, their components and the
+  block graphs of its last few margins (:meth:`~mpa_planner.core.grid.OccupancyMap.per_margin`).
 
 Every segment of a returned route keeps the margin: the shortcuts by an exact
 segment test, a grid step because a step between two adjacent cell centres that
@@ -327,9 +330,7 @@ class _GridRoute:
         if self.free.sizes[label] > COARSE_ABOVE_CELLS:
             box, offset = self._corridor(label, s_idx, g_idx)
             if box is not None:
-                cells = _GridGraph(box, g.resolution, offset=offset, full_width=g.width).shortest(
-                    s_idx, s_d, g_idx, g_d
-                )
+                cells = self._dijkstra(box, s_idx, s_d, g_idx, g_d, offset)
         if cells is None:  # small, or the corridor was cut
             cells = self._dijkstra(labels == label, s_idx, s_d, g_idx, g_d)
         rows, cols = self._safe_steps(*np.divmod(cells, g.width))
@@ -413,13 +414,16 @@ class _GridRoute:
                 out_c.append(np.array([c1]))
         return np.concatenate(out_r), np.concatenate(out_c)
 
-    def _dijkstra(self, allowed, s_idx, s_d, g_idx, g_d) -> np.ndarray | None:
+    def _dijkstra(self, allowed, s_idx, s_d, g_idx, g_d, offset=(0, 0)) -> np.ndarray | None:
         """
         Return the shortest chain of ``allowed`` cells from a start join to a goal join.
 
-        Flat cell indices, or None when they are not connected there.
+        ``allowed``: the grid's cells, or a box of them at ``offset`` (row, column). Flat cell
+        indices of the grid, or None when they are not connected there.
         """
-        return _GridGraph(allowed, self.grid.resolution).shortest(s_idx, s_d, g_idx, g_d)
+        graph = _GridGraph(allowed, self.grid.resolution, offset=offset,
+                           full_width=self.grid.width)
+        return graph.shortest(s_idx, s_d, g_idx, g_d)
 
     def _shortcut(self, pts: np.ndarray) -> np.ndarray:
         """
