@@ -96,15 +96,17 @@ class _Squares(_Circles):
         """
         Return which pieces ``(P,)`` (within ``reach`` of ``mid``) may hold the least clearance.
 
-        ``on_curve``: points of the path; its least clearance is at most their least upper bound
-        from the lattice, and a piece whose lower bound exceeds that cannot hold it (all True
-        without the grid). A piece that enters a square always may (its lower bound is <= 0).
+        ``(may, lower)``: ``lower`` ``(P,)`` a lower bound of each piece's clearance from the
+        lattice; ``on_curve``: points of the path, whose least clearance is at most their least
+        upper bound, and a piece whose lower bound exceeds that cannot hold it (all may without
+        the grid, lower -inf). A piece that enters a square always may (its lower bound is <= 0).
         """
         if self.grid is None:
-            return np.ones(len(mid), dtype=bool)
+            return np.ones(len(mid), dtype=bool), np.full(len(mid), -np.inf)
         _, hi = self.grid.clearance_bounds(np.column_stack([on_curve.real, on_curve.imag]))
         lo, _ = self.grid.clearance_bounds(np.column_stack([mid.real, mid.imag]))
-        return lo - reach <= float(hi.min())
+        lower = lo - reach
+        return lower <= float(hi.min()), lower
 
     def take(self, index):
         return _Squares(self.obs[index])
@@ -226,12 +228,9 @@ def polyline_clearance(
     for kind in _kinds(obstacles, squares, grid):
         rows = np.arange(nseg)
         if isinstance(kind, _Squares) and kind.grid is not None:
-            mid, half = 0.5 * (a + b), 0.5 * np.abs(b - a)
-            rows = np.flatnonzero(kind.can_hold_minimum(pts, mid, half))
-            lo, _ = kind.grid.clearance_bounds(np.column_stack([mid.real, mid.imag]))
-            skipped = np.ones(nseg, dtype=bool)
-            skipped[rows] = False
-            per_seg[skipped] = np.minimum(per_seg[skipped], (lo - half)[skipped])
+            may, lower = kind.can_hold_minimum(pts, 0.5 * (a + b), 0.5 * np.abs(b - a))
+            rows = np.flatnonzero(may)
+            per_seg[~may] = np.minimum(per_seg[~may], lower[~may])
         ka, kb = a[rows], b[rows]
         if len(rows) > 1:
             seg = np.abs(kb - ka)
@@ -369,7 +368,7 @@ def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
     mid = 0.5 * (za + zb)
     reach = 0.5 * np.abs(zb - za) + dev  # curve within this of mid
     if isinstance(kind, _Squares) and kind.grid is not None:
-        keep = np.flatnonzero(kind.can_hold_minimum(np.concatenate([za, zb]), mid, reach))
+        keep = np.flatnonzero(kind.can_hold_minimum(np.concatenate([za, zb]), mid, reach)[0])
         piece, a, b, za, zb, mid, reach = (v[keep] for v in (piece, a, b, za, zb, mid, reach))
     # Many obstacles: only those that can hold the minimum (the ends lie on the curve,
     # every curve point within reach of an end + half its chord).
