@@ -232,6 +232,13 @@ def polyline_clearance(
             rows = np.flatnonzero(may)
             per_seg[~may] = np.minimum(per_seg[~may], lower[~may])
         ka, kb = a[rows], b[rows]
+        if len(rows) > 1 and len(kind.obs) > TREE_FIRST_PASS:
+            # each segment against the obstacles near it (a k-d tree), not all near the path
+            ii, kk = _segment_pairs(kind, ka, kb)
+            seg_min = np.full(len(rows), np.inf)  # (none near: farther than the minimum)
+            np.minimum.at(seg_min, ii, kind.segment(ka[ii], kb[ii], kk))
+            per_seg[rows] = np.minimum(per_seg[rows], seg_min)
+            continue
         if len(rows) > 1:
             seg = np.abs(kb - ka)
             near = candidate_obstacles(
@@ -354,6 +361,34 @@ def _tree_first_pass(kind, za, zb, mid, reach):
     return ii[ok], kk[ok], upper0
 
 
+def _segment_pairs(kind, a, b):
+    """
+    Return the (segment, obstacle) pairs ``(ii, kk)`` that can hold a segment's distance.
+
+    Every obstacle within ``U`` of segment ``[a_i, b_i]`` is paired with it (``U >= 0`` at least
+    the least distance of the ends to their nearest obstacles, a distance the polyline reaches):
+    the minimum and every obstacle a segment enters are among the pairs. Work and memory grow
+    with the segments and the obstacles near each.
+    """
+    ends = np.concatenate([a, b])
+    tree = kind.tree()
+    _, nn = tree.query(np.column_stack([ends.real, ends.imag]), k=min(8, len(kind.obs)))
+    nn = np.asarray(nn).reshape(len(ends), -1)
+    upper = max(float(np.min(kind.point(ends[:, None], nn))), 0.0)
+    mid, half = 0.5 * (a + b), 0.5 * np.abs(b - a)
+    outer = float(kind.outer.max())
+    radius = upper + half + outer
+    lists = tree.query_ball_point(np.column_stack([mid.real, mid.imag]), radius)
+    lens = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(lists))
+    ii = np.repeat(np.arange(len(mid)), lens)
+    kk = np.fromiter((j for x in lists for j in x), dtype=np.intp, count=int(lens.sum()))
+    return ii, kk
+
+
+#: the clearance search stops refining (its bounds stay certified) past this many intervals
+MAX_INTERVALS = 400_000
+
+
 def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
     """Branch and bound of :func:`spline_clearance` against one kind of obstacle."""
     npieces = coef.shape[1]
@@ -413,6 +448,8 @@ def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
         if best_upper - lower <= tol:
             break
         keep = lb <= best_upper
+        if 2 * np.count_nonzero(keep) > MAX_INTERVALS:  # e.g. a curve deep in a wall: enough
+            break
         piece, a, b, k = piece[keep], a[keep], b[keep], k[keep]
         m = 0.5 * (a + b)
         piece = np.concatenate([piece, piece])

@@ -130,6 +130,7 @@ class PathCost:
         objective: str = "certified",
         grid_threshold: int = 64,
         knots_t=None,
+        end_tangents=None,
     ):
         if objective not in OBJECTIVES:
             raise InvalidValueError("objective", objective, f"must be one of {OBJECTIVES}")
@@ -145,7 +146,8 @@ class PathCost:
         self.penalty = penalty
         self.margin = margin
         try:
-            b = spline_basis(int(num_middle_points), int(num_interpolation_points), knots_t)
+            b = spline_basis(int(num_middle_points), int(num_interpolation_points), knots_t,
+                             clamped=tuple(v is not None for v in end_tangents or (None, None)))
         except ValueError as e:
             field = (
                 "knots_t"
@@ -157,6 +159,11 @@ class PathCost:
             )
             raise InvalidValueError(field, value, str(e).split(": ", 1)[-1]) from None
         self.basis = b
+        # a window of a longer spline (see windows.py): dc/dt at its clamped ends, (x, y) rows
+        self._tangents = np.array(
+            [[complex(v).real, complex(v).imag] for v in end_tangents or () if v is not None]
+        ).reshape(-1, 2)
+        self._end_tangents = tuple(end_tangents or (None, None))
         n, m = b.num_middle_points, b.num_interpolation_points
         self.num_middle_points, self.num_interpolation_points = n, m
         self.dim = 2 * n
@@ -227,9 +234,9 @@ class PathCost:
         n, m = b.num_middle_points, b.num_interpolation_points
         s, g = np.array(scene.start), np.array(scene.goal)
         vals = b.values  # (M, N+2)
-        half = np.zeros((m + 1, n + 2))
+        half = np.zeros((m + 1, vals.shape[1]))
         half[1:-1] = 0.5 * np.diff(vals, axis=0)
-        qmap = np.vstack([vals, np.eye(n + 2)[1:-1]])  # (Q, N+2)
+        qmap = np.vstack([vals, np.eye(n + 2, vals.shape[1])[1:-1]])  # (Q, C)
         nq = qmap.shape[0]
         hh = (1.0 / (m - 1)) ** 2 / 8.0 * (1.0 + 1e-9)
         x0, x1, y0, y1 = (v - self._centre[i // 2] for i, v in enumerate(np.ravel(scene.bounds)))
@@ -250,8 +257,9 @@ class PathCost:
 
         def rows_of(blk, comp, scale, point):
             w = np.zeros((blk.shape[0], 2 * n + 1))
-            w[:, comp:2 * n:2] = blk[:, 1:-1]
-            w[:, -1] = blk[:, 0] * s[comp] + blk[:, -1] * g[comp]
+            w[:, comp:2 * n:2] = blk[:, 1:n + 1]
+            w[:, -1] = blk[:, 0] * s[comp] + blk[:, n + 1] * g[comp]
+            w[:, -1] += blk[:, n + 2:] @ self._tangents[:, comp]  # clamped ends: constants
             if point:  # rows sum to 1: centre them
                 w[:, -1] -= self._centre[comp]
             return w * scale
@@ -354,10 +362,17 @@ class PathCost:
     def samples(self, X: np.ndarray) -> np.ndarray:
         """Interpolation points ``(n, M)`` complex of a population ``(n, 2N)``."""
         X = np.atleast_2d(np.asarray(X, dtype=np.float64))
-        vals = self.basis.values
+        vals, n = self.basis.values, self.num_middle_points
         s, g = complex(*self.scene.start), complex(*self.scene.goal)
         z = X[:, 0::2] + 1j * X[:, 1::2]
-        return z @ vals[:, 1:-1].T + vals[:, 0] * s + vals[:, -1] * g
+        out = z @ vals[:, 1:n + 1].T + vals[:, 0] * s + vals[:, n + 1] * g
+        return out + vals[:, n + 2:] @ (self._tangents[:, 0] + 1j * self._tangents[:, 1])
+
+    def knot_vector(self, x) -> np.ndarray:
+        """Return what the basis maps apply to ``(C,)`` complex for middle points ``x (2N,)``."""
+        x = np.asarray(x, float)
+        return self.basis.columns(complex(*self.scene.start), x[0::2] + 1j * x[1::2],
+                                  complex(*self.scene.goal), self._end_tangents)
 
     def terms(self, X: np.ndarray) -> CostTerms:
         """

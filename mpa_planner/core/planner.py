@@ -22,6 +22,7 @@ from .refine import refine_population
 from .route import Route, find_route
 from .seeding import (
     FLANK_CELLS,
+    MAX_MIDDLE_POINTS,
     SAMPLES_PER_PIECE,
     chord_parameters,
     clearance_estimate,
@@ -31,6 +32,7 @@ from .seeding import (
     seed_points,
 )
 from .scene import InvalidValueError, Scene, points_array
+from .windows import WINDOWED_ABOVE, Pinned, Sweep, whole_spline, windows_for
 
 __all__ = ["plan", "plan_through", "evaluate", "PlanResult", "PlanStatus", "PRESETS", "ALGORITHMS"]
 
@@ -115,6 +117,15 @@ GRID_ATTEMPTS = (
     (None, None, FLANK_CELLS),
 )
 
+#: a windowed plan's middle points at most (a sanity cap: windows keep the work linear in them)
+MAX_WINDOWED_POINTS = 20_000
+#: refinement iterations a window at least
+WINDOW_REFINE = 40
+#: time_limit: the optimiser stops this long (s), and this much a sample of M, before the limit,
+#: for the certificate and the published path
+CERTIFY_SECONDS = 0.02
+CERTIFY_SECONDS_PER_SAMPLE = 6e-5
+
 #: spread of the seeded population around the route guess, as a fraction of the bounds
 SEED_NOISE = 0.01
 #: ... on a grid route (a map, or many circles), where a curve through many points in narrow
@@ -131,6 +142,7 @@ class PlanStatus(str, enum.Enum):
 
     OK = "ok"                       # the optimiser ran to the end (or nothing was left to plan)
     STOPPED = "stopped"             # the callback stopped it
+    TIMEOUT = "timeout"             # time_limit passed before a certified path was found
     UNREACHABLE = "unreachable"     # no route exists at the margin: nothing was optimised
 
     def __str__(self) -> str:
@@ -184,16 +196,29 @@ class PlanResult:
         return self.feasible and self.status == PlanStatus.OK
 
 
-def _spline_knots(scene: Scene, middle: np.ndarray) -> np.ndarray:
-    pts = np.vstack([scene.start, np.asarray(middle, float).reshape(-1, 2), scene.goal])
-    return pts[:, 0] + 1j * pts[:, 1]
+def _build_result(scene, cost: PathCost, x, **kw) -> PlanResult:
+    """Return the PlanResult of middle points ``x`` ``(2N,)`` measured by ``cost``."""
+    terms = cost.terms(np.asarray(x, float)[None, :])
+    coef = piece_coefficients(cost.basis, cost.knot_vector(x))
+    return _curve_result(
+        scene, coef, cost.basis.knots_t, cost.samples(np.asarray(x, float)[None, :])[0], x,
+        length=float(terms.length[0]), cost=float(terms.cost[0]),
+        violation=float(terms.violation[0]), objective=cost.objective,
+        margin=cost.margin if kw.get("margin") is None else kw.pop("margin"), **kw)
 
 
-def _build_result(
+def _curve_result(
     scene,
-    cost: PathCost,
+    coef,
+    knots_t,
+    samples,
     x,
     *,
+    length,
+    cost,
+    violation,
+    objective,
+    margin,
     history,
     evaluations,
     iterations,
@@ -205,44 +230,41 @@ def _build_result(
     settings=None,
     path_density=2,
     path_spacing=None,
-    margin=None,
 ) -> PlanResult:
-    margin = cost.margin if margin is None else margin
-    terms = cost.terms(np.asarray(x, float)[None, :])
-    basis = cost.basis
-    knots = _spline_knots(scene, x)
+    """
+    Return the PlanResult of the spline (piece coefficients ``coef`` ``(4, P)``, ``knots_t``).
+
+    ``samples`` ``(M,)`` complex: its M samples (the certified polyline); the clearance is
+    certified here on the continuous curve, and the published path checked exactly.
+    """
     obs, sq = scene.obstacle_array, scene.square_array
-    coef = piece_coefficients(basis, knots)
-    clr = spline_clearance(coef, basis.knots_t, obs, squares=sq, grid=scene.grid)
-    (ex0, ex1), (ey0, ey1) = spline_extent(coef, basis.knots_t)
+    clr = spline_clearance(coef, knots_t, obs, squares=sq, grid=scene.grid)
+    (ex0, ex1), (ey0, ey1) = spline_extent(coef, knots_t)
     (bx0, bx1), (by0, by1) = scene.bounds
     tol = 1e-9 * max(1.0, abs(bx0), abs(bx1), abs(by0), abs(by1))
     in_bounds = ex0 >= bx0 - tol and ex1 <= bx1 + tol and ey0 >= by0 - tol and ey1 <= by1 + tol
-    finite = bool(np.isfinite(terms.cost[0]))
+    finite = bool(np.isfinite(cost))
     feasible = finite and clr.lower >= margin and in_bounds
     # Dense path: the M samples refined path_density times; its polyline is
     # checked exactly and, if it cut a corner, the certified M-point one is used.
-    m = basis.num_interpolation_points
+    m = len(samples)
     t = np.linspace(0.0, 1.0, (m - 1) * path_density + 1)
-    dense = _evaluate(coef, basis.knots_t, t)
+    dense = _evaluate(coef, knots_t, t)
     path_clr, _ = polyline_clearance(dense, obs, squares=sq, grid=scene.grid)
     if feasible and path_clr < margin:
-        coarse = cost.samples(np.asarray(x, float)[None, :])[0]
-        coarse_clr, _ = polyline_clearance(coarse, obs, squares=sq, grid=scene.grid)
+        coarse_clr, _ = polyline_clearance(samples, obs, squares=sq, grid=scene.grid)
         if coarse_clr > path_clr:
-            dense, path_clr = coarse, coarse_clr
+            dense, path_clr = samples, coarse_clr
     if path_spacing:
-        spaced, spaced_clr = _spaced_path(
-            coef, basis.knots_t, path_spacing, obs, sq, margin, scene.grid
-        )
+        spaced, spaced_clr = _spaced_path(coef, knots_t, path_spacing, obs, sq, margin, scene.grid)
         if spaced_clr >= margin or not feasible:
             dense, path_clr = spaced, spaced_clr
     path = np.column_stack([dense.real, dense.imag])
     path[0], path[-1] = scene.start, scene.goal
     return PlanResult(
-        length=float(terms.length[0]),
-        cost=float(terms.cost[0]),
-        violation=float(terms.violation[0]),
+        length=float(length),
+        cost=float(cost),
+        violation=float(violation),
         feasible=bool(feasible),
         min_clearance=float(clr.lower),
         middle_points=np.asarray(x, float).reshape(-1, 2).copy(),
@@ -255,7 +277,7 @@ def _build_result(
         wall_time=float(wall_time),
         seed=seed,
         algorithm=algorithm,
-        objective=cost.objective,
+        objective=objective,
         margin=float(margin),
         status=status,
         message=message,
@@ -296,6 +318,53 @@ def _spaced_path(coef, knots_t, spacing: float, obs, squares, margin: float, gri
     return best
 
 
+class _Clock:
+    """
+    The callback of a plan with a ``time_limit``: stops it in time to certify and answer.
+
+    Wraps the caller's ``callback`` (None: none); :attr:`timed_out` tells a stop by time from
+    one by the caller. It stops the optimiser :attr:`reserve` s before the limit: the time the
+    final certificate and the published path take (CERTIFY_SECONDS + CERTIFY_SECONDS_PER_SAMPLE
+    a sample, at most half the limit), set by :meth:`reserve_for` once M is known.
+    """
+
+    def __init__(self, limit: float, callback):
+        self.limit, self.callback = limit, callback
+        self.start = time.perf_counter()
+        self.reserve = min(0.5 * limit, CERTIFY_SECONDS)
+        self.timed_out = False
+        self.offset = 0  # iterations of earlier attempts or legs, added to the caller's count
+        if callable(getattr(callback, "on_cost", None)):
+            self.on_cost = callback.on_cost
+
+    def reserve_for(self, num_samples: int) -> None:
+        self.reserve = min(0.5 * self.limit,
+                           CERTIFY_SECONDS + CERTIFY_SECONDS_PER_SAMPLE * num_samples)
+
+    def expired(self) -> bool:
+        if time.perf_counter() - self.start > self.limit - self.reserve:
+            self.timed_out = True
+        return self.timed_out
+
+    def __call__(self, it, best_cost, best_x) -> bool:
+        if self.callback is not None and self.callback(self.offset + it, best_cost, best_x):
+            return True
+        return self.expired()
+
+
+def _timed_status(out: PlanResult, callback) -> PlanResult:
+    """A plan stopped by its time limit: OK with its path if certified, else TIMEOUT."""
+    if isinstance(callback, _Clock) and callback.timed_out and out.status != PlanStatus.UNREACHABLE:
+        if out.feasible:
+            out.status = PlanStatus.OK
+            out.message = (f"time_limit {callback.limit:g} s reached: the best certified path "
+                           "found by then")
+        else:
+            out.status = PlanStatus.TIMEOUT
+            out.message = f"no certified path within time_limit {callback.limit:g} s"
+    return out
+
+
 def _check_int(name, value, low):
     if (
         isinstance(value, (bool, np.bool_))
@@ -334,6 +403,7 @@ def plan(
     route_seed: bool | None = None,
     path_spacing: float | None = None,
     flank_cells: float | None = None,
+    time_limit: float | None = None,
     callback=None,
     **options,
 ) -> PlanResult:
@@ -360,6 +430,8 @@ def plan(
     turn, from the same seed, until one certifies a path: quick ones (GRID_QUICK_AGENTS agents,
     GRID_QUICK_ITERATIONS iterations) with the usual flank and then a tighter one, and last the
     full budget (``settings["attempts"]``: how many ran).
+    ``time_limit`` (s): the answer comes within it, certificate included: the best certified path
+    found by then (``status="ok"``, ``message`` says so) or ``status="timeout"``.
     ``callback(iteration, best_cost, best_x)`` after every iteration; returning
     true stops the run (the result then has ``status == "stopped"``). A callback with
     an ``on_cost`` attribute gets ``callback.on_cost(cost)`` first: the
@@ -368,6 +440,8 @@ def plan(
     ``levy_beta``, ``levy_scale``, ``variant``, ``num_populations``, ``init``;
     PSO: ``inertia``, ``inertia_damping``, ``c1``, ``c2``, ``alpha``, ``init``).
     """
+    if time_limit is not None:  # one clock for every attempt and window of this plan
+        callback = _Clock(_check_positive("time_limit", time_limit, "s"), callback)
     quick = (
         isinstance(scene, Scene) and scene.grid is not None and preset == "default"
         and objective == "certified" and algorithm in (None, "mpa") and num_agents is None
@@ -443,7 +517,8 @@ def plan(
     grid_points = None
     if n_mid is None:
         if route is not None and route.method == "grid" and route_seed and scene.grid is not None:
-            grid_points = grid_route_points(scene, route, plan_margin, flank_cells)
+            grid_points = grid_route_points(scene, route, plan_margin, flank_cells,
+                                            max_points=MAX_WINDOWED_POINTS)
             n_mid = len(grid_points) // 2
         else:
             n_mid = middle_points_for(route) if route is not None else 4
@@ -461,7 +536,24 @@ def plan(
             )
         else:
             n_int = max(MIN_SAMPLES, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
+    windowed = grid_points is not None and n_mid > WINDOWED_ABOVE and objective == "certified"
+    if not windowed and grid_points is not None and n_mid > MAX_MIDDLE_POINTS:
+        grid_points = grid_route_points(scene, route, plan_margin, flank_cells)
+        n_mid = len(grid_points) // 2
     knots_t, starts = None, None
+    if windowed:
+        if algorithm == "mpa" and "num_populations" not in options:
+            opts["num_populations"] = 1  # see GRID_SEED_NOISE
+        refine = max(refine, GRID_REFINE_PER_TURN * (len(route.corners) - 2)) if refine else 0
+        return _plan_windows(
+            scene, grid_points, n_int, route, penalty=penalty, plan_margin=plan_margin,
+            margin=margin, algorithm=algorithm, opts=opts, agents=num_agents,
+            iterations=max_iterations, rng=rng, refine=refine, callback=callback,
+            safeguards=safeguards, path_spacing=path_spacing, t0=t0, seed=seed_used,
+            settings=dict(preset=preset, attempts=1, num_agents=num_agents,
+                          max_iterations=max_iterations, num_middle_points=n_mid,
+                          num_interpolation_points=n_int, penalty=float(penalty),
+                          route_seed=route_seed, route=route.method, flank_cells=flank_cells))
     if route_seed:
         starts = (
             [grid_points]
@@ -485,6 +577,8 @@ def plan(
             opts["num_populations"] = 1  # see GRID_SEED_NOISE
     if callback is not None and callable(getattr(callback, "on_cost", None)):
         callback.on_cost(cost)
+    if isinstance(callback, _Clock):
+        callback.reserve_for(n_int)
     if grid_points is not None and refine_given is None:  # a winding grid route: more to mend
         refine = max(refine, GRID_REFINE_PER_TURN * (len(route.corners) - 2)) if refine else 0
     x, history, nfev, status, message, used = _optimise(
@@ -531,7 +625,7 @@ def plan(
             f"the optimiser found no certified collision-free path (best: min clearance "
             f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)"
         )
-    return out
+    return _timed_status(out, callback)
 
 
 def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
@@ -548,6 +642,7 @@ def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
         seed = make_rng(seed)[1]  # (validated) the same seed for every attempt
     full = PRESETS[kw["preset"]]
     done, evaluations, history = 0, 0, []
+    base = callback.offset if isinstance(callback, _Clock) else 0  # (a leg's, in plan_through)
     for k, (agents, iterations, flank) in enumerate(GRID_ATTEMPTS):
 
         def later(it, best_cost, best_x, done=done):  # iterations follow the earlier attempts'
@@ -555,6 +650,8 @@ def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
 
         if callback is not None and hasattr(callback, "on_cost"):
             later.on_cost = callback.on_cost
+        if isinstance(callback, _Clock):  # one clock for all attempts
+            callback.offset, later = base + done, callback
         out = plan(
             scene, seed=seed,
             num_agents=full["num_agents"] if agents is None else agents,
@@ -594,6 +691,9 @@ def plan_through(legs, callback=None, **kwargs) -> PlanResult:
             )
     t0 = time.perf_counter()
     rng, seed_used = make_rng(kwargs.pop("seed", None))
+    limit = kwargs.pop("time_limit", None)
+    if limit is not None:  # one clock for all legs
+        callback = _Clock(_check_positive("time_limit", limit, "s"), callback)
     done_iterations = [0]
 
     def leg_callback(it, cost, x):
@@ -601,8 +701,12 @@ def plan_through(legs, callback=None, **kwargs) -> PlanResult:
 
     if callback is not None:
         leg_callback.on_cost = getattr(callback, "on_cost", lambda cost: None)
+    if isinstance(callback, _Clock):
+        leg_callback = callback
     results = []
     for i, sc in enumerate(legs):
+        if isinstance(callback, _Clock):
+            callback.offset = done_iterations[0]
         res = plan(sc, seed=int(rng.integers(0, 2**62)),
                    callback=None if callback is None else leg_callback, **kwargs)
         results.append(res)
@@ -638,6 +742,77 @@ def plan_through(legs, callback=None, **kwargs) -> PlanResult:
         message=message,
         settings=dict(last.settings, legs=len(legs)),
     )
+
+
+def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algorithm, opts,
+                  agents, iterations, rng, refine, callback, safeguards, path_spacing, t0, seed,
+                  settings) -> PlanResult:
+    """
+    Plan a long grid route window by window (:mod:`~mpa_planner.core.windows`), from ``x0``.
+
+    Every window runs the optimiser (``agents`` x ``iterations``) and its share of the
+    refinement (``refine`` in all, at least WINDOW_REFINE a window) on its own sub-problem,
+    seeded at the current points; then the whole spline is certified.
+    """
+    sweep = Sweep(scene, x0, chord_parameters(scene, x0), n_int)
+    wins = windows_for(len(x0) // 2)
+    refine_w = max(WINDOW_REFINE, int(np.ceil(refine / len(wins)))) if refine else 0
+    history, nfev, status, message, violation, finite = [], 0, PlanStatus.OK, "", 0.0, True
+    used = opts
+    if isinstance(callback, _Clock):
+        callback.reserve_for(n_int)
+    for w in wins:
+        if isinstance(callback, _Clock) and callback.expired():  # the rest keep their seed
+            status = PlanStatus.STOPPED
+            break
+        sc, sub_t, m_w, tangents, xw, fixed = sweep.problem(w, MIN_SAMPLES_PER_PIECE)
+        cost = PathCost(sc, len(xw) // 2, m_w, penalty=penalty, margin=plan_margin,
+                        knots_t=sub_t, end_tangents=tangents)
+        sub = Pinned(cost, xw, fixed)
+        wcb = None
+        if callback is not None:
+            def wcb(it, best_cost, best_x, done=len(history), w=w, sub=sub):
+                whole = sweep.x.copy()
+                k = 2 * (w.lo + 1) - 2
+                whole[k:k + 2 * (w.hi - w.lo - 1)] = sub.full(best_x)
+                return callback(done + it, best_cost, whole)
+        xf, h, nf, status, msg, used = _optimise(
+            sub, algorithm, opts, agents, iterations, rng, sub.free(xw), route, refine_w, wcb)
+        x = sub.full(xf)
+        t = cost.terms(x[None, :])
+        if safeguards and cost.best_feasible is not None and not (
+            t.violation[0] == 0.0 and np.isfinite(t.cost[0])
+        ):
+            x = cost.best_feasible
+            t = cost.terms(x[None, :])
+        sweep.accept(w, x)
+        violation += float(t.violation[0])
+        finite &= bool(np.isfinite(t.cost[0]))
+        history.append(h)
+        nfev += nf
+        message = msg
+        if status != PlanStatus.OK:
+            break
+    spline = whole_spline(sweep.knots_t, sweep.knots)
+    samples = spline(np.linspace(0.0, 1.0, n_int))
+    length = float(np.abs(np.diff(samples)).sum())
+    history = np.concatenate(history) if history else np.zeros(0)
+    settings = dict(settings, windows=len(wins), refine=refine, **{
+        k: (v if isinstance(v, (str, int, float)) else "array") for k, v in used.items()})
+    out = _curve_result(
+        scene, np.asarray(spline.c), sweep.knots_t, samples, sweep.x, length=length,
+        cost=length * (1.0 + penalty * violation) if finite else np.inf, violation=violation,
+        objective="certified", margin=margin, history=history, evaluations=nfev,
+        iterations=len(history), wall_time=time.perf_counter() - t0, seed=seed,
+        algorithm=algorithm, status=status,
+        message=message if status == PlanStatus.OK else "stopped by callback",
+        settings=settings, path_spacing=path_spacing)
+    if status == PlanStatus.OK and not out.feasible:
+        out.message = (
+            f"the optimiser found no certified collision-free path (best: min clearance "
+            f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)"
+        )
+    return _timed_status(out, callback)
 
 
 def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refine, callback):

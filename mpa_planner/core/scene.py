@@ -9,6 +9,8 @@ exactly by :func:`minimum_enclosing_circle`.
 
 from __future__ import annotations
 
+import copy
+
 import math
 from dataclasses import dataclass, field
 from typing import Sequence
@@ -266,6 +268,17 @@ class Scene:
     @property
     def upper(self) -> np.ndarray:
         return np.array([self.bounds[0][1], self.bounds[1][1]])
+
+    def with_ends(self, start, goal) -> "Scene":
+        """Return this scene with another start and goal (checked inside the bounds)."""
+        out = copy.copy(self)
+        (x0, x1), (y0, y1) = self.bounds
+        for name, value in (("start", start), ("goal", goal)):
+            px, py = _point(name, value)
+            if not (x0 <= px <= x1 and y0 <= py <= y1):
+                raise OutsideBoundsError(name, (px, py), f"outside bounds {self.bounds}")
+            object.__setattr__(out, name, (px, py))
+        return out
 
     def check_clear(self, margin: float = 0.0) -> None:
         """Raise :class:`OccupiedError` if start or goal is within ``margin`` of an obstacle."""

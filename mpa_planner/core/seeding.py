@@ -109,7 +109,10 @@ def corner_points(route, num_middle_points: int) -> np.ndarray | None:
     return np.vstack(out).ravel()
 
 
-def grid_route_points(scene, route, margin: float, flank_cells: float = FLANK_CELLS) -> np.ndarray:
+def grid_route_points(
+    scene, route, margin: float, flank_cells: float = FLANK_CELLS,
+    max_points: int = MAX_MIDDLE_POINTS,
+) -> np.ndarray:
     """
     ``(2N,)`` points that pin a chord-length spline to a grid route (N follows from the route).
 
@@ -117,7 +120,7 @@ def grid_route_points(scene, route, margin: float, flank_cells: float = FLANK_CE
     is room; on every leg, points graded from both ends (``flank_cells`` cells from the end, then
     ``GRADE`` times farther each, up to the leg's middle) so that neighbouring gaps differ by at
     most ``GRADE``; and a point where a leg grazes an obstacle, moved away from it. At most
-    ``MAX_MIDDLE_POINTS`` (the grading coarsens until they fit).
+    ``max_points`` (the grading coarsens until they fit).
     """
     pts = route.corners
     legs = np.hypot(*np.diff(pts, axis=0).T)
@@ -136,7 +139,7 @@ def grid_route_points(scene, route, margin: float, flank_cells: float = FLANK_CE
             fg = [g for g in gz if np.all(np.abs(f - g) * L > flank)]
             fracs.append((np.sort(np.r_[f, fg]), np.array(fg)))
         n = len(pts) - 2 + sum(len(f) for f, _ in fracs)
-        if n <= MAX_MIDDLE_POINTS or flank > legs.sum():
+        if n <= max_points or flank > legs.sum():
             break
         flank *= GRADE
     out = []
@@ -152,7 +155,7 @@ def grid_route_points(scene, route, margin: float, flank_cells: float = FLANK_CE
     x = np.vstack(out)
     if len(x) < MIN_MIDDLE_POINTS:  # a short route: the paper's N
         return route_points(np.vstack([scene.start, x, scene.goal]), MIN_MIDDLE_POINTS)
-    return x[:MAX_MIDDLE_POINTS].ravel()
+    return x[:max_points].ravel()
 
 
 def _unit(v):
