@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core import PathCost, Scene, SceneError, polyline_clearance, scenes
+from .core import Scene, SceneError, polyline_clearance, scenes
 from .parameters import Settings
 from .status import Code, InputError, error_from_scene
 from .worker import PlanRequest
@@ -235,20 +235,15 @@ class FeedbackLengths:
     """
     ``lengths(x)``: length (m) of middle points ``x`` ``(2N,)`` of a running request's plan.
 
-    For action feedback: the plan's own :class:`~mpa_planner.core.PathCost` is not shared
-    across threads, so a copy is made for the caller's thread once the plan has one
-    (``nan`` before).
+    For action feedback, from the caller's thread: measured by what the plan said ``x`` means
+    (``req.cost``, whose ``length_of`` is thread-safe; ``nan`` before it has one).
     """
 
     def __init__(self, req: PlanRequest):
-        self._req, self._cost = req, None
+        self._req = req
 
     def __call__(self, x) -> float:
-        if self._cost is None:
-            cost = self._req.cost
-            if cost is None:
-                return float("nan")
-            self._cost = PathCost(self._req.scene, cost.num_middle_points,
-                                  cost.num_interpolation_points, margin=cost.margin,
-                                  knots_t=cost.basis.knots_t)
-        return float(self._cost.terms(np.asarray(x, float)[None, :]).length[0])
+        cost = self._req.cost
+        if cost is None:
+            return float("nan")
+        return cost.length_of(x)

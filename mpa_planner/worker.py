@@ -31,7 +31,7 @@ from typing import Callable
 
 import time
 
-from .core import SceneError, plan, plan_through
+from .core import PlanStatus, SceneError, plan, plan_through
 from .status import Code, error_from_scene
 
 __all__ = ["PlanRequest", "PlannerWorker", "MODES"]
@@ -209,11 +209,14 @@ class PlannerWorker:
             )
 
         callback.on_cost = lambda cost: setattr(req, "cost", cost)  # what best_x is measured by
+        kw = dict(req.plan_kwargs)
+        if req.time_limit > 0:  # the core keeps it, certificate included
+            kw["time_limit"] = req.time_limit
         try:
             if req.legs:
-                res = plan_through((req.scene, *req.legs), callback=callback, **req.plan_kwargs)
+                res = plan_through((req.scene, *req.legs), callback=callback, **kw)
             else:
-                res = plan(req.scene, callback=callback, **req.plan_kwargs)
+                res = plan(req.scene, callback=callback, **kw)
         except SceneError as e:
             req.error = e
             err = error_from_scene(e)
@@ -228,12 +231,12 @@ class PlannerWorker:
             self._finish(req, Code.CANCELED, CANCELED_MESSAGE)
         elif req.preempted.is_set():
             self._finish(req, Code.PREEMPTED, PREEMPTED_MESSAGE)
-        elif time.monotonic() > deadline:
+        elif res.success:  # (with a time limit: the best certified path found within it)
+            self._finish(req, Code.NONE, "")
+        elif res.status in (PlanStatus.TIMEOUT, PlanStatus.STOPPED) or time.monotonic() > deadline:
             self._finish(
                 req, Code.TIMEOUT, f"no path within max_planning_time={req.time_limit:g} s"
             )
-        elif res.success:
-            self._finish(req, Code.NONE, "")
         else:  # no route at the margin, or none certified
             self._finish(req, Code.NO_VALID_PATH, res.message)
 

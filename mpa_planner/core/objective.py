@@ -368,6 +368,10 @@ class PathCost:
         out = z @ vals[:, 1:n + 1].T + vals[:, 0] * s + vals[:, n + 1] * g
         return out + vals[:, n + 2:] @ (self._tangents[:, 0] + 1j * self._tangents[:, 1])
 
+    def length_of(self, x) -> float:
+        """Length L (m) of middle points ``x`` ``(2N,)`` (thread-safe: no shared buffers)."""
+        return float(np.abs(np.diff(self.samples(np.asarray(x, float)[None, :])[0])).sum())
+
     def knot_vector(self, x) -> np.ndarray:
         """Return what the basis maps apply to ``(C,)`` complex for middle points ``x (2N,)``."""
         x = np.asarray(x, float)

@@ -32,7 +32,7 @@ from .seeding import (
     seed_points,
 )
 from .scene import InvalidValueError, Scene, points_array
-from .windows import WINDOWED_ABOVE, Pinned, Sweep, whole_spline, windows_for
+from .windows import WINDOWED_ABOVE, Pinned, Sweep, WholeCurve, whole_spline, windows_for
 
 __all__ = ["plan", "plan_through", "evaluate", "PlanResult", "PlanStatus", "PRESETS", "ALGORITHMS"]
 
@@ -189,6 +189,9 @@ class PlanResult:
     status: PlanStatus = PlanStatus.OK
     message: str = ""
     settings: dict = field(default_factory=dict)
+    #: ``(N + 2,)`` the spline's knot parameters (start 0, goal 1): with start, the middle
+    #: points and goal they give the curve (a not-a-knot cubic spline) again
+    knots_t: np.ndarray | None = None
 
     @property
     def success(self) -> bool:
@@ -282,6 +285,7 @@ def _curve_result(
         status=status,
         message=message,
         settings=dict(settings or {}),
+        knots_t=np.array(knots_t, float),
     )
 
 
@@ -434,8 +438,9 @@ def plan(
     found by then (``status="ok"``, ``message`` says so) or ``status="timeout"``.
     ``callback(iteration, best_cost, best_x)`` after every iteration; returning
     true stops the run (the result then has ``status == "stopped"``). A callback with
-    an ``on_cost`` attribute gets ``callback.on_cost(cost)`` first: the
-    :class:`~mpa_planner.core.objective.PathCost` that ``best_x`` is measured by.
+    an ``on_cost`` attribute gets ``callback.on_cost(cost)`` first: what ``best_x`` is measured
+    by (a :class:`~mpa_planner.core.objective.PathCost`, or for a windowed plan a
+    :class:`~mpa_planner.core.windows.WholeCurve`; both have a thread-safe ``length_of(x)``).
     Extra keyword ``options`` go to the optimiser (MPA: ``fads``, ``p``,
     ``levy_beta``, ``levy_scale``, ``variant``, ``num_populations``, ``init``;
     PSO: ``inertia``, ``inertia_damping``, ``c1``, ``c2``, ``alpha``, ``init``).
@@ -761,6 +766,8 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
     used = opts
     if isinstance(callback, _Clock):
         callback.reserve_for(n_int)
+    if callback is not None and callable(getattr(callback, "on_cost", None)):
+        callback.on_cost(WholeCurve(scene, sweep.knots_t, n_int))  # what best_x means
     for w in wins:
         if isinstance(callback, _Clock) and callback.expired():  # the rest keep their seed
             status = PlanStatus.STOPPED

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-__all__ = ["WINDOW_CORE", "WINDOW_CONTEXT", "Window", "windows_for", "whole_spline", "Sweep"]
+__all__ = ["WINDOW_CORE", "WINDOW_CONTEXT", "Window", "windows_for", "whole_spline", "Sweep",
+           "WholeCurve", "Pinned"]
 
 #: middle points a window moves; routes with at most WINDOWED_ABOVE are optimised whole
 WINDOW_CORE = 12
@@ -63,6 +64,24 @@ def windows_for(num_middle_points: int, core: int = WINDOW_CORE,
 def whole_spline(knots_t: np.ndarray, knots: np.ndarray) -> CubicSpline:
     """The not-a-knot cubic spline through ``knots`` ``(K,)`` complex at ``knots_t`` ``(K,)``."""
     return CubicSpline(knots_t, knots, bc_type="not-a-knot")
+
+
+@dataclass(frozen=True)
+class WholeCurve:
+    """What a windowed plan's ``best_x`` ``(2N,)`` means: the whole spline, sampled ``M`` times."""
+
+    scene: object
+    knots_t: np.ndarray
+    num_interpolation_points: int
+
+    def length_of(self, x) -> float:
+        """Length (m) of the ``M``-point polyline of middle points ``x`` (thread-safe)."""
+        x = np.asarray(x, float)
+        knots = np.r_[complex(*self.scene.start), x[0::2] + 1j * x[1::2],
+                      complex(*self.scene.goal)]
+        z = whole_spline(self.knots_t, knots)(np.linspace(0.0, 1.0,
+                                                          self.num_interpolation_points))
+        return float(np.abs(np.diff(z)).sum())
 
 
 class Sweep:

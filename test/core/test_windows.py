@@ -1,0 +1,120 @@
+"""Long routes in windows: bounded sub-problems, one C2 spline, certified; time limits kept."""
+
+import numpy as np
+import pytest
+from scipy.interpolate import CubicSpline
+
+from mpa_planner.core import PlanStatus, Scene, map_from_grid, plan, scenes
+from mpa_planner.core import maps as synthetic
+from mpa_planner.core.geometry import segment_box_distances, spline_clearance
+from mpa_planner.core.objective import PathCost
+from mpa_planner.core.windows import WINDOW_CORE, Sweep, windows_for
+
+
+def _maze_pair():
+    """A maze route of many turns (a windowed plan) and its map."""
+    data, res = synthetic.maze(0, rows=12, cols=12, corridor=2)
+    grid = map_from_grid(data, res)
+    s, g = grid.cell_centres([1, data.shape[0] - 2], [1, data.shape[1] - 2])
+    return Scene(tuple(s), tuple(g), (), grid.bounds, grid=grid), grid, 0.25 * res
+
+
+def _cell_clearance(path, grid):
+    """Exact distance of the polyline ``(K, 2)`` to every occupied cell's square (brute force)."""
+    rows, cols = np.nonzero(grid.occupied)
+    c = grid.cell_centres(rows, cols)
+    c = c[:, 0] + 1j * c[:, 1]
+    z = path[:, 0] + 1j * path[:, 1]
+    best = np.inf
+    for a, b in zip(z[:-1], z[1:]):
+        best = min(best, float(segment_box_distances(a - c, b - c, 0.5 * grid.resolution).min()))
+    return best
+
+
+def test_windows_cover_every_middle_point_once_with_bounded_size():
+    for n in (25, 37, 160, 1001):
+        wins = windows_for(n)
+        moved = np.concatenate([np.arange(w.a, w.b) for w in wins])
+        np.testing.assert_array_equal(moved, np.arange(1, n + 1))  # knots 1..N, once each
+        assert max(w.b - w.a for w in wins) <= WINDOW_CORE
+        for w in wins:
+            assert 0 <= w.lo < w.a < w.b <= w.hi + 1 <= n + 2
+            assert w.lo == 0 or w.a - w.lo == 4
+            assert w.hi == n + 1 or w.hi - (w.b - 1) == 4
+
+
+def test_a_window_sub_spline_is_the_whole_spline_where_its_points_are():
+    # the clamped sub-problem reproduces the whole not-a-knot spline exactly (closed form: a
+    # cubic spline is fixed by its knots and the end derivatives)
+    rng = np.random.default_rng(3)
+    n = 40
+    x = rng.uniform(-8, 8, 2 * n)
+    sc = Scene((-9, -9), (9, 9), (), ((-10, 10), (-10, 10)))
+    t = np.r_[0.0, np.sort(rng.uniform(0, 1, n)), 1.0]
+    sweep = Sweep(sc, x, t, 801)
+    whole = CubicSpline(t, sweep.knots, bc_type="not-a-knot")
+    for w in windows_for(n):
+        sub, sub_t, m, tangents, xw, fixed = sweep.problem(w, 4)
+        cost = PathCost(sub, len(xw) // 2, m, knots_t=sub_t, end_tangents=tangents)
+        got = cost.samples(xw[None, :])[0]
+        want = whole(t[w.lo] + (t[w.hi] - t[w.lo]) * np.linspace(0, 1, m))
+        np.testing.assert_allclose(got, want, atol=1e-9)
+        assert fixed.sum() == 2 * ((w.a - w.lo - 1) + (w.hi - w.b))
+
+
+def test_a_long_maze_route_is_planned_in_windows_and_certified_against_the_cells():
+    sc, grid, margin = _maze_pair()
+    res = plan(sc, margin=margin, seed=0)
+    assert res.settings["windows"] > 1
+    assert res.settings["num_middle_points"] > 2 * WINDOW_CORE
+    assert res.success
+    assert _cell_clearance(res.path, grid) >= margin - 1e-9
+    # one C2 curve: the not-a-knot spline through start, the middle points and goal
+    mid = res.middle_points
+    knots = np.r_[complex(*sc.start), mid[:, 0] + 1j * mid[:, 1], complex(*sc.goal)]
+    t = res.knots_t
+    spline = CubicSpline(t, knots, bc_type="not-a-knot")
+    clr = spline_clearance(np.asarray(spline.c), t, np.zeros((0, 3)), squares=sc.square_array,
+                           grid=grid)
+    assert clr.lower >= margin
+    assert res.length == pytest.approx(
+        np.abs(np.diff(spline(np.linspace(0, 1, res.settings["num_interpolation_points"])))).sum())
+
+
+def test_the_same_seed_gives_the_same_windowed_plan():
+    sc, _, margin = _maze_pair()
+    a, b = plan(sc, margin=margin, seed=5), plan(sc, margin=margin, seed=5)
+    np.testing.assert_array_equal(a.middle_points, b.middle_points)
+
+
+def test_a_time_limit_answers_with_a_certified_path_or_timeout_never_stopped():
+    sc, grid, margin = _maze_pair()
+    full = plan(sc, margin=margin, seed=0)
+    for limit in (1e-3, 0.05):
+        res = plan(sc, margin=margin, seed=0, time_limit=limit)
+        assert res.status in (PlanStatus.OK, PlanStatus.TIMEOUT)
+        assert res.iterations < full.iterations
+        if res.status == PlanStatus.OK:
+            assert res.success and "time_limit" in res.message
+            assert _cell_clearance(res.path, grid) >= margin - 1e-9
+        else:
+            assert not res.success and "time_limit" in res.message
+    # a limit that is not reached changes nothing
+    res = plan(scenes.get("1a"), seed=0, time_limit=60.0)
+    assert res.length == plan(scenes.get("1a"), seed=0).length
+
+
+def test_time_limit_is_validated():
+    with pytest.raises(ValueError, match="time_limit"):
+        plan(scenes.get("1a"), time_limit=-1.0)
+
+
+def test_the_clearance_of_a_curve_deep_in_a_wall_stays_a_lower_bound():
+    # a curve across a solid block of cells: the search stops refining, its bound stays certified
+    data = np.zeros((60, 60), dtype=np.int8)
+    data[10:50, 10:50] = 100
+    grid = map_from_grid(data, 0.1)
+    t = np.array([0.0, 1.0])
+    coef = np.array([[0.0], [0.0], [5.0 + 0.3j], [0.5 + 3.0j]])  # a line through the block
+    clr = spline_clearance(coef, t, np.zeros((0, 3)), squares=grid.exposed_squares(), grid=grid)
+    assert clr.lower <= clr.upper < 0
