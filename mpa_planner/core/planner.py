@@ -357,8 +357,9 @@ class _Clock:
 
 
 def _timed_status(out: PlanResult, callback) -> PlanResult:
-    """A plan stopped by its time limit: OK with its path if certified, else TIMEOUT."""
-    if isinstance(callback, _Clock) and callback.timed_out and out.status != PlanStatus.UNREACHABLE:
+    """Mark a plan stopped by its time limit: OK with its path if certified, else TIMEOUT."""
+    timed_out = isinstance(callback, _Clock) and callback.timed_out
+    if timed_out and out.status != PlanStatus.UNREACHABLE:
         if out.feasible:
             out.status = PlanStatus.OK
             out.message = (f"time_limit {callback.limit:g} s reached: the best certified path "
@@ -776,15 +777,14 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
         cost = PathCost(sc, len(xw) // 2, m_w, penalty=penalty, margin=plan_margin,
                         knots_t=sub_t, end_tangents=tangents)
         sub = Pinned(cost, xw, fixed)
-        wcb = None
-        if callback is not None:
-            def wcb(it, best_cost, best_x, done=len(history), w=w, sub=sub):
-                whole = sweep.x.copy()
-                k = 2 * (w.lo + 1) - 2
-                whole[k:k + 2 * (w.hi - w.lo - 1)] = sub.full(best_x)
-                return callback(done + it, best_cost, whole)
+
+        def wcb(it, best_cost, best_x, done=sum(map(len, history)), w=w, sub=sub):
+            whole = sweep.x.copy()  # the caller sees the whole curve's middle points
+            whole[2 * w.lo:2 * (w.hi - 1)] = sub.full(best_x)
+            return callback(done + it, best_cost, whole)
         xf, h, nf, status, msg, used = _optimise(
-            sub, algorithm, opts, agents, iterations, rng, sub.free(xw), route, refine_w, wcb)
+            sub, algorithm, opts, agents, iterations, rng, sub.free(xw), route, refine_w,
+            None if callback is None else wcb)
         x = sub.full(xf)
         t = cost.terms(x[None, :])
         if safeguards and cost.best_feasible is not None and not (

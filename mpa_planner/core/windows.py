@@ -62,7 +62,7 @@ def windows_for(num_middle_points: int, core: int = WINDOW_CORE,
 
 
 def whole_spline(knots_t: np.ndarray, knots: np.ndarray) -> CubicSpline:
-    """The not-a-knot cubic spline through ``knots`` ``(K,)`` complex at ``knots_t`` ``(K,)``."""
+    """Return the not-a-knot cubic spline through ``knots`` ``(K,)`` complex at ``knots_t``."""
     return CubicSpline(knots_t, knots, bc_type="not-a-knot")
 
 
@@ -101,7 +101,7 @@ class Sweep:
 
     @property
     def x(self) -> np.ndarray:
-        """The middle points ``(2N,)`` as the planner lays them out."""
+        """Return the middle points ``(2N,)`` as the planner lays them out."""
         mid = self.knots[1:-1]
         return np.column_stack([mid.real, mid.imag]).ravel()
 
@@ -174,7 +174,7 @@ class Pinned:
         return out
 
     def terms(self, X):
-        """The cost's :meth:`~mpa_planner.core.objective.PathCost.terms` of ``X`` ``(n, f)``."""
+        """Return the cost's :meth:`~mpa_planner.core.objective.PathCost.terms` of ``X (n, f)``."""
         return self.cost.terms(self._whole(X))
 
     def __call__(self, X) -> np.ndarray:

@@ -12,7 +12,7 @@ from mpa_planner.core.windows import WINDOW_CORE, Sweep, windows_for
 
 
 def _maze_pair():
-    """A maze route of many turns (a windowed plan) and its map."""
+    """Return a maze route of many turns (a windowed plan), its map and margin."""
     data, res = synthetic.maze(0, rows=12, cols=12, corridor=2)
     grid = map_from_grid(data, res)
     s, g = grid.cell_centres([1, data.shape[0] - 2], [1, data.shape[1] - 2])
@@ -118,3 +118,19 @@ def test_the_clearance_of_a_curve_deep_in_a_wall_stays_a_lower_bound():
     coef = np.array([[0.0], [0.0], [5.0 + 0.3j], [0.5 + 3.0j]])  # a line through the block
     clr = spline_clearance(coef, t, np.zeros((0, 3)), squares=grid.exposed_squares(), grid=grid)
     assert clr.lower <= clr.upper < 0
+
+
+def test_the_callback_sees_the_whole_curve_and_counts_iterations_across_windows():
+    sc, _, margin = _maze_pair()
+    seen, models = [], []
+
+    def callback(it, best_cost, best_x):
+        seen.append((it, len(best_x)))
+
+    callback.on_cost = models.append
+    res = plan(sc, margin=margin, seed=0, callback=callback)
+    n = res.settings["num_middle_points"]
+    assert all(size == 2 * n for _, size in seen)
+    its = [it for it, _ in seen]
+    assert its == sorted(its) and len(set(its)) == len(its)  # one count across the windows
+    assert models and models[-1].length_of(res.middle_points.ravel()) == pytest.approx(res.length)
