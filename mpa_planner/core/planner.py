@@ -356,8 +356,22 @@ class _Clock:
         return self.expired()
 
 
-def _timed_status(out: PlanResult, callback) -> PlanResult:
-    """Mark a plan stopped by its time limit: OK with its path if certified, else TIMEOUT."""
+def _scalar_options(used: dict) -> dict:
+    """Return the optimiser options for ``settings``: scalars as they are, arrays as "array"."""
+    return {k: (v if isinstance(v, (str, int, float)) else "array") for k, v in used.items()}
+
+
+def _finished(out: PlanResult, callback) -> PlanResult:
+    """
+    Return ``out`` with the message of a run that certified no path, and its time-limit status.
+
+    A plan stopped by its time limit is OK with its path if certified, else TIMEOUT.
+    """
+    if out.status == PlanStatus.OK and not out.feasible:
+        out.message = (
+            f"the optimiser found no certified collision-free path (best: min clearance "
+            f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)"
+        )
     timed_out = isinstance(callback, _Clock) and callback.timed_out
     if timed_out and out.status != PlanStatus.UNREACHABLE:
         if out.feasible:
@@ -546,16 +560,18 @@ def plan(
     if not windowed and grid_points is not None and n_mid > MAX_MIDDLE_POINTS:
         grid_points = grid_route_points(scene, route, plan_margin, flank_cells)
         n_mid = len(grid_points) // 2
+    if grid_points is not None and refine_given is None:  # a winding grid route: more to mend
+        refine = max(refine, GRID_REFINE_PER_TURN * (len(route.corners) - 2)) if refine else 0
     knots_t, starts = None, None
     if windowed:
         if algorithm == "mpa" and "num_populations" not in options:
             opts["num_populations"] = 1  # see GRID_SEED_NOISE
-        refine = max(refine, GRID_REFINE_PER_TURN * (len(route.corners) - 2)) if refine else 0
         return _plan_windows(
             scene, grid_points, n_int, route, penalty=penalty, plan_margin=plan_margin,
             margin=margin, algorithm=algorithm, opts=opts, agents=num_agents,
             iterations=max_iterations, rng=rng, refine=refine, callback=callback,
             safeguards=safeguards, path_spacing=path_spacing, t0=t0, seed=seed_used,
+            refine_floor=refine_given is None,
             settings=dict(preset=preset, attempts=1, num_agents=num_agents,
                           max_iterations=max_iterations, num_middle_points=n_mid,
                           num_interpolation_points=n_int, penalty=float(penalty),
@@ -585,8 +601,6 @@ def plan(
         callback.on_cost(cost)
     if isinstance(callback, _Clock):
         callback.reserve_for(n_int)
-    if grid_points is not None and refine_given is None:  # a winding grid route: more to mend
-        refine = max(refine, GRID_REFINE_PER_TURN * (len(route.corners) - 2)) if refine else 0
     x, history, nfev, status, message, used = _optimise(
         cost, algorithm, opts, num_agents, max_iterations, rng, guess, route, refine, callback,
     )
@@ -608,7 +622,7 @@ def plan(
         route_seed=route_seed,
         route=route.method if route else "none",
         flank_cells=flank_cells,
-        **{k: (v if isinstance(v, (str, int, float)) else "array") for k, v in used.items()},
+        **_scalar_options(used),
     )
     out = _build_result(
         scene,
@@ -626,12 +640,7 @@ def plan(
         path_spacing=path_spacing,
         margin=margin,
     )
-    if status == PlanStatus.OK and not out.feasible:
-        out.message = (
-            f"the optimiser found no certified collision-free path (best: min clearance "
-            f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)"
-        )
-    return _timed_status(out, callback)
+    return _finished(out, callback)
 
 
 def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
@@ -752,17 +761,18 @@ def plan_through(legs, callback=None, **kwargs) -> PlanResult:
 
 def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algorithm, opts,
                   agents, iterations, rng, refine, callback, safeguards, path_spacing, t0, seed,
-                  settings) -> PlanResult:
+                  settings, refine_floor=True) -> PlanResult:
     """
     Plan a long grid route window by window (:mod:`~mpa_planner.core.windows`), from ``x0``.
 
     Every window runs the optimiser (``agents`` x ``iterations``) and its share of the
-    refinement (``refine`` in all, at least WINDOW_REFINE a window) on its own sub-problem,
-    seeded at the current points; then the whole spline is certified.
+    refinement (``refine`` in all; with ``refine_floor`` at least WINDOW_REFINE a window) on its
+    own sub-problem, seeded at the current points; then the whole spline is certified.
     """
     sweep = Sweep(scene, x0, chord_parameters(scene, x0), n_int)
     wins = windows_for(len(x0) // 2)
-    refine_w = max(WINDOW_REFINE, int(np.ceil(refine / len(wins)))) if refine else 0
+    floor = WINDOW_REFINE if refine_floor else 0
+    refine_w = max(floor, int(np.ceil(refine / len(wins)))) if refine else 0
     history, nfev, status, message, violation, finite = [], 0, PlanStatus.OK, "", 0.0, True
     used = opts
     if isinstance(callback, _Clock):
@@ -804,8 +814,7 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
     samples = spline(np.linspace(0.0, 1.0, n_int))
     length = float(np.abs(np.diff(samples)).sum())
     history = np.concatenate(history) if history else np.zeros(0)
-    settings = dict(settings, windows=len(wins), refine=refine, **{
-        k: (v if isinstance(v, (str, int, float)) else "array") for k, v in used.items()})
+    settings = dict(settings, windows=len(wins), refine=refine, **_scalar_options(used))
     out = _curve_result(
         scene, np.asarray(spline.c), sweep.knots_t, samples, sweep.x, length=length,
         cost=length * (1.0 + penalty * violation) if finite else np.inf, violation=violation,
@@ -814,12 +823,7 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
         algorithm=algorithm, status=status,
         message=message if status == PlanStatus.OK else "stopped by callback",
         settings=settings, path_spacing=path_spacing)
-    if status == PlanStatus.OK and not out.feasible:
-        out.message = (
-            f"the optimiser found no certified collision-free path (best: min clearance "
-            f"{out.min_clearance:.4g} m, margin {out.margin:.4g} m)"
-        )
-    return _timed_status(out, callback)
+    return _finished(out, callback)
 
 
 def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refine, callback):

@@ -134,3 +134,8 @@ def test_the_callback_sees_the_whole_curve_and_counts_iterations_across_windows(
     its = [it for it, _ in seen]
     assert its == sorted(its) and len(set(its)) == len(its)  # one count across the windows
     assert models and models[-1].length_of(res.middle_points.ravel()) == pytest.approx(res.length)
+
+
+def test_an_explicit_refine_is_kept_by_a_windowed_plan():
+    sc, _, margin = _maze_pair()
+    assert plan(sc, margin=margin, seed=0, refine=7).settings["refine"] == 7
