@@ -152,6 +152,22 @@ class Client:
         assert self.spin_until(future.done, timeout), "timed out waiting for a response"
         return future.result()
 
+    def call(self, client, request, timeout=15.0, resend_after=3.0):
+        """
+        Call an idempotent service, sending the request again every ``resend_after`` s.
+
+        Fast DDS may report a service as available before the response path is matched; a
+        request sent in that window is never answered (ros2/rmw_fastrtps#238, ros2/rclcpp#661).
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            future = client.call_async(request)
+            wait = min(resend_after, deadline - time.monotonic())
+            if self.spin_until(future.done, max(wait, 0.0)):
+                return future.result()
+            client.remove_pending_request(future)
+            assert time.monotonic() < deadline, "timed out waiting for a response"
+
     def close(self):
         self.node.destroy_node()
         self.executor.shutdown()
@@ -244,7 +260,7 @@ def set_parameters(c, **values):
 def get_parameter(c, name):
     """Return the node's ParameterValue of ``name`` through ``c.get_params``."""
     from rcl_interfaces.srv import GetParameters
-    return c.wait_future(c.get_params.call_async(GetParameters.Request(names=[name]))).values[0]
+    return c.call(c.get_params, GetParameters.Request(names=[name])).values[0]
 
 
 def running_action(c, goal, min_feedback=1):

@@ -347,10 +347,10 @@ def test_nav2_is_path_valid_checks_the_costmap_with_the_margin(ros):
     assert not resp.is_valid
 
 
-def _lifecycle_call(c, srv_type, name, request, timeout=10.0):
+def _lifecycle_client(c, srv_type, name, timeout=10.0):
     client = c.node.create_client(srv_type, f"/managed/planner_node/{name}")
     assert client.wait_for_service(timeout_sec=timeout), name
-    return c.wait_future(client.call_async(request))
+    return client
 
 
 def test_the_lifecycle_node_plans_only_while_active():
@@ -365,35 +365,46 @@ def test_the_lifecycle_node_plans_only_while_active():
         t = transform("map", "base_link", 1.0, 1.0)
         t.header.stamp = c.node.get_clock().now().to_msg()
         tf.sendTransform(t)
+        get_state = _lifecycle_client(c, GetState, "get_state")
+        change_state = _lifecycle_client(c, ChangeState, "change_state")
 
         def state():
-            return _lifecycle_call(c, GetState, "get_state", GetState.Request()).current_state.id
+            return c.call(get_state, GetState.Request()).current_state.id
 
-        def change(tid):
+        def change(tid, reaches):
+            # a transition is not idempotent: on a lost answer, the state tells whether it ran
             req = ChangeState.Request()
             req.transition.id = tid
-            return _lifecycle_call(c, ChangeState, "change_state", req).success
+            for _ in range(3):
+                future = change_state.call_async(req)
+                if c.spin_until(future.done, 5.0):
+                    return future.result().success
+                change_state.remove_pending_request(future)
+                if state() == reaches:
+                    return True
+            raise AssertionError(f"transition {tid} not answered")
 
         to_pose = ActionClient(c.node, ComputePathToPose, "/managed/compute_path_to_pose")
         assert state() == State.PRIMARY_STATE_UNCONFIGURED
         assert not to_pose.wait_for_server(timeout_sec=1.0)  # nothing before configure
-        assert change(Transition.TRANSITION_CONFIGURE)
+        assert change(Transition.TRANSITION_CONFIGURE, State.PRIMARY_STATE_INACTIVE)
         assert state() == State.PRIMARY_STATE_INACTIVE
         assert to_pose.wait_for_server(timeout_sec=10)
         handle = c.wait_future(to_pose.send_goal_async(bt_goal(4.0, 4.0)))
         assert not handle.accepted  # inactive: refused, as Nav2's servers do
-        assert change(Transition.TRANSITION_ACTIVATE)
+        assert change(Transition.TRANSITION_ACTIVATE, State.PRIMARY_STATE_ACTIVE)
         assert state() == State.PRIMARY_STATE_ACTIVE
         status, r = run(c, to_pose, bt_goal(4.0, 4.0))
         assert status == GoalStatus.STATUS_SUCCEEDED, r.error_msg
         assert (r.path.poses[0].pose.position.x, r.path.poses[0].pose.position.y) == (1.0, 1.0)
-        assert change(Transition.TRANSITION_DEACTIVATE)
+        assert change(Transition.TRANSITION_DEACTIVATE, State.PRIMARY_STATE_INACTIVE)
         assert not c.wait_future(to_pose.send_goal_async(bt_goal(4.0, 4.0))).accepted
-        assert change(Transition.TRANSITION_CLEANUP)
+        assert change(Transition.TRANSITION_CLEANUP, State.PRIMARY_STATE_UNCONFIGURED)
         assert state() == State.PRIMARY_STATE_UNCONFIGURED
         c.spin_for(1.0)
         assert not to_pose.server_is_ready()
-        assert change(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN)
+        assert change(Transition.TRANSITION_UNCONFIGURED_SHUTDOWN,
+                      State.PRIMARY_STATE_FINALIZED)
         assert state() == State.PRIMARY_STATE_FINALIZED
     finally:
         c.close()
