@@ -131,6 +131,8 @@ class PathCost:
         grid_threshold: int = 64,
         knots_t=None,
         end_tangents=None,
+        costs=None,
+        cost_weight: float = 0.0,
     ):
         if objective not in OBJECTIVES:
             raise InvalidValueError("objective", objective, f"must be one of {OBJECTIVES}")
@@ -140,6 +142,14 @@ class PathCost:
         margin = float(margin)
         if not np.isfinite(margin) or margin < 0:
             raise InvalidValueError("margin", margin, "must be finite and >= 0")
+        cost_weight = float(cost_weight)
+        if not np.isfinite(cost_weight) or cost_weight < 0:
+            raise InvalidValueError("cost_weight", cost_weight, "must be finite and >= 0")
+        if cost_weight > 0 and costs is None:
+            raise InvalidValueError("costs", None, "a cost_weight > 0 needs a CostField")
+        #: the traversal cost term ``cost_weight * integral of f^2 ds`` (see costfield.py)
+        self.costs = costs if cost_weight > 0 else None
+        self.cost_weight = cost_weight if costs is not None else 0.0
         self.scene = scene
         self.objective = objective
         self.certified = objective == "certified"
@@ -382,8 +392,9 @@ class PathCost:
         """
         Length, violation, middle-point-inside flag and cost of each agent of ``X`` ``(n, 2N)``.
 
-        Also keeps the shortest agent seen with ``V == 0`` (certified objective):
-        :attr:`best_feasible` ``(2N,)`` or None, and its length :attr:`best_feasible_length`.
+        Also keeps the cheapest agent seen with ``V == 0`` (certified objective; without a cost
+        term the shortest): :attr:`best_feasible` ``(2N,)`` or None, and its cost
+        :attr:`best_feasible_length` (its length when there is no cost term).
         """
         X = np.asarray(X, dtype=np.float64)
         if X.ndim == 1:
@@ -392,11 +403,18 @@ class PathCost:
         if self.certified:
             ok = (t.violation == 0.0) & np.isfinite(t.cost)
             if ok.any():
-                j = int(np.argmin(np.where(ok, t.length, np.inf)))
-                if t.length[j] < self.best_feasible_length:
-                    self.best_feasible_length = float(t.length[j])
+                j = int(np.argmin(np.where(ok, t.cost, np.inf)))
+                if t.cost[j] < self.best_feasible_length:
+                    self.best_feasible_length = float(t.cost[j])
                     self.best_feasible = X[j].copy()
         return t
+
+    def traversal_of(self, x) -> float:
+        """``integral of f^2 ds`` (m) along the M-point polyline of ``x`` ``(2N,)``; 0 without."""
+        if self.costs is None:
+            return 0.0
+        z = self.samples(np.asarray(x, float)[None, :])[0]
+        return self.costs.integral(np.column_stack([z.real, z.imag]))
 
     def _terms(self, X: np.ndarray) -> CostTerms:
         n = X.shape[0]
@@ -411,9 +429,11 @@ class PathCost:
         np.add(w.sq_x, w.sq_y, out=w.QQ)  # |q|^2, (half chord)^2 (, |c''|^2)
         np.sqrt(w.e, out=w.es)
         length = self._twos @ w.es
+        if self.costs is not None:
+            self._traversal = self._traversal_terms(w, n)
         if self.num_obstacles == 0 and not self.certified:
             zero = np.zeros(n)
-            return CostTerms(length, zero, zero.astype(bool), length.copy())
+            return self._finish(length, zero, zero.astype(bool))
         if self.certified:
             # deviation bound of the curve from its chords: h^2/8 max|c''|; c'' is
             # piecewise linear in t, so its norm peaks at a knot
@@ -454,11 +474,26 @@ class PathCost:
         return w
 
     # ----------------------------------------------------------------- private
+    def _traversal_terms(self, w, n: int) -> np.ndarray:
+        """
+        ``(n,)`` ``integral of f^2 ds`` along each agent's polyline (trapezoids).
+
+        ``sum_i f_i^2 (h_i + h_{i+1})``, ``h`` the half chords (zero before the first sample and
+        after the last): the M samples' costs weighted by the half chords on their sides.
+        """
+        m, lay = self.num_interpolation_points, self.layout
+        x = w.A[lay.qx.start:lay.qx.start + m] + self._centre[0]
+        y = w.A[lay.qy.start:lay.qy.start + m] + self._centre[1]
+        g = self.costs.squared_at(x, y)  # (M, n)
+        return np.einsum("mn,mn->n", g, w.es[:-1] + w.es[1:])
+
     def _finish(self, length, violation, inside) -> CostTerms:
-        """``L (1 + rho V)``, infinite where a middle point is inside (Eq. 13)."""
+        """``L (1 + rho V)`` (plus the cost term), infinite where a middle point is inside (Eq. 13)."""
         cost = violation * self.penalty
         cost += 1.0
         cost *= length
+        if self.costs is not None:
+            cost += self.cost_weight * self._traversal
         cost[inside] = np.inf
         return CostTerms(length, violation, inside, cost)
 

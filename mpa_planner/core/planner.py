@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .costfield import NAV2_INFLATION, CostField
 from .geometry import piece_coefficients, polyline_clearance, spline_clearance, spline_extent
 from .objective import OBJECTIVES, PathCost
 from .optimizers import minimize_mpa, minimize_pso
@@ -117,6 +118,10 @@ GRID_ATTEMPTS = (
     (None, None, FLANK_CELLS),
 )
 
+#: the cost term's weight when the scene has costs (a Nav2 costmap's) and none is given: a metre
+#: along an inscribed edge costs this many metres more (see costfield.py)
+DEFAULT_COST_WEIGHT = 2.0
+
 #: a windowed plan's middle points at most (a sanity cap: windows keep the work linear in them)
 MAX_WINDOWED_POINTS = 20_000
 #: refinement iterations a window at least
@@ -192,6 +197,8 @@ class PlanResult:
     #: ``(N + 2,)`` the spline's knot parameters (start 0, goal 1): with start, the middle
     #: points and goal they give the curve (a not-a-knot cubic spline) again
     knots_t: np.ndarray | None = None
+    #: m, ``integral of f^2 ds`` along ``path`` of the scene's costs (costfield.py); 0 without
+    traversal_cost: float = 0.0
 
     @property
     def success(self) -> bool:
@@ -286,6 +293,7 @@ def _curve_result(
         message=message,
         settings=dict(settings or {}),
         knots_t=np.array(knots_t, float),
+        traversal_cost=scene.costs.integral(path) if scene.costs is not None else 0.0,
     )
 
 
@@ -423,6 +431,9 @@ def plan(
     path_spacing: float | None = None,
     flank_cells: float | None = None,
     time_limit: float | None = None,
+    cost_weight: float | None = None,
+    inflation_radius: float | None = None,
+    cost_scaling_factor: float | None = None,
     callback=None,
     **options,
 ) -> PlanResult:
@@ -459,21 +470,96 @@ def plan(
     Extra keyword ``options`` go to the optimiser (MPA: ``fads``, ``p``,
     ``levy_beta``, ``levy_scale``, ``variant``, ``num_populations``, ``init``;
     PSO: ``inertia``, ``inertia_damping``, ``c1``, ``c2``, ``alpha``, ``init``).
+
+    ``cost_weight`` (>= 0): the path's cost adds ``cost_weight * integral of f^2 ds``, ``f`` the
+    ground's normalised cost (:mod:`~mpa_planner.core.costfield`): ``scene.costs`` (a Nav2
+    costmap's), or without them Nav2's inflation formula on the scene's exact distance field
+    (``inflation_radius`` m, ``cost_scaling_factor`` 1/m, NAV2_INFLATION by default, the margin as
+    the inscribed radius). None: DEFAULT_COST_WEIGHT when the scene has costs (and the preset
+    is not ``"paper"``), else 0 (the shortest certified path). The cost shapes the path only: a
+    cost-aware plan that cannot be certified is planned again without it.
     """
     if time_limit is not None:  # one clock for every attempt and window of this plan
         callback = _Clock(_check_positive("time_limit", time_limit, "s"), callback)
+    if not isinstance(scene, Scene):
+        raise InvalidValueError("scene", type(scene).__name__, "must be a Scene")
+    scene, cost_weight = _with_costs(scene, preset, objective, margin, cost_weight,
+                                     inflation_radius, cost_scaling_factor)
+    kw = dict(algorithm=algorithm, preset=preset, seed=seed, num_agents=num_agents,
+              max_iterations=max_iterations, num_middle_points=num_middle_points,
+              num_interpolation_points=num_interpolation_points, penalty=penalty, margin=margin,
+              objective=objective, refine=refine, route_seed=route_seed,
+              path_spacing=path_spacing, flank_cells=flank_cells, **options)
+    out = _plan_attempts(scene, callback, cost_weight, kw)
+    if cost_weight > 0 and out.status == PlanStatus.OK and not out.feasible:
+        # cost never buys unsafety: the shortest-path plan, certified or not, answers then
+        first = out
+        out = _plan_attempts(scene, callback, 0.0, kw)
+        out.evaluations += first.evaluations
+        out.wall_time += first.wall_time
+        out.message = (f"the cost-aware plan was not certified ({first.message}); planned "
+                       f"without the cost: {out.message}")
+        out.settings["cost_weight"] = 0.0
+    return out
+
+
+def _with_costs(scene, preset, objective, margin, cost_weight, inflation_radius,
+                cost_scaling_factor):
+    """Return ``(scene, weight)``: the weight asked for (or the default) and the costs it uses."""
+    if cost_weight is None:
+        cost_weight = (DEFAULT_COST_WEIGHT if scene.costs is not None and preset != "paper"
+                       and objective == "certified" else 0.0)
+    cost_weight = float(cost_weight)
+    if not np.isfinite(cost_weight) or cost_weight < 0:
+        raise InvalidValueError("cost_weight", cost_weight, "must be finite and >= 0")
+    if cost_weight > 0 and scene.costs is None:
+        r, k = NAV2_INFLATION
+        costs = CostField.from_distance(
+            scene, float(margin), r if inflation_radius is None else float(inflation_radius),
+            k if cost_scaling_factor is None else float(cost_scaling_factor))
+        scene = scene.with_costs(costs)
+    return scene, cost_weight
+
+
+def _plan_attempts(scene, callback, cost_weight, kw) -> PlanResult:
+    """Plan once, or on a map with the default settings in the attempts of GRID_ATTEMPTS."""
     quick = (
-        isinstance(scene, Scene) and scene.grid is not None and preset == "default"
-        and objective == "certified" and algorithm in (None, "mpa") and num_agents is None
-        and max_iterations is None and num_middle_points is None and route_seed in (None, True)
-        and flank_cells is None
+        scene.grid is not None and kw["preset"] == "default"
+        and kw["objective"] == "certified" and kw["algorithm"] in (None, "mpa")
+        and kw["num_agents"] is None and kw["max_iterations"] is None
+        and kw["num_middle_points"] is None and kw["route_seed"] in (None, True)
+        and kw["flank_cells"] is None
     )
+    kw = dict(kw, cost_weight=cost_weight)
     if quick:
-        kw = dict(algorithm=algorithm, preset=preset,
-                  num_interpolation_points=num_interpolation_points, penalty=penalty,
-                  margin=margin, objective=objective, refine=refine, route_seed=route_seed,
-                  path_spacing=path_spacing, **options)
-        return _quick_then_full(scene, seed, callback, kw)
+        for name in ("num_agents", "max_iterations", "num_middle_points", "flank_cells"):
+            kw.pop(name)
+        return _quick_then_full(scene, kw.pop("seed"), callback, kw)
+    return _plan_once(scene, callback=callback, **kw)
+
+
+def _plan_once(
+    scene: Scene,
+    algorithm: str | None = None,
+    *,
+    preset: str = "default",
+    seed=None,
+    num_agents: int | None = None,
+    max_iterations: int | None = None,
+    num_middle_points: int | None = None,
+    num_interpolation_points: int | None = None,
+    penalty: float | None = None,
+    margin: float = 0.0,
+    objective: str = "certified",
+    refine: int | None = None,
+    route_seed: bool | None = None,
+    path_spacing: float | None = None,
+    flank_cells: float | None = None,
+    cost_weight: float = 0.0,
+    callback=None,
+    **options,
+) -> PlanResult:
+    """One plan of :func:`plan` with its settings (``cost_weight`` resolved)."""
     t0 = time.perf_counter()
     if not isinstance(scene, Scene):
         raise InvalidValueError("scene", type(scene).__name__, "must be a Scene")
@@ -571,11 +657,12 @@ def plan(
             margin=margin, algorithm=algorithm, opts=opts, agents=num_agents,
             iterations=max_iterations, rng=rng, refine=refine, callback=callback,
             safeguards=safeguards, path_spacing=path_spacing, t0=t0, seed=seed_used,
-            refine_floor=refine_given is None,
+            refine_floor=refine_given is None, cost_weight=cost_weight,
             settings=dict(preset=preset, attempts=1, num_agents=num_agents,
                           max_iterations=max_iterations, num_middle_points=n_mid,
                           num_interpolation_points=n_int, penalty=float(penalty),
-                          route_seed=route_seed, route=route.method, flank_cells=flank_cells))
+                          route_seed=route_seed, route=route.method, flank_cells=flank_cells,
+                          cost_weight=cost_weight))
     if route_seed:
         starts = (
             [grid_points]
@@ -592,6 +679,8 @@ def plan(
         margin=plan_margin,
         objective=objective,
         knots_t=knots_t,
+        costs=scene.costs if cost_weight > 0 else None,
+        cost_weight=cost_weight,
     )
     guess = route_guess(cost, starts, rng) if route_seed else None
     if route_seed and route.method == "grid" and algorithm == "mpa":
@@ -622,6 +711,7 @@ def plan(
         route_seed=route_seed,
         route=route.method if route else "none",
         flank_cells=flank_cells,
+        cost_weight=cost_weight,
         **_scalar_options(used),
     )
     out = _build_result(
@@ -667,7 +757,7 @@ def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
             later.on_cost = callback.on_cost
         if isinstance(callback, _Clock):  # one clock for all attempts
             callback.offset, later = base + done, callback
-        out = plan(
+        out = _plan_once(
             scene, seed=seed,
             num_agents=full["num_agents"] if agents is None else agents,
             max_iterations=full["max_iterations"] if iterations is None else iterations,
@@ -756,12 +846,13 @@ def plan_through(legs, callback=None, **kwargs) -> PlanResult:
         status=last.status,
         message=message,
         settings=dict(last.settings, legs=len(legs)),
+        traversal_cost=float(sum(r.traversal_cost for r in results)),
     )
 
 
 def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algorithm, opts,
                   agents, iterations, rng, refine, callback, safeguards, path_spacing, t0, seed,
-                  settings, refine_floor=True) -> PlanResult:
+                  settings, refine_floor=True, cost_weight=0.0) -> PlanResult:
     """
     Plan a long grid route window by window (:mod:`~mpa_planner.core.windows`), from ``x0``.
 
@@ -785,7 +876,8 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
             break
         sc, sub_t, m_w, tangents, xw, fixed = sweep.problem(w, MIN_SAMPLES_PER_PIECE)
         cost = PathCost(sc, len(xw) // 2, m_w, penalty=penalty, margin=plan_margin,
-                        knots_t=sub_t, end_tangents=tangents)
+                        knots_t=sub_t, end_tangents=tangents,
+                        costs=scene.costs if cost_weight > 0 else None, cost_weight=cost_weight)
         sub = Pinned(cost, xw, fixed)
 
         def wcb(it, best_cost, best_x, done=sum(map(len, history)), w=w, sub=sub):
@@ -813,11 +905,14 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
     spline = whole_spline(sweep.knots_t, sweep.knots)
     samples = spline(np.linspace(0.0, 1.0, n_int))
     length = float(np.abs(np.diff(samples)).sum())
+    traversal = (scene.costs.integral(np.column_stack([samples.real, samples.imag]))
+                 if cost_weight > 0 else 0.0)
     history = np.concatenate(history) if history else np.zeros(0)
     settings = dict(settings, windows=len(wins), refine=refine, **_scalar_options(used))
     out = _curve_result(
         scene, np.asarray(spline.c), sweep.knots_t, samples, sweep.x, length=length,
-        cost=length * (1.0 + penalty * violation) if finite else np.inf, violation=violation,
+        cost=length * (1.0 + penalty * violation) + cost_weight * traversal if finite else np.inf,
+        violation=violation,
         objective="certified", margin=margin, history=history, evaluations=nfev,
         iterations=len(history), wall_time=time.perf_counter() - t0, seed=seed,
         algorithm=algorithm, status=status,

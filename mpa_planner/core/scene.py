@@ -219,6 +219,9 @@ class Scene:
     name: str = field(default="", compare=False)
     #: an :class:`~mpa_planner.core.grid.OccupancyMap` whose occupied cells are obstacles too
     grid: object = field(default=None, compare=False, repr=False)
+    #: a :class:`~mpa_planner.core.costfield.CostField`: the ground's traversal costs (a Nav2
+    #: costmap's), which ``plan(cost_weight=...)`` adds to the path's cost
+    costs: object = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         object.__setattr__(self, "start", _point("start", self.start))
@@ -247,6 +250,8 @@ class Scene:
         object.__setattr__(self, "_array", arr)
         if self.grid is not None and not hasattr(self.grid, "exposed_squares"):
             raise InvalidValueError("grid", type(self.grid).__name__, "must be an OccupancyMap")
+        if self.costs is not None and not hasattr(self.costs, "squared_at"):
+            raise InvalidValueError("costs", type(self.costs).__name__, "must be a CostField")
 
     # ------------------------------------------------------------------ helpers
     @property
@@ -278,6 +283,14 @@ class Scene:
             if not (x0 <= px <= x1 and y0 <= py <= y1):
                 raise OutsideBoundsError(name, (px, py), f"outside bounds {self.bounds}")
             object.__setattr__(out, name, (px, py))
+        return out
+
+    def with_costs(self, costs) -> "Scene":
+        """Return this scene with the traversal costs ``costs`` (a CostField, or None)."""
+        if costs is not None and not hasattr(costs, "squared_at"):
+            raise InvalidValueError("costs", type(costs).__name__, "must be a CostField")
+        out = copy.copy(self)
+        object.__setattr__(out, "costs", costs)
         return out
 
     def check_clear(self, margin: float = 0.0) -> None:
@@ -320,4 +333,5 @@ class Scene:
             self.bounds,
             self.name,
             self.grid,
+            self.costs,
         )

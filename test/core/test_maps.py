@@ -352,19 +352,19 @@ def test_a_grid_route_tries_quick_attempts_first_and_the_full_budget_only_when_t
         plan(sc, margin=0.1, flank_cells=0.0)
 
     for fail_first in (1, 2):
-        calls, real = [], planner.plan
+        calls, real, once = [], planner.plan, planner._plan_once
 
         def failing(*args, **kw):
             calls.append((kw.get("num_agents"), kw.get("max_iterations"), kw["flank_cells"],
                           kw["seed"]))
-            out = real(*args, **kw)
+            out = once(*args, **kw)
             if len(calls) <= fail_first:  # as if that attempt had certified nothing
                 out.feasible = False
             return out
 
-        monkeypatch.setattr(planner, "plan", failing)  # what the attempts call
+        monkeypatch.setattr(planner, "_plan_once", failing)  # what the attempts call
         res = real(sc, margin=0.1, seed=2)
-        monkeypatch.setattr(planner, "plan", real)
+        monkeypatch.setattr(planner, "_plan_once", once)
         quick = (planner.GRID_QUICK_AGENTS, planner.GRID_QUICK_ITERATIONS)
         attempts = [quick + (FLANK_CELLS, 2), quick + (planner.TIGHT_FLANK_CELLS, 2),
                     (20, 150, FLANK_CELLS, 2)]  # from the same seed, the full budget last
