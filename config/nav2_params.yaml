@@ -7,11 +7,12 @@
     robot_base_frame: base_link              # the start of a goal with use_start false (from TF)
     transform_tolerance: 0.1                 # s
     costmap_topic: /global_costmap/costmap   # Nav2's global costmap (set always_send_full_costmap: true there)
-    cost_threshold: 99                       # cells with cost >= 99 (inscribed, lethal) are obstacles
+    cost_threshold: 100                      # lethal cells are the obstacles, kept robot_radius away
+    cost_weight: 2.0                         # the costmap's cost in the path's cost (0: shortest path)
     allow_unknown: true                      # as Nav2's planners by default
     planner_ids: [GridBased]                 # what Nav2's default behaviour trees send
-    robot_radius: 0.0                        # m; the costmap's inflation already holds the robot's radius
-    safety_distance: 0.0                     # m; extra clearance beyond the inscribed cells
+    robot_radius: 0.22                       # m, as nav2_bringup (a footprint: its inscribed radius)
+    safety_distance: 0.0                     # m; extra clearance beyond the robot's radius
     path_spacing: 0.05                       # m, a costmap cell between path poses
     max_planning_time: 5.0                   # s; longer plans answer TIMEOUT
     is_path_valid_service: mpa_is_path_valid       # our own IsPathValid (mpa_planner_msgs)

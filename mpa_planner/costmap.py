@@ -1,29 +1,37 @@
 """
-Nav2's costmap as the planner's obstacles, ROS-free: a threshold, unknown cells, and a way out.
+Nav2's costmap as the planner's obstacles and costs, ROS-free: a threshold, unknown cells, a way out.
 
 A :class:`Costmap` holds the values of a ``nav_msgs/OccupancyGrid`` published by Nav2's
 costmap (0 free, 1-98 inflation, 99 inscribed, 100 lethal, -1 unknown). Cells with a cost of at
-least ``threshold`` are obstacles (unknown ones too unless ``allow_unknown``), exactly as squares
-(:class:`~mpa_planner.core.grid.OccupancyMap`).
+least ``threshold`` (100 by default: the lethal ones) are obstacles (unknown ones too unless
+``allow_unknown``), exactly as squares (:class:`~mpa_planner.core.grid.OccupancyMap`); the planner
+keeps the robot's disc (``robot_radius + safety_distance``) off them, and its certificate proves
+it. The costs themselves (:attr:`Costmap.costs`, a :class:`~mpa_planner.core.costfield.CostField`)
+shape the path through the planner's cost term.
 
-A robot parked by a wall has its centre in the inflation zone. As Nav2's planners do, it still
-gets a path out: :meth:`Costmap.grid_for` frees the non-lethal obstacle cells around such a start
-(or goal), within the distance to the nearest cell that keeps the margin plus the margin and a
-cell, so that the straight way out is open; lethal cells always stay. A start or goal in a lethal
-cell is refused (:class:`~mpa_planner.core.scene.OccupiedError`).
+A robot parked by a wall has its centre closer to the lethal cells than the margin. As Nav2's
+planners do, it still gets a path out: :meth:`Costmap.escape_point` gives the nearest point that
+keeps the margin which a straight segment reaches without ever coming closer to a lethal cell than
+the robot already is; the plan starts there and the path begins with that segment (the same for a
+goal, at the end). A start or goal in a lethal cell is refused
+(:class:`~mpa_planner.core.scene.OccupiedError`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from .core.costfield import CostField
+from .core.geometry import polyline_clearance
 from .core.grid import OccupancyMap
 from .core.scene import OccupiedError
 
-__all__ = ["Costmap", "LETHAL"]
+__all__ = ["Costmap", "LETHAL", "ESCAPE_CELLS"]
 
 #: the lethal cost in a nav_msgs/OccupancyGrid published by Nav2 (254 in the costmap itself)
 LETHAL = 100
+#: how far (cells, beyond the margin) from a start or goal its escape point may be
+ESCAPE_CELLS = 4
 
 
 class Costmap:
@@ -46,59 +54,74 @@ class Costmap:
         self.lethal = lethal
         self.lethal.setflags(write=False)
         self.threshold, self.allow_unknown = int(threshold), bool(allow_unknown)
+        self._values = v
+        self._costs = None
+
+    @property
+    def costs(self) -> CostField:
+        """The normalised costs of the cells (made on first use; see costfield.py)."""
+        if self._costs is None:
+            self._costs = CostField.from_occupancy_values(
+                self._values, self.grid.resolution, self.grid.origin)
+        return self._costs
 
     def same_obstacles(self, other: "Costmap | None") -> bool:
-        """Return True when ``other`` has the same cells, resolution and origin as obstacles."""
+        """Return True when ``other`` has the same cells, costs, resolution and origin."""
         return (
             other is not None
             and other.grid.resolution == self.grid.resolution
             and other.grid.origin == self.grid.origin
             and np.array_equal(other.grid.occupied, self.grid.occupied)
             and np.array_equal(other.lethal, self.lethal)
+            and np.array_equal(other._values, self._values)
         )
 
-    def grid_for(self, points, margin: float) -> OccupancyMap:
-        """
-        Return the obstacles to plan with between ``points`` (``[(field, (x, y)), ...]``).
+    def clearance_of(self, x: float, y: float) -> float:
+        """Exact distance (m) from ``(x, y)`` to the obstacle cells' squares."""
+        z = np.array([complex(x, y)] * 2)
+        return float(polyline_clearance(z, np.zeros((0, 3)), squares=self.grid.exposed_squares(),
+                                        grid=self.grid)[0])
 
-        The costmap's own grid when every point keeps ``margin``; else a copy with the non-lethal
-        obstacle cells around each point that does not freed (see the module docstring). Raises
-        OccupiedError for a point in a lethal cell.
+    def escape_point(self, field: str, point, margin: float):
+        """
+        Return where a plan from (or to) ``point`` ``(x, y)`` starts (ends): None when it keeps
+        ``margin``.
+
+        Else ``(x, y)`` of the nearest cell centre that keeps the margin and that the straight
+        segment from ``point`` reaches without coming closer to the obstacle cells than ``point``
+        is (checked exactly), within ESCAPE_CELLS cells beyond the margin. Raises OccupiedError in
+        a lethal (or blocked) cell, or when no such point exists.
         """
         g = self.grid
-        freed = None
-        for field, (x, y) in points:
-            (x0, x1), (y0, y1) = g.bounds
-            if not (x0 <= x <= x1 and y0 <= y <= y1):
-                continue  # the scene says it is outside
-            i, j = g.cell_of(x, y)
-            if self.lethal[i, j]:
-                raise OccupiedError(
-                    field, (x, y), f"is in a lethal costmap cell (row {i}, column {j})"
-                )
-            low, _ = g.clearance_bounds(np.array([[x, y]]))
-            if low[0] >= margin and low[0] > 0.0:
-                continue
-            disc = self._escape_disc(x, y, margin)
-            if disc is not None:
-                freed = disc if freed is None else freed | disc
-        if freed is None:
-            return g
-        return OccupancyMap(g.occupied & ~freed, g.resolution, g.origin)
-
-    def _escape_disc(self, x: float, y: float, margin: float):
-        """``(H, W)`` bool: non-lethal obstacle cells to free so that ``(x, y)`` can get out."""
-        g = self.grid
-        res = g.resolution
-        ok_rows, ok_cols = np.nonzero(
-            (g.centre_clearance() >= margin + res) & ~g.occupied
-        )  # cells whose whole neighbourhood keeps the margin
-        if not len(ok_rows):
+        x, y = float(point[0]), float(point[1])
+        (x0, x1), (y0, y1) = g.bounds
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            return None  # the scene says it is outside
+        i, j = g.cell_of(x, y)
+        if self.lethal[i, j] or g.occupied[i, j]:
+            raise OccupiedError(
+                field, (x, y), f"is in a lethal costmap cell (row {i}, column {j})"
+                if self.lethal[i, j] else f"is in a costmap cell of cost >= {self.threshold} "
+                f"(row {i}, column {j})")
+        here = self.clearance_of(x, y)
+        if here >= margin:
             return None
-        centres = g.cell_centres(ok_rows, ok_cols)
-        dist = float(np.min(np.hypot(centres[:, 0] - x, centres[:, 1] - y)))
-        radius = dist + margin + res
-        rows, cols = np.indices(g.occupied.shape)
-        cx = g.origin[0] + (cols + 0.5) * res
-        cy = g.origin[1] + (rows + 0.5) * res
-        return g.occupied & ~self.lethal & (np.hypot(cx - x, cy - y) <= radius)
+        res = g.resolution
+        reach = margin - here + ESCAPE_CELLS * res
+        k = int(np.ceil(reach / res)) + 1
+        rows = np.arange(max(i - k, 0), min(i + k + 1, g.occupied.shape[0]))
+        cols = np.arange(max(j - k, 0), min(j + k + 1, g.occupied.shape[1]))
+        rr, cc = np.meshgrid(rows, cols, indexing="ij")
+        ok = g.centre_clearance()[rr, cc] >= margin * (1.0 + 1e-9) + 1e-12
+        centres = g.cell_centres(rr[ok], cc[ok])
+        dist = np.hypot(centres[:, 0] - x, centres[:, 1] - y)
+        near = dist <= reach
+        centres, dist = centres[near], dist[near]
+        squares = g.exposed_squares()
+        for c in centres[np.argsort(dist, kind="stable")][:64]:
+            seg = np.array([complex(x, y), complex(c[0], c[1])])
+            clr, _ = polyline_clearance(seg, np.zeros((0, 3)), squares=squares, grid=g)
+            if clr >= here * (1.0 - 1e-9):
+                return float(c[0]), float(c[1])
+        raise OccupiedError(field, (x, y), f"is {here:.3g} m from a costmap obstacle cell, "
+                            f"under the margin {margin:.3g} m, with no straight way out")

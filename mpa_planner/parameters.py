@@ -139,8 +139,25 @@ PARAMETERS: dict[str, Spec] = {
         read_only=True,
     ),
     "cost_threshold": Spec(
-        99, int, "costmap cells with cost >= this are obstacles (99: Nav2's inscribed cost, "
-        "100: lethal only)", 1, 100
+        100, int, "costmap cells with cost >= this are obstacles, kept robot_radius + "
+        "safety_distance away (100: the lethal ones; 99 adds the inscribed ones)", 1, 100
+    ),
+    "cost_weight": Spec(
+        2.0, float, "weight of the ground's cost in the path's cost: L + cost_weight * "
+        "integral of (c / 252)^2 ds over the costmap's costs c (on maps and circles only with "
+        "costs_on_maps); 0: the shortest certified path", 0.0, 1e6
+    ),
+    "costs_on_maps": Spec(
+        False, bool, "without a costmap, cost the map and the obstacle circles by Nav2's "
+        "inflation formula on the exact distance field (inflation_radius, cost_scaling_factor)"
+    ),
+    "inflation_radius": Spec(
+        0.70, float, "m, costs_on_maps: how far from an obstacle the cost reaches (Nav2's "
+        "inflation_radius)", 0.0, 1e3
+    ),
+    "cost_scaling_factor": Spec(
+        3.0, float, "1/m, costs_on_maps: how fast the cost decays (Nav2's cost_scaling_factor)",
+        0.0, 1e3
     ),
     "allow_unknown": Spec(True, bool, "plan through unknown costmap cells (-1), as Nav2 does"),
     "planner_ids": Spec(
@@ -294,6 +311,10 @@ class Settings:
     robot_pose_type: str
     costmap_topic: str
     cost_threshold: int
+    cost_weight: float
+    costs_on_maps: bool
+    inflation_radius: float
+    cost_scaling_factor: float
     allow_unknown: bool
     planner_ids: tuple
     compute_path_to_pose_action: str
@@ -338,4 +359,7 @@ class Settings:
             margin=self.margin,
             seed=None if self.seed < 0 else self.seed,
             path_spacing=self.path_spacing or None,
+            cost_weight=self.cost_weight,
+            inflation_radius=self.inflation_radius,
+            cost_scaling_factor=self.cost_scaling_factor,
         )

@@ -269,6 +269,7 @@ class PlannerMixin:
         if not self.session.set_costmap(costmap):
             return  # the same obstacles (Nav2 publishes the whole costmap every cycle)
         costmap.grid.clearance_lattice()
+        costmap.costs  # (made here, not in the first plan)
         if first:
             self.get_logger().info(
                 f"costmap {msg.info.width}x{msg.info.height} at {msg.info.resolution} m "

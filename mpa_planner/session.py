@@ -102,7 +102,8 @@ class PlannerSession:
     def set_start(self, pose, settings: Settings) -> None:
         """Set the start ``(x, y, yaw)``; InputError outside the bounds or within the margin."""
         try:
-            self._scene(pose, pose, settings).check_clear(settings.margin)
+            scene, _, _ = self._scene(pose, pose, settings)
+            scene.check_clear(settings.margin)
         except SceneError as e:
             raise error_from_scene(e) from None
         with self._lock:
@@ -130,20 +131,39 @@ class PlannerSession:
 
     def record_success(self, req: PlanRequest) -> None:
         """Remember a published plan (its goal is replanned when obstacles block its path)."""
+        goal = req.lead_out or (req.legs[-1] if req.legs else req.scene).goal
         with self._lock:
-            self.last_goal = (req.scene.goal[0], req.scene.goal[1], req.goal_yaw)
+            self.last_goal = (goal[0], goal[1], req.goal_yaw)
             self.last_path = req.result.path
 
     # --------------------------------------------------------------- requests
-    def _scene(self, start, goal, settings: Settings, fields=("start", "goal")) -> Scene:
+    def _scene(self, start, goal, settings: Settings, fields=("start", "goal"),
+               escape=(True, True)):
+        """
+        Return ``(scene, lead_in, lead_out)`` from ``start`` to ``goal``.
+
+        On a costmap a start (goal) closer to its obstacles than the margin, where ``escape``
+        allows, is replaced by its escape point and returned as ``lead_in`` (``lead_out``).
+        """
         with self._lock:
             obstacles, grid, costmap = self.obstacles, self.map, self.costmap
-        if costmap is not None:  # a start or goal in the inflation zone gets a way out
-            grid = costmap.grid_for(
-                [(fields[0], start[:2]), (fields[1], goal[:2])], settings.margin
-            )
+        costs, leads = None, [None, None]
+        ends = [tuple(start[:2]), tuple(goal[:2])]
+        if costmap is not None:
+            grid, costs = costmap.grid, costmap.costs
+            for k in (0, 1):
+                q = costmap.escape_point(fields[k], ends[k], settings.margin)
+                if q is not None and escape[k]:
+                    leads[k], ends[k] = ends[k], q
         bounds = _bounds(grid, settings)
-        return Scene(tuple(start[:2]), tuple(goal[:2]), obstacles, bounds, grid=grid)
+        scene = Scene(ends[0], ends[1], obstacles, bounds, grid=grid, costs=costs)
+        return scene, leads[0], leads[1]
+
+    def _plan_kwargs(self, settings: Settings, costmap: bool) -> dict:
+        """The core's arguments: the cost term on a costmap, and on maps when costs_on_maps."""
+        kw = settings.plan_kwargs()
+        kw["cost_weight"] = settings.cost_weight if costmap or settings.costs_on_maps else 0.0
+        return kw
 
     def default_start(self, settings: Settings):
         """Return the given start, or the robot pose (use_robot_pose) while none was given."""
@@ -167,14 +187,18 @@ class PlannerSession:
         if start is None:
             raise InputError(Code.NO_START, "no start pose yet: publish start_pose or initialpose")
         stops = [start, *vias, goal]
-        scenes = []
+        scenes, lead_in, lead_out = [], None, None
         try:
             for k in range(1, len(stops)):
                 fields = (
                     "start" if k == 1 else f"goals[{k - 2}]",
                     "goal" if not vias else f"goals[{k - 1}]",
                 )
-                scene = self._scene(stops[k - 1], stops[k], settings, fields)
+                # the start and the last goal may take a way out; via poses keep the margin
+                scene, lead, out = self._scene(stops[k - 1], stops[k], settings, fields,
+                                               escape=(k == 1, k == len(stops) - 1))
+                lead_in = lead if k == 1 else lead_in
+                lead_out = out if k == len(stops) - 1 else lead_out
                 _check_clear(scene, settings.margin, fields)
                 scenes.append(scene)
         except SceneError as e:
@@ -182,7 +206,9 @@ class PlannerSession:
         return PlanRequest(
             scene=scenes[0],
             legs=tuple(scenes[1:]),
-            plan_kwargs=settings.plan_kwargs(),
+            lead_in=lead_in,
+            lead_out=lead_out,
+            plan_kwargs=self._plan_kwargs(settings, scenes[0].costs is not None),
             goal_yaw=goal[2],
             time_limit=settings.max_planning_time,
             source=source,
@@ -209,23 +235,29 @@ class PlannerSession:
         """
         Exact check of the polyline ``(K, 2)`` (K >= 1) against the obstacles and map cells.
 
-        ``robot`` ``(x, y)``: on a costmap, the way out of the inflation zone that a plan from
-        there may take (see :meth:`~mpa_planner.costmap.Costmap.grid_for`) counts as free.
+        ``robot`` ``(x, y)``: on a costmap, a robot closer to the obstacles than the margin may
+        get out as a plan from there does (:meth:`~mpa_planner.costmap.Costmap.escape_point`):
+        the segments before the path first keeps the margin count as valid while they come no
+        closer than the robot is.
         """
         pts = np.asarray(pts, dtype=float).reshape(-1, 2)
         if len(pts) == 1:
             pts = np.vstack([pts, pts])
         with self._lock:
             obstacles, grid, costmap = self.obstacles, self._obstacle_grid(), self.costmap
-        if costmap is not None and robot is not None:
-            try:
-                grid = costmap.grid_for([("robot", robot[:2])], margin)
-            except SceneError:  # in a lethal cell: nothing is freed
-                pass
         obs = np.array([o.as_tuple() for o in obstacles], dtype=float).reshape(-1, 3)
         squares = grid.exposed_squares() if grid is not None else None
-        clearance, per_seg = polyline_clearance(pts[:, 0] + 1j * pts[:, 1], obs, squares=squares)
-        bad = np.flatnonzero(per_seg < margin)
+        z = pts[:, 0] + 1j * pts[:, 1]
+        clearance, per_seg = polyline_clearance(z, obs, squares=squares)
+        need = np.full(len(per_seg), float(margin))
+        if costmap is not None and robot is not None:
+            here = costmap.clearance_of(*robot[:2])
+            if here < margin:  # a way out: up to the first pose that keeps the margin
+                _, at_pose = polyline_clearance(np.repeat(z, 2), obs, squares=squares)
+                keeps = np.flatnonzero(at_pose[::2] >= margin)
+                first = int(keeps[0]) if len(keeps) else len(per_seg)
+                need[:first] = here * (1.0 - 1e-9)
+        bad = np.flatnonzero(per_seg < need)
         return PathCheck(
             float(clearance) - margin, int(bad[0]) if len(bad) else -1, tuple(bad.tolist())
         )

@@ -31,6 +31,8 @@ from typing import Callable
 
 import time
 
+import numpy as np
+
 from .core import PlanStatus, SceneError, plan, plan_through
 from .status import Code, error_from_scene
 
@@ -43,6 +45,8 @@ MODES = ("latest", "queue")
 DEFAULT_MAX_PENDING = 4
 
 PREEMPTED_MESSAGE = "preempted by a newer goal"
+#: m between the poses of a lead-in or lead-out segment when the plan has no path_spacing
+LEAD_SPACING = 0.05
 CANCELED_MESSAGE = "canceled"
 
 _log = logging.getLogger(__name__)
@@ -60,6 +64,11 @@ class PlanRequest:
     scene: object
     plan_kwargs: dict
     legs: tuple = ()
+    #: ``(x, y)`` where the path begins before ``scene.start`` (and ends after the last goal):
+    #: a start or goal too close to the costmap's obstacles, joined by a straight segment
+    #: (:meth:`~mpa_planner.costmap.Costmap.escape_point`); None when the plan begins there
+    lead_in: tuple | None = None
+    lead_out: tuple | None = None
     time_limit: float = 0.0
     goal_yaw: float | None = None
     source: str = "topic"
@@ -226,6 +235,8 @@ class PlannerWorker:
             req.error, req.traceback = e, traceback.format_exc()
             self._finish(req, Code.UNKNOWN, f"the plan failed: {type(e).__name__}: {e}")
             return
+        if res.success and (req.lead_in is not None or req.lead_out is not None):
+            _join_leads(res, req.lead_in, req.lead_out, kw.get("path_spacing") or LEAD_SPACING)
         req.result = res
         if self._stopping or req.cancel.is_set():
             self._finish(req, Code.CANCELED, CANCELED_MESSAGE)
@@ -252,3 +263,26 @@ class PlannerWorker:
             )
         finally:
             req.done.set()
+
+
+def _join_leads(res, lead_in, lead_out, spacing: float) -> None:
+    """Put the straight segments from ``lead_in`` and to ``lead_out`` on ``res``'s path."""
+    parts = []
+    if lead_in is not None:
+        parts.append(_segment(np.asarray(lead_in, float), res.path[0], spacing)[:-1])
+    parts.append(res.path)
+    if lead_out is not None:
+        parts.append(_segment(res.path[-1], np.asarray(lead_out, float), spacing)[1:])
+    path = np.vstack(parts)
+    res.length += float(np.hypot(*np.diff(path, axis=0).T).sum()
+                        - np.hypot(*np.diff(res.path, axis=0).T).sum())
+    res.path = path
+    res.message = (res.message + "; " if res.message else "") + "with a straight way out of the "\
+        "margin at " + " and ".join(n for n, p in (("the start", lead_in), ("the goal", lead_out))
+                                      if p is not None)
+
+
+def _segment(a: np.ndarray, b: np.ndarray, spacing: float) -> np.ndarray:
+    """``(K, 2)`` poses from ``a`` to ``b`` (both included), at most ``spacing`` apart."""
+    n = max(1, int(np.ceil(np.hypot(*(b - a)) / spacing)))
+    return a + (b - a) * np.linspace(0.0, 1.0, n + 1)[:, None]

@@ -1,5 +1,5 @@
 """
-Nav2's costmap as obstacles (ROS-free): threshold, unknown cells, a way out of the inflation zone.
+Nav2's costmap as obstacles (ROS-free): threshold, unknown cells, a way out of the margin.
 
 Checked against the costmap's own cells (squares), independently of the planner's model: a
 dense sampling of the returned polyline, its distance to each cell square by brute force.
@@ -77,33 +77,74 @@ def test_cells_at_the_threshold_are_obstacles_and_unknown_ones_as_configured():
     assert not free_unknown.same_obstacles(blocked_unknown)
 
 
-@pytest.mark.parametrize("margin", [0.0, 0.04])
-def test_a_start_in_the_inflation_zone_gets_a_certified_way_out(margin):
+def _plan_request(req):
+    done = []
+    w = PlannerWorker(done.append)
+    w.submit(req)
+    assert req.done.wait(120)
+    w.stop()
+    return req
+
+
+def _distances_along(pts, mask):
+    """Least distance (m) of each point of ``pts`` (P, 2) to the squares of ``mask``."""
+    return np.array([distance_to_cells(p[None, :], mask) for p in pts])
+
+
+@pytest.mark.parametrize("margin", [0.1, 0.2])
+def test_a_start_by_a_wall_gets_a_straight_way_out_and_then_the_robot_disc_keeps_the_margin(
+        margin):
     cost = room_costmap()
-    cm = Costmap(cost, RES, (0, 0), threshold=99, allow_unknown=True)
+    cm = Costmap(cost, RES, (0, 0), threshold=100, allow_unknown=True)
     s, ses = settings(robot_radius=margin, path_spacing=0.05), PlannerSession()
     ses.set_costmap(cm)
     start = (28.5 * RES, 10.5 * RES, None)  # 1.5 cells from the wall: cost 99 (inscribed)
     goal = (45.5 * RES, 45.5 * RES, None)  # through the door
     assert cost[10, 28] == 99
-    req = ses.request(goal, s, start=start)
-    res = plan(req.scene, seed=3, **{k: v for k, v in req.plan_kwargs.items() if k != "seed"})
-    assert res.success, res.message
-    pts = _dense(res.path)
-    # independent of the planner: never closer than the margin to a lethal cell ...
-    assert distance_to_cells(pts, cost == 100) >= margin - 1e-9
-    # ... and, once out of the zone freed around the start, never in an inscribed (99) cell
-    far = np.hypot(pts[:, 0] - start[0], pts[:, 1] - start[1]) > 0.3
-    assert distance_to_cells(pts[far], cost >= 99) >= margin - 1e-9
-    spacing = np.hypot(*np.diff(res.path, axis=0).T)
+    here = distance_to_cells(np.array([start[:2]]), cost == 100)
+    assert here == pytest.approx(1.5 * RES) and here < margin
+    req = _plan_request(ses.request(goal, s, start=start))
+    assert req.code == Code.NONE, req.message
+    assert req.lead_in == start[:2] and req.lead_out is None
+    path = req.result.path
+    assert np.allclose(path[0], start[:2]) and np.allclose(path[-1], goal[:2])
+    pts = _dense(path, step=0.005)
+    d = _distances_along(pts[::4], cost == 100)
+    # independent of the planner: never closer to a lethal cell than the robot was ...
+    assert d.min() >= here - 1e-9
+    # ... and once the disc is clear, it stays clear of every lethal cell's square
+    first = int(np.argmax(d >= margin - 1e-9))
+    assert d[first:].min() >= margin - 1e-9
+    assert np.hypot(*(pts[::4][first] - start[:2])) <= margin - here + 5 * RES
+    spacing = np.hypot(*np.diff(path, axis=0).T)
     assert spacing.max() <= 0.05 + 1e-9
+    # the path is valid for IsPathValid from the robot, and not from elsewhere
+    assert ses.check_path(path, margin, robot=start[:2]).valid
+    assert not ses.check_path(path, margin).valid
+
+
+def test_a_goal_by_a_wall_is_reached_by_a_straight_segment_at_the_end():
+    cost = room_costmap()
+    cm = Costmap(cost, RES, (0, 0), threshold=100, allow_unknown=True)
+    s, ses = settings(robot_radius=0.15, path_spacing=0.05), PlannerSession()
+    ses.set_costmap(cm)
+    start, goal = (10.5 * RES, 40.5 * RES, None), (28.5 * RES, 12.5 * RES, None)
+    req = _plan_request(ses.request(goal, s, start=start))
+    assert req.code == Code.NONE, req.message
+    assert req.lead_in is None and req.lead_out == goal[:2]
+    path = req.result.path
+    assert np.allclose(path[-1], goal[:2])
+    d = _distances_along(_dense(path, step=0.02), cost == 100)
+    assert d.min() >= distance_to_cells(np.array([goal[:2]]), cost == 100) - 1e-9
+    ses.record_success(req)
+    assert ses.last_goal[:2] == goal[:2]
 
 
 def test_a_start_or_goal_in_a_lethal_cell_is_occupied():
     cost = room_costmap()
-    cm = Costmap(cost, RES, (0, 0), threshold=99, allow_unknown=True)
+    cm = Costmap(cost, RES, (0, 0), threshold=100, allow_unknown=True)
     with pytest.raises(OccupiedError) as e:
-        cm.grid_for([("start", (30.5 * RES, 5.5 * RES))], 0.0)
+        cm.escape_point("start", (30.5 * RES, 5.5 * RES), 0.0)
     assert e.value.field == "start" and "lethal" in str(e.value)
     s, ses = settings(), PlannerSession()
     ses.set_costmap(cm)
@@ -116,9 +157,12 @@ def test_a_start_or_goal_in_a_lethal_cell_is_occupied():
         assert e.value.code == code
 
 
-def test_a_start_that_keeps_the_margin_plans_on_the_costmap_unchanged():
-    cm = Costmap(room_costmap(), RES, (0, 0), threshold=99, allow_unknown=True)
-    assert cm.grid_for([("start", (10.5 * RES, 10.5 * RES))], 0.05) is cm.grid
+def test_a_start_that_keeps_the_margin_plans_from_itself():
+    cm = Costmap(room_costmap(), RES, (0, 0), threshold=100, allow_unknown=True)
+    assert cm.escape_point("start", (10.5 * RES, 10.5 * RES), 0.22) is None
+    q = cm.escape_point("start", (28.5 * RES, 10.5 * RES), 0.22)
+    assert q is not None and q[0] < 28.5 * RES  # away from the wall
+    assert cm.clearance_of(*q) >= 0.22
 
 
 def test_unknown_cells_block_when_not_allowed():
@@ -127,7 +171,7 @@ def test_unknown_cells_block_when_not_allowed():
     s = settings()
     for allow, reachable in ((True, True), (False, False)):
         ses = PlannerSession()
-        ses.set_costmap(Costmap(cost, RES, (0, 0), threshold=99, allow_unknown=allow))
+        ses.set_costmap(Costmap(cost, RES, (0, 0), threshold=100, allow_unknown=allow))
         req = ses.request((35 * RES, 20 * RES, None), s, start=(5 * RES, 20 * RES, None))
         res = plan(req.scene, seed=1, **{k: v for k, v in req.plan_kwargs.items() if k != "seed"})
         assert res.success is reachable
@@ -136,8 +180,8 @@ def test_unknown_cells_block_when_not_allowed():
 
 
 def test_via_poses_make_one_path_through_each_in_order():
-    cm = Costmap(room_costmap(), RES, (0, 0), threshold=99, allow_unknown=True)
-    s, ses = settings(seed=5), PlannerSession()
+    cm = Costmap(room_costmap(), RES, (0, 0), threshold=100, allow_unknown=True)
+    s, ses = settings(seed=5, robot_radius=0.1), PlannerSession()
     ses.set_costmap(cm)
     vias = [(10 * RES, 50 * RES, None), (45 * RES, 30 * RES, None)]
     req = ses.request((45 * RES, 5 * RES, 0.5), s, start=(5 * RES, 5 * RES, None), vias=vias)
@@ -152,7 +196,7 @@ def test_via_poses_make_one_path_through_each_in_order():
     for v in vias:  # each via point is a pose of the path
         assert np.min(np.hypot(path[:, 0] - v[0], path[:, 1] - v[1])) < 1e-9
     assert np.allclose(path[0], (5 * RES, 5 * RES)) and np.allclose(path[-1], (45 * RES, 5 * RES))
-    assert distance_to_cells(_dense(path), room_costmap() >= 99) >= 0.0
+    assert distance_to_cells(_dense(path), room_costmap() == 100) >= s.margin - 1e-9
     # the order: the first via point comes before the second
     i0 = int(np.argmin(np.hypot(*(path - vias[0][:2]).T)))
     i1 = int(np.argmin(np.hypot(*(path - vias[1][:2]).T)))
@@ -161,7 +205,7 @@ def test_via_poses_make_one_path_through_each_in_order():
 
 
 def test_a_via_pose_in_a_lethal_cell_names_it():
-    cm = Costmap(room_costmap(), RES, (0, 0), threshold=99, allow_unknown=True)
+    cm = Costmap(room_costmap(), RES, (0, 0), threshold=100, allow_unknown=True)
     s, ses = settings(), PlannerSession()
     ses.set_costmap(cm)
     with pytest.raises(InputError) as e:
