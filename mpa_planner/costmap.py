@@ -32,6 +32,10 @@ __all__ = ["Costmap", "LETHAL", "ESCAPE_CELLS"]
 LETHAL = 100
 #: how far (cells, beyond the margin) from a start or goal its escape point may be
 ESCAPE_CELLS = 4
+#: a start or goal with less room than this (cells) beyond the margin starts (ends) at an escape
+#: point with this much room: the curve's certificate needs a little room where it begins, and a
+#: cost-aware curve could not bend away from the wall without it
+ESCAPE_ROOM_CELLS = 2
 
 
 class Costmap:
@@ -85,12 +89,13 @@ class Costmap:
     def escape_point(self, field: str, point, margin: float):
         """
         Return where a plan from (or to) ``point`` ``(x, y)`` starts (ends): None when it keeps
-        ``margin``.
+        ``margin`` and ESCAPE_ROOM_CELLS more.
 
-        Else ``(x, y)`` of the nearest cell centre that keeps the margin and that the straight
-        segment from ``point`` reaches without coming closer to the obstacle cells than ``point``
-        is (checked exactly), within ESCAPE_CELLS cells beyond the margin. Raises OccupiedError in
-        a lethal (or blocked) cell, or when no such point exists.
+        Else ``(x, y)`` of the nearest cell centre that keeps that much and that the straight
+        segment from ``point`` reaches without coming closer to the obstacle cells than the
+        margin, or than ``point`` is when it is closer (checked exactly), within ESCAPE_CELLS
+        cells beyond the margin. Raises OccupiedError in a lethal (or blocked) cell, or when no
+        such point exists.
         """
         g = self.grid
         x, y = float(point[0]), float(point[1])
@@ -104,15 +109,17 @@ class Costmap:
                 if self.lethal[i, j] else f"is in a costmap cell of cost >= {self.threshold} "
                 f"(row {i}, column {j})")
         here = self.clearance_of(x, y)
-        if here >= margin:
-            return None
         res = g.resolution
-        reach = margin - here + ESCAPE_CELLS * res
+        room = margin + ESCAPE_ROOM_CELLS * res
+        if here >= room:
+            return None
+        keep = min(here, margin)
+        reach = room - here + ESCAPE_CELLS * res
         k = int(np.ceil(reach / res)) + 1
         rows = np.arange(max(i - k, 0), min(i + k + 1, g.occupied.shape[0]))
         cols = np.arange(max(j - k, 0), min(j + k + 1, g.occupied.shape[1]))
         rr, cc = np.meshgrid(rows, cols, indexing="ij")
-        ok = g.centre_clearance()[rr, cc] >= margin * (1.0 + 1e-9) + 1e-12
+        ok = g.centre_clearance()[rr, cc] >= room
         centres = g.cell_centres(rr[ok], cc[ok])
         dist = np.hypot(centres[:, 0] - x, centres[:, 1] - y)
         near = dist <= reach
@@ -121,7 +128,7 @@ class Costmap:
         for c in centres[np.argsort(dist, kind="stable")][:64]:
             seg = np.array([complex(x, y), complex(c[0], c[1])])
             clr, _ = polyline_clearance(seg, np.zeros((0, 3)), squares=squares, grid=g)
-            if clr >= here * (1.0 - 1e-9):
+            if clr >= keep * (1.0 - 1e-9):
                 return float(c[0]), float(c[1])
         raise OccupiedError(field, (x, y), f"is {here:.3g} m from a costmap obstacle cell, "
                             f"under the margin {margin:.3g} m, with no straight way out")

@@ -10,11 +10,14 @@ with Nav2's inflation formula (:meth:`CostField.from_distance`):
 the inscribed radius and 0 beyond the inflation radius (``nav2_costmap_2d``'s inflation layer,
 ``k`` its ``cost_scaling_factor``), ``d`` the distance to the nearest obstacle.
 
-The path cost term is ``w * integral of f(s)^2 ds`` along the curve (m): a metre at a wall's
-inscribed edge costs ``w`` metres more, a metre beyond the inflation radius nothing. The square
-makes the term flat in the middle of a corridor and steep near its walls, so paths keep to the
-middle and cut corners only where the length saved pays for it. It shapes paths only: safety is
-the certificate's (the robot's disc against the obstacles), whatever the cost says.
+The path cost term is ``w * integral of f(s) ds`` along the curve (m): a metre along an inscribed
+edge costs ``w`` metres more, a metre beyond the inflation radius nothing. It is the continuous
+form of NavFn's search, which adds a cell's cost linearly to the step through it (Theta* adds its
+square), and of the figure Nav2 users judge a path by, its mean cost; the square was measured to
+trade length for cost unevenly across maps (turtlebot3_world against a warehouse). Nav2's exponential makes ``f(d1) + f(d2)``
+convex between two walls, so the cheapest line keeps to the middle of a corridor or a door, and
+a path cuts a corner only where the length saved pays for the cost. It shapes paths only: safety
+is the certificate's (the robot's disc against the obstacles), whatever the cost says.
 """
 
 from __future__ import annotations
@@ -67,7 +70,7 @@ class CostField:
             raise InvalidValueError("resolution", resolution, "must be finite and > 0")
         self.values = v
         self.values.setflags(write=False)
-        self.squared = np.ascontiguousarray(v * v).ravel()
+        self._flat = np.ascontiguousarray(v).ravel()
         self.resolution = res
         self.origin = (float(origin[0]), float(origin[1]))
 
@@ -117,8 +120,8 @@ class CostField:
         f[d > inflation_radius] = 0.0
         return cls(f, res, origin)
 
-    def squared_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """``f^2`` bilinear at points ``x``, ``y`` (any equal shapes, m): the term's integrand."""
+    def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """``f`` bilinear at points ``x``, ``y`` (any equal shapes, m): the term's integrand."""
         res = self.resolution
         h, w = self.values.shape
         u = (np.asarray(x, float) - self.origin[0]) / res - 0.5
@@ -130,16 +133,16 @@ class CostField:
         fu, fv = u - c0, v - r0
         i = r0 * w + c0
         dc, dr = (1 if w > 1 else 0), (w if h > 1 else 0)
-        s = self.squared
+        s = self._flat
         top = s.take(i) * (1.0 - fu) + s.take(i + dc) * fu
         bottom = s.take(i + dr) * (1.0 - fu) + s.take(i + dr + dc) * fu
         return top * (1.0 - fv) + bottom * fv
 
     def integral(self, path: np.ndarray) -> float:
-        """``integral of f^2 ds`` (m) along the polyline ``path`` ``(K, 2)`` (trapezoids)."""
+        """``integral of f ds`` (m) along the polyline ``path`` ``(K, 2)`` (trapezoids)."""
         p = np.asarray(path, float).reshape(-1, 2)
         if len(p) < 2:
             return 0.0
-        g = self.squared_at(p[:, 0].copy(), p[:, 1].copy())
+        g = self.at(p[:, 0].copy(), p[:, 1].copy())
         seg = np.hypot(*np.diff(p, axis=0).T)
         return float(np.sum(seg * 0.5 * (g[:-1] + g[1:])))

@@ -147,7 +147,7 @@ class PathCost:
             raise InvalidValueError("cost_weight", cost_weight, "must be finite and >= 0")
         if cost_weight > 0 and costs is None:
             raise InvalidValueError("costs", None, "a cost_weight > 0 needs a CostField")
-        #: the traversal cost term ``cost_weight * integral of f^2 ds`` (see costfield.py)
+        #: the traversal cost term ``cost_weight * integral of f ds`` (see costfield.py)
         self.costs = costs if cost_weight > 0 else None
         self.cost_weight = cost_weight if costs is not None else 0.0
         self.scene = scene
@@ -410,7 +410,7 @@ class PathCost:
         return t
 
     def traversal_of(self, x) -> float:
-        """``integral of f^2 ds`` (m) along the M-point polyline of ``x`` ``(2N,)``; 0 without."""
+        """``integral of f ds`` (m) along the M-point polyline of ``x`` ``(2N,)``; 0 without."""
         if self.costs is None:
             return 0.0
         z = self.samples(np.asarray(x, float)[None, :])[0]
@@ -476,15 +476,15 @@ class PathCost:
     # ----------------------------------------------------------------- private
     def _traversal_terms(self, w, n: int) -> np.ndarray:
         """
-        ``(n,)`` ``integral of f^2 ds`` along each agent's polyline (trapezoids).
+        ``(n,)`` ``integral of f ds`` along each agent's polyline (trapezoids).
 
-        ``sum_i f_i^2 (h_i + h_{i+1})``, ``h`` the half chords (zero before the first sample and
+        ``sum_i f_i (h_i + h_{i+1})``, ``h`` the half chords (zero before the first sample and
         after the last): the M samples' costs weighted by the half chords on their sides.
         """
         m, lay = self.num_interpolation_points, self.layout
         x = w.A[lay.qx.start:lay.qx.start + m] + self._centre[0]
         y = w.A[lay.qy.start:lay.qy.start + m] + self._centre[1]
-        g = self.costs.squared_at(x, y)  # (M, n)
+        g = self.costs.at(x, y)  # (M, n)
         return np.einsum("mn,mn->n", g, w.es[:-1] + w.es[1:])
 
     def _finish(self, length, violation, inside) -> CostTerms:

@@ -27,6 +27,7 @@ from .seeding import (
     SAMPLES_PER_PIECE,
     chord_parameters,
     clearance_estimate,
+    cost_route_points,
     grid_route_points,
     middle_points_for,
     route_guess,
@@ -120,7 +121,7 @@ GRID_ATTEMPTS = (
 
 #: the cost term's weight when the scene has costs (a Nav2 costmap's) and none is given: a metre
 #: along an inscribed edge costs this many metres more (see costfield.py)
-DEFAULT_COST_WEIGHT = 2.0
+DEFAULT_COST_WEIGHT = 1.2
 
 #: a windowed plan's middle points at most (a sanity cap: windows keep the work linear in them)
 MAX_WINDOWED_POINTS = 20_000
@@ -197,7 +198,7 @@ class PlanResult:
     #: ``(N + 2,)`` the spline's knot parameters (start 0, goal 1): with start, the middle
     #: points and goal they give the curve (a not-a-knot cubic spline) again
     knots_t: np.ndarray | None = None
-    #: m, ``integral of f^2 ds`` along ``path`` of the scene's costs (costfield.py); 0 without
+    #: m, ``integral of f ds`` along ``path`` of the scene's costs (costfield.py); 0 without
     traversal_cost: float = 0.0
 
     @property
@@ -471,7 +472,7 @@ def plan(
     ``levy_beta``, ``levy_scale``, ``variant``, ``num_populations``, ``init``;
     PSO: ``inertia``, ``inertia_damping``, ``c1``, ``c2``, ``alpha``, ``init``).
 
-    ``cost_weight`` (>= 0): the path's cost adds ``cost_weight * integral of f^2 ds``, ``f`` the
+    ``cost_weight`` (>= 0): the path's cost adds ``cost_weight * integral of f ds``, ``f`` the
     ground's normalised cost (:mod:`~mpa_planner.core.costfield`): ``scene.costs`` (a Nav2
     costmap's), or without them Nav2's inflation formula on the scene's exact distance field
     (``inflation_radius`` m, ``cost_scaling_factor`` 1/m, NAV2_INFLATION by default, the margin as
@@ -613,16 +614,20 @@ def _plan_once(
     slack = _planning_slack(scene, margin) if safeguards else 0.0
     route = None
     if route_seed or n_mid is None or scene.grid is not None:
-        route = find_route(scene, margin + slack)
+        route = find_route(scene, margin + slack, cost_weight)
         if not route.found and slack > 0:
             slack = 0.0
-            route = find_route(scene, margin)
+            route = find_route(scene, margin, cost_weight)
     if route is not None and not route.found:
         return _unreachable(scene, route, margin, objective, algorithm, seed_used, t0)
     plan_margin = margin + slack
     grid_points = None
     if n_mid is None:
-        if route is not None and route.method == "grid" and route_seed and scene.grid is not None:
+        if cost_weight > 0 and route is not None and route.method == "grid" and route_seed:
+            grid_points = cost_route_points(route, flank_cells / FLANK_CELLS,
+                                            max_points=MAX_WINDOWED_POINTS)
+            n_mid = len(grid_points) // 2
+        elif route is not None and route.method == "grid" and route_seed and scene.grid is not None:
             grid_points = grid_route_points(scene, route, plan_margin, flank_cells,
                                             max_points=MAX_WINDOWED_POINTS)
             n_mid = len(grid_points) // 2
@@ -644,7 +649,8 @@ def _plan_once(
             n_int = max(MIN_SAMPLES, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
     windowed = grid_points is not None and n_mid > WINDOWED_ABOVE and objective == "certified"
     if not windowed and grid_points is not None and n_mid > MAX_MIDDLE_POINTS:
-        grid_points = grid_route_points(scene, route, plan_margin, flank_cells)
+        grid_points = (cost_route_points(route, flank_cells / FLANK_CELLS) if cost_weight > 0
+                       else grid_route_points(scene, route, plan_margin, flank_cells))
         n_mid = len(grid_points) // 2
     if grid_points is not None and refine_given is None:  # a winding grid route: more to mend
         refine = max(refine, GRID_REFINE_PER_TURN * (len(route.corners) - 2)) if refine else 0

@@ -57,6 +57,9 @@ GRID_TURN_TOLERANCE = 0.25
 RASTER_CELLS = 400
 #: least clearance (cells) of a grid route, also at margin 0 (inside a square the distance is 0)
 MIN_SQUARE_CLEARANCE = 1e-6
+#: turns of a cost-aware grid route (which bends gently down the middle): how far (cells) its
+#: simplification may stray
+COST_TURN_TOLERANCE = 2.0
 #: how far (in cells) from start and goal the cells they join may be
 JOIN_RADIUS_CELLS = 2
 #: above this many cells in the component, Dijkstra runs first on blocks of cells (coarse) and then
@@ -192,9 +195,17 @@ class SegmentChecker:
         return best
 
 
-def find_route(scene, margin: float) -> Route:
-    """Return a collision-free route at ``margin`` from start to goal, or why there is none."""
+def find_route(scene, margin: float, cost_weight: float = 0.0) -> Route:
+    """
+    Return a collision-free route at ``margin`` from start to goal, or why there is none.
+
+    ``cost_weight > 0`` (with ``scene.costs``): the route is cheapest by ``integral of (1 +
+    cost_weight f) ds`` on the grid instead of shortest, and a shortcut is taken only when it
+    costs no more than the steps it replaces.
+    """
     circles = scene.obstacle_array
+    if cost_weight > 0 and scene.costs is not None:
+        return _GridRoute(scene, margin, cost_weight).solve()
     if scene.grid is None and len(circles) <= EXACT_ROUTE_MAX_CIRCLES:
         sp = shortest_path(scene, margin=margin)
         if sp.reachable:
@@ -215,8 +226,9 @@ def find_route(scene, margin: float) -> Route:
 class _GridRoute:
     """One grid route query (see the module docstring)."""
 
-    def __init__(self, scene, margin: float):
+    def __init__(self, scene, margin: float, cost_weight: float = 0.0):
         self.scene, self.asked = scene, float(margin)
+        self.cost_weight = float(cost_weight) if scene.costs is not None else 0.0
         self.circles, self.squares = scene.obstacle_array, scene.square_array
         grid = scene.grid
         if grid is None:  # raster of a circle scene
@@ -240,6 +252,12 @@ class _GridRoute:
         self.clearance = clr
         self.traversable = self.free.traversable
         self.checker = SegmentChecker(self.circles, self.squares, scene.grid)
+        self.cell_cost = None  # (H, W) 1 + w f at the cell centres (cost-aware routes)
+        if self.cost_weight > 0:
+            rows, cols = np.indices(grid.occupied.shape)
+            c = grid.cell_centres(rows.ravel(), cols.ravel())
+            f = scene.costs.at(c[:, 0].copy(), c[:, 1].copy())
+            self.cell_cost = (1.0 + self.cost_weight * f).reshape(grid.occupied.shape)
 
     @staticmethod
     def _circle_clearance(grid, circles, margin):
@@ -299,7 +317,7 @@ class _GridRoute:
         g, scene = self.grid, self.scene
         start, goal = np.asarray(scene.start, float), np.asarray(scene.goal, float)
         direct = self.checker.clearance(start, goal, self.margin)
-        if direct >= self.margin:
+        if direct >= self.margin and self.cost_weight == 0:
             path = np.vstack([start, goal])
             return Route(
                 path,
@@ -337,9 +355,8 @@ class _GridRoute:
         pts = np.vstack([start, g.cell_centres(rows, cols), goal])
         path = self._shortcut(pts)
         length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
-        return Route(
-            path, length, "ok", "", "grid", GRID_TURN_TOLERANCE * g.resolution, g.resolution
-        )
+        turns = COST_TURN_TOLERANCE if self.cost_weight > 0 else GRID_TURN_TOLERANCE
+        return Route(path, length, "ok", "", "grid", turns * g.resolution, g.resolution)
 
     def _corridor(self, label: int, s_idx, g_idx):
         """
@@ -422,8 +439,16 @@ class _GridRoute:
         indices of the grid, or None when they are not connected there.
         """
         graph = _GridGraph(allowed, self.grid.resolution, offset=offset,
-                           full_width=self.grid.width)
+                           full_width=self.grid.width, cell_cost=self.cell_cost)
         return graph.shortest(s_idx, s_d, g_idx, g_d)
+
+    def _segment_cost(self, a, b) -> float:
+        """``integral of (1 + w f) ds`` (m) along the segment ``a``-``b`` (half-cell steps)."""
+        n = max(2, int(np.ceil(2.0 * np.hypot(*(b - a)) / self.grid.resolution)) + 1)
+        t = np.linspace(0.0, 1.0, n)
+        x, y = a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
+        g = 1.0 + self.cost_weight * self.scene.costs.at(x, y)
+        return float(np.hypot(*(b - a)) * (g.sum() - 0.5 * (g[0] + g[-1])) / (n - 1))
 
     def _shortcut(self, pts: np.ndarray) -> np.ndarray:
         """
@@ -436,13 +461,24 @@ class _GridRoute:
         out = [pts[0]]
         i, n = 0, len(pts)
         m = self.margin
+        if self.cost_weight > 0:  # the chain's cost up to each point, step by step
+            steps = [self._segment_cost(pts[k], pts[k + 1]) for k in range(n - 1)]
+            upto = np.concatenate([[0.0], np.cumsum(steps)])
+
+        def takes(i, j):
+            if self.checker.clearance(pts[i], pts[j], m) < m:
+                return False
+            if self.cost_weight > 0:  # no dearer than the steps it replaces
+                return self._segment_cost(pts[i], pts[j]) <= (upto[j] - upto[i]) * (1 + 1e-9)
+            return True
+
         while i < n - 1:
             lo, hi = i + 1, n - 1  # lo is always seen (a grid step)
-            if self.checker.clearance(pts[i], pts[hi], m) >= m:
+            if takes(i, hi):
                 lo = hi
             while hi - lo > 1:
                 mid = (lo + hi) // 2
-                if self.checker.clearance(pts[i], pts[mid], m) >= m:
+                if takes(i, mid):
                     lo = mid
                 else:
                     hi = mid
@@ -512,7 +548,7 @@ class _GridGraph:
     """
 
     def __init__(self, allowed: np.ndarray, res: float, right=None, up=None, offset=(0, 0),
-                 full_width=None):
+                 full_width=None, cell_cost=None):
         self.res = res
         self.full_width = allowed.shape[1] if full_width is None else full_width
         # the graph lives on the bounding box of the allowed cells (a corridor across a big map
@@ -525,6 +561,11 @@ class _GridGraph:
         self.offset = (int(offset[0] + r0), int(offset[1] + c0))
         allowed = allowed[r0:r1, c0:c1]
         self.allowed = allowed
+        # a step's weight: its length times the mean of its end cells' costs (1 + w f)
+        self.cell_cost = None
+        if cell_cost is not None:
+            o0, o1 = self.offset
+            self.cell_cost = cell_cost[o0:o0 + allowed.shape[0], o1:o1 + allowed.shape[1]].ravel()
         self.right = allowed[:, :-1] & allowed[:, 1:]
         if right is not None:
             self.right &= right[r0:r1, c0:c1 - 1]
@@ -564,9 +605,13 @@ class _GridGraph:
         for mask, di, dj, shift, wt in steps:
             r0, c0 = np.nonzero(mask)
             c0 = c0 + shift
-            rows.append(local[r0 * w + c0])
-            cols.append(local[(r0 + di) * w + c0 + dj])
-            wts.append(np.full(len(r0), wt))
+            a, b = r0 * w + c0, (r0 + di) * w + c0 + dj
+            rows.append(local[a])
+            cols.append(local[b])
+            if self.cell_cost is None:
+                wts.append(np.full(len(r0), wt))
+            else:
+                wts.append(wt * 0.5 * (self.cell_cost[a] + self.cell_cost[b]))
         return rows, cols, wts
 
     def shortest(self, s_idx, s_d, g_idx, g_d) -> np.ndarray | None:

@@ -250,7 +250,7 @@ class Scene:
         object.__setattr__(self, "_array", arr)
         if self.grid is not None and not hasattr(self.grid, "exposed_squares"):
             raise InvalidValueError("grid", type(self.grid).__name__, "must be an OccupancyMap")
-        if self.costs is not None and not hasattr(self.costs, "squared_at"):
+        if self.costs is not None and not hasattr(self.costs, "at"):
             raise InvalidValueError("costs", type(self.costs).__name__, "must be a CostField")
 
     # ------------------------------------------------------------------ helpers
@@ -287,7 +287,7 @@ class Scene:
 
     def with_costs(self, costs) -> "Scene":
         """Return this scene with the traversal costs ``costs`` (a CostField, or None)."""
-        if costs is not None and not hasattr(costs, "squared_at"):
+        if costs is not None and not hasattr(costs, "at"):
             raise InvalidValueError("costs", type(costs).__name__, "must be a CostField")
         out = copy.copy(self)
         object.__setattr__(out, "costs", costs)

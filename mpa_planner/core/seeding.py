@@ -24,6 +24,7 @@ import numpy as np
 from .refine import refine_population
 
 __all__ = [
+    "cost_route_points",
     "route_points",
     "corner_points",
     "middle_points_for",
@@ -52,6 +53,11 @@ SEED_REFINE_ITERATIONS = 50
 SEED_REFINE_SIGMA = 0.002
 #: how far (in cells) before and after a turn of a grid route a point pins the curve
 FLANK_CELLS = 1.5
+#: a cost-aware route (which bends gently down the middle) is pinned at its turns no closer
+#: together than COST_MIN_GAP m, and on its legs at most COST_MAX_GAP m apart: the cost's optimum
+#: is smooth, and close pins would make the spline wiggle
+COST_MIN_GAP = 0.3
+COST_MAX_GAP = 1.0
 #: ratio of neighbouring gaps between the points graded along a grid route's legs
 GRADE = 2.5
 #: how far (in cells) grid-route seed points may move to clear the obstacles
@@ -107,6 +113,36 @@ def corner_points(route, num_middle_points: int) -> np.ndarray | None:
         if i < len(k) - 1:
             out.append(b[None, :])
     return np.vstack(out).ravel()
+
+
+def cost_route_points(route, scale: float = 1.0, max_points: int = MAX_MIDDLE_POINTS):
+    """
+    ``(2N,)`` points that pin a chord-length spline to a cost-aware grid route.
+
+    The turns of its simplification, dropping any closer than ``scale * COST_MIN_GAP`` m to the
+    last one kept (or to the goal), and points on every longer leg at most ``scale *
+    COST_MAX_GAP`` apart; at most ``max_points`` (the gaps grow until they fit).
+    """
+    pts = np.asarray(route.corners, float)
+    while True:
+        lo, hi = scale * COST_MIN_GAP, scale * COST_MAX_GAP
+        kept = [pts[0]]
+        for p in pts[1:-1]:
+            if np.hypot(*(p - kept[-1])) >= lo and np.hypot(*(pts[-1] - p)) >= lo:
+                kept.append(p)
+        kept.append(pts[-1])
+        out = []
+        for a, b in zip(kept[:-1], kept[1:]):
+            n = int(np.ceil(np.hypot(*(b - a)) / hi))
+            out.append(a + (b - a) * (np.arange(1, max(n, 1)) / max(n, 1))[:, None])
+            out.append(b[None, :])
+        mid = np.vstack(out)[:-1]
+        if len(mid) <= max_points or len(mid) == 0:
+            break
+        scale *= 1.5
+    if len(mid) == 0:  # start and goal close together: one point between them
+        mid = 0.5 * (pts[:1] + pts[-1:])
+    return mid.ravel()
 
 
 def grid_route_points(
