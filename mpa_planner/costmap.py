@@ -94,8 +94,9 @@ class Costmap:
         Else ``(x, y)`` of the nearest cell centre that keeps that much and that the straight
         segment from ``point`` reaches without coming closer to the obstacle cells than the
         margin, or than ``point`` is when it is closer (checked exactly), within ESCAPE_CELLS
-        cells beyond the margin. Raises OccupiedError in a lethal (or blocked) cell, or when no
-        such point exists.
+        cells beyond the margin; None as well when there is none but ``point`` keeps the margin.
+        Raises OccupiedError in a lethal (or blocked) cell, or closer than the margin with no such
+        point.
         """
         g = self.grid
         x, y = float(point[0]), float(point[1])
@@ -130,5 +131,7 @@ class Costmap:
             clr, _ = polyline_clearance(seg, np.zeros((0, 3)), squares=squares, grid=g)
             if clr >= keep * (1.0 - 1e-9):
                 return float(c[0]), float(c[1])
+        if here >= margin:  # it keeps the margin: the plan starts (ends) there itself
+            return None
         raise OccupiedError(field, (x, y), f"is {here:.3g} m from a costmap obstacle cell, "
                             f"under the margin {margin:.3g} m, with no straight way out")

@@ -46,6 +46,7 @@ from rclpy.action import ActionClient  # noqa: E402
 RES = 0.05
 N = 120  # cells a side: 6 m
 ROBOT = (2.9, 1.0)  # 2 cells from the wall: inscribed cost (99)
+INSCRIBED = 0.15  # m, the costmap's inscribed radius (3 cells): the node's robot_radius
 ODOM = (1.0, 0.5, math.pi / 2)  # odom in map
 POCKET = (4.775, 5.025)  # free, inside a closed lethal box
 TO, THROUGH = ComputePathToPose.Result, ComputePathThroughPoses.Result
@@ -110,7 +111,7 @@ def transform(parent, child, x, y, yaw=0.0):
 
 @pytest.fixture(scope="module")
 def ros():
-    node = NodeProcess({"scene": "", "seed": 1})
+    node = NodeProcess({"scene": "", "seed": 1, "robot_radius": INSCRIBED})
     c = Client("mpa_nav2_client")
     c.tf = StaticTransformBroadcaster(c.node)
     stamp = c.node.get_clock().now().to_msg()
@@ -161,12 +162,13 @@ def test_a_behaviour_tree_goal_plans_from_the_robot_in_the_inflation_zone(ros):
     assert r.path.header.frame_id == "map"
     assert np.allclose(pts[0], ROBOT, atol=1e-9) and np.allclose(pts[-1], (5.0, 4.5), atol=1e-9)
     assert yaw_of(r.path.poses[-1].pose.orientation) == pytest.approx(1.0)
-    # checked against the costmap's cells, not the planner's model of them
-    assert distance_to_cells(fine, c.values == 100) > 0.0
-    away = np.hypot(*(fine - ROBOT).T) > 0.3  # out of the way out the node freed for the start
-    assert distance_to_cells(fine[away], c.values >= 99) >= 0.0
-    assert not np.any(c.values[(fine[:, 1] / RES).astype(int), (fine[:, 0] / RES).astype(int)]
-                      [away] >= 99)
+    # checked against the costmap's cells, not the planner's model of them: never closer to a
+    # lethal cell than the robot was, and the robot's disc clear of them once out of the wall's
+    # reach (its straight way out)
+    here = distance_to_cells(np.array([ROBOT]), c.values == 100)
+    assert here < INSCRIBED and distance_to_cells(fine, c.values == 100) >= here - 1e-9
+    away = np.hypot(*(fine - ROBOT).T) > 0.3
+    assert distance_to_cells(fine[away], c.values == 100) >= INSCRIBED - 1e-9
     step = np.hypot(*np.diff(pts, axis=0).T)
     assert step.max() <= 0.05 + 1e-9 and step.min() > 0.02  # path_spacing 0.05 m
     assert r.planning_time.sec > 0 or r.planning_time.nanosec > 0
