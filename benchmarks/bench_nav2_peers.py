@@ -153,12 +153,12 @@ class Connectivity:
                                       structure=np.ones((3, 3)))
 
     def __call__(self, start_cell, goal_cell):
-        """``"connected"``, ``"disconnected"`` or ``"undecided"``."""
+        """Return ``"connected"``, ``"disconnected"`` or ``"undecided"``."""
         return connectivity(self.sure, self.maybe, start_cell, goal_cell)
 
 
 def connectivity(sure, maybe, start_cell, goal_cell):
-    """The verdict from the sufficient (``sure``) and necessary (``maybe``) components' labels."""
+    """Return the verdict of the sufficient (``sure``) and necessary (``maybe``) labels."""
     (si, sj), (gi, gj) = start_cell, goal_cell
     if sure[si, sj] and sure[si, sj] == sure[gi, gj]:
         return "connected"
@@ -168,7 +168,7 @@ def connectivity(sure, maybe, start_cell, goal_cell):
 
 
 def resample(path, step):
-    """The polyline ``(K, 2)`` resampled every ``step`` m along its length."""
+    """Return the polyline ``(K, 2)`` resampled every ``step`` m along its length."""
     seg = np.hypot(*np.diff(path, axis=0).T)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     if s[-1] <= 0:
@@ -202,7 +202,7 @@ def mean_cost(path, cost, res, origin):
 
 # ----------------------------------------------------------------------- the runs
 def node_settings(**override):
-    """The node's parameter defaults with config/nav2_params.yaml's planner_server values."""
+    """Return the node's defaults with config/nav2_params.yaml's planner_server values."""
     import yaml
 
     from mpa_planner.parameters import PARAMETERS, Settings

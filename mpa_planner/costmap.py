@@ -1,5 +1,5 @@
 """
-Nav2's costmap as the planner's obstacles and costs, ROS-free: a threshold, unknown cells, a way out.
+Nav2's costmap as the planner's obstacles and costs, ROS-free: threshold, unknown cells, way out.
 
 A :class:`Costmap` holds the values of a ``nav_msgs/OccupancyGrid`` published by Nav2's
 costmap (0 free, 1-98 inflation, 99 inscribed, 100 lethal, -1 unknown). Cells with a cost of at
@@ -63,7 +63,7 @@ class Costmap:
 
     @property
     def costs(self) -> CostField:
-        """The normalised costs of the cells (made on first use; see costfield.py)."""
+        """Return the normalised costs of the cells (made on first use; see costfield.py)."""
         if self._costs is None:
             self._costs = CostField.from_occupancy_values(
                 self._values, self.grid.resolution, self.grid.origin)
@@ -88,9 +88,9 @@ class Costmap:
 
     def escape_point(self, field: str, point, margin: float):
         """
-        Return where a plan from (or to) ``point`` ``(x, y)`` starts (ends): None when it keeps
-        ``margin`` and ESCAPE_ROOM_CELLS more.
+        Return where a plan from (or to) ``point`` ``(x, y)`` starts (ends), or None.
 
+        None when it keeps ``margin`` and ESCAPE_ROOM_CELLS more.
         Else ``(x, y)`` of the nearest cell centre that keeps that much and that the straight
         segment from ``point`` reaches without coming closer to the obstacle cells than the
         margin, or than ``point`` is when it is closer (checked exactly), within ESCAPE_CELLS

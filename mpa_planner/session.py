@@ -160,7 +160,7 @@ class PlannerSession:
         return scene, leads[0], leads[1]
 
     def _plan_kwargs(self, settings: Settings, costmap: bool) -> dict:
-        """The core's arguments: the cost term on a costmap, and on maps when costs_on_maps."""
+        """Return the core's arguments: the cost term on a costmap (on maps: costs_on_maps)."""
         kw = settings.plan_kwargs()
         kw["cost_weight"] = settings.cost_weight if costmap or settings.costs_on_maps else 0.0
         return kw
@@ -227,7 +227,7 @@ class PlannerSession:
             goal, path = self.last_goal, self.last_path
         if not settings.replan_on_obstacles or goal is None:
             return None
-        if self.check_path(path, settings.margin).valid:
+        if self.check_path(path, settings.margin, robot=path[0]).valid:  # (its way out allowed)
             return None
         return self.request(goal, settings, source="replan")
 

@@ -273,13 +273,13 @@ def _join_leads(res, lead_in, lead_out, spacing: float) -> None:
     parts.append(res.path)
     if lead_out is not None:
         parts.append(_segment(res.path[-1], np.asarray(lead_out, float), spacing)[1:])
-    path = np.vstack(parts)
-    res.length += float(np.hypot(*np.diff(path, axis=0).T).sum()
-                        - np.hypot(*np.diff(res.path, axis=0).T).sum())
-    res.path = path
-    res.message = (res.message + "; " if res.message else "") + "with a straight way out of the "\
-        "margin at " + " and ".join(n for n, p in (("the start", lead_in), ("the goal", lead_out))
-                                      if p is not None)
+    for lead, end in ((lead_in, res.path[0]), (lead_out, res.path[-1])):
+        if lead is not None:
+            res.length += float(np.hypot(*(np.asarray(lead, float) - end)))
+    res.path = np.vstack(parts)
+    ends = " and ".join(n for n, p in (("the start", lead_in), ("the goal", lead_out))
+                        if p is not None)
+    res.message = (res.message + "; " if res.message else "") + f"a straight way out at {ends}"
 
 
 def _segment(a: np.ndarray, b: np.ndarray, spacing: float) -> np.ndarray:

@@ -10,6 +10,7 @@ True
 """
 
 from . import scenes
+from .costfield import CostField
 from .geometry import Clearance, polyline_clearance, spline_clearance
 from .grid import OccupancyMap, load_map_file, map_from_grid, scene_from_grid
 from .objective import PathCost
@@ -29,6 +30,7 @@ from .shortest_path import ShortestPath, shortest_path
 
 __all__ = [
     "Scene",
+    "CostField",
     "CircleObstacle",
     "SceneError",
     "InvalidValueError",

@@ -96,6 +96,7 @@ def _summary(res, scene, exact):
         length=res.length,
         cost=res.cost,
         violation=res.violation,
+        traversal_cost=res.traversal_cost,
         min_clearance=res.min_clearance,
         path_clearance=res.path_clearance,
         evaluations=res.evaluations,
@@ -173,8 +174,11 @@ def cmd_plan(args, out):
             "num_middle_points",
             "num_interpolation_points",
             "penalty",
+            "cost_weight",
+            "inflation_radius",
+            "cost_scaling_factor",
         )
-        if getattr(args, k) is not None
+        if getattr(args, k, None) is not None
     }
     total = (args.max_iterations or PRESETS[args.preset]["max_iterations"]) + PRESETS[args.preset][
         "refine"
@@ -358,6 +362,13 @@ def build_parser():
 
     p = sub.add_parser("plan", help="plan a path")
     scene_args(p)
+    p.add_argument(
+        "--cost-weight", type=float, help="add cost_weight * integral of the ground's cost along "
+        "the path (Nav2's inflation formula on the exact distance field; 0: shortest path)")
+    p.add_argument("--inflation-radius", type=float,
+                   help="m, how far from an obstacle the cost reaches (default 0.70)")
+    p.add_argument("--cost-scaling-factor", type=float,
+                   help="1/m, how fast the cost decays (default 3.0)")
     p.add_argument("--algorithm", choices=ALGORITHMS)
     p.add_argument("--preset", choices=tuple(PRESETS), default="default")
     p.add_argument("--seed", type=int)

@@ -14,10 +14,11 @@ The path cost term is ``w * integral of f(s) ds`` along the curve (m): a metre a
 edge costs ``w`` metres more, a metre beyond the inflation radius nothing. It is the continuous
 form of NavFn's search, which adds a cell's cost linearly to the step through it (Theta* adds its
 square), and of the figure Nav2 users judge a path by, its mean cost; the square was measured to
-trade length for cost unevenly across maps (turtlebot3_world against a warehouse). Nav2's exponential makes ``f(d1) + f(d2)``
-convex between two walls, so the cheapest line keeps to the middle of a corridor or a door, and
-a path cuts a corner only where the length saved pays for the cost. It shapes paths only: safety
-is the certificate's (the robot's disc against the obstacles), whatever the cost says.
+trade length for cost unevenly across maps (turtlebot3_world against a warehouse). Nav2's
+exponential makes ``f(d1) + f(d2)`` convex between two walls, so the cheapest line keeps to the
+middle of a corridor or a door, and a path cuts a corner only where the length saved pays for it.
+It shapes paths only: safety is the certificate's (the robot's disc against the obstacles),
+whatever the cost says.
 """
 
 from __future__ import annotations

@@ -488,7 +488,7 @@ class PathCost:
         return np.einsum("mn,mn->n", g, w.es[:-1] + w.es[1:])
 
     def _finish(self, length, violation, inside) -> CostTerms:
-        """``L (1 + rho V)`` (plus the cost term), infinite where a middle point is inside (Eq. 13)."""
+        """``L (1 + rho V)`` + the cost term; infinite where a middle point is inside (Eq. 13)."""
         cost = violation * self.penalty
         cost += 1.0
         cost *= length

@@ -623,11 +623,12 @@ def _plan_once(
     plan_margin = margin + slack
     grid_points = None
     if n_mid is None:
-        if cost_weight > 0 and route is not None and route.method == "grid" and route_seed:
+        on_grid = route is not None and route.method == "grid" and route_seed
+        if on_grid and cost_weight > 0:
             grid_points = cost_route_points(route, flank_cells / FLANK_CELLS,
                                             max_points=MAX_WINDOWED_POINTS)
             n_mid = len(grid_points) // 2
-        elif route is not None and route.method == "grid" and route_seed and scene.grid is not None:
+        elif on_grid and scene.grid is not None:
             grid_points = grid_route_points(scene, route, plan_margin, flank_cells,
                                             max_points=MAX_WINDOWED_POINTS)
             n_mid = len(grid_points) // 2

@@ -367,7 +367,10 @@ class _GridRoute:
         :class:`_Blocks`).
         """
         h, w = self.traversable.shape
-        blocks = self.free.blocks(label)
+        if self.cell_cost is None:
+            blocks = self.free.blocks(label)
+        else:  # the blocks' route by cost too (their mean cell cost), made for this query
+            blocks = _Blocks(self.free.labels == label, self.grid.resolution, self.cell_cost)
         f, (hb, wb) = blocks.f, blocks.shape
         src = np.unique((np.column_stack(np.divmod(s_idx, w)) // f) @ [wb, 1])
         dst = np.unique((np.column_stack(np.divmod(g_idx, w)) // f) @ [wb, 1])
@@ -524,7 +527,7 @@ class _Blocks:
     fine search falls back to the whole component when the corridor does not connect.
     """
 
-    def __init__(self, comp: np.ndarray, res: float):
+    def __init__(self, comp: np.ndarray, res: float, cell_cost=None):
         h, w = comp.shape
         f = self.f = max(2, int(np.ceil(np.sqrt(comp.sum() / COARSE_TARGET_CELLS))))
         hb, wb = self.shape = -(-h // f), -(-w // f)
@@ -534,7 +537,13 @@ class _Blocks:
         open_ = blocks.any(axis=(1, 3))
         right = (blocks[:, :, :-1, -1] & blocks[:, :, 1:, 0]).any(axis=1)  # (hb, wb - 1)
         up = (blocks[:-1, -1, :, :] & blocks[1:, 0, :, :]).any(axis=2)  # (hb - 1, wb)
-        self.graph = _GridGraph(open_, f * res, right=right, up=up)
+        block_cost = None
+        if cell_cost is not None:  # a block's cost: the mean of its component cells' costs
+            c = np.zeros((hb * f, wb * f))
+            c[:h, :w] = np.where(comp, cell_cost, 0.0)
+            n = np.maximum(blocks.sum(axis=(1, 3)), 1)
+            block_cost = c.reshape(hb, f, wb, f).sum(axis=(1, 3)) / n
+        self.graph = _GridGraph(open_, f * res, right=right, up=up, cell_cost=block_cost)
 
 
 class _GridGraph:

@@ -184,3 +184,16 @@ def test_tables_generator_tiny_budget(tmp_path):
     assert rows[0].evaluations == 10 * 21 and rows[1].evaluations == 10 * 40 == rows[2].evaluations
     md = markdown("t", rows)
     assert md.count("| PSO") == 2 and "7.708715" in md  # paper's Table 4 value beside PSO 10
+
+
+def test_plan_cost_weight_turns_the_cost_on_for_a_scene():
+    base = ("plan", "1a", "--seed", "3", "--margin", "0.1", "--json")
+    code, out = run(*base)
+    plain = json.loads(out)
+    assert code == 0 and plain["traversal_cost"] == 0.0
+    code, out = run(*base, "--cost-weight", "2", "--inflation-radius", "1.0",
+                    "--cost-scaling-factor", "2")
+    costed = json.loads(out)
+    assert code == 0 and costed["success"] and costed["traversal_cost"] > 0.0
+    # the cost keeps the path farther from the circles than the shortest path does
+    assert costed["min_clearance"] > plain["min_clearance"]

@@ -24,7 +24,7 @@ ROBOT_RADIUS = 0.22
 
 
 def corridor_costmap():
-    """OccupancyGrid values of Nav2's costmap (inscribed 0.22 m, inflation 0.70 m, k 3.0)."""
+    """Return the OccupancyGrid values of Nav2's costmap (inscribed 0.22, inflation 0.70, k 3)."""
     h, w = int(round(WIDTH / RES)) + 2 * WALL, int(round(LENGTH / RES))
     lethal = np.zeros((h, w), bool)
     lethal[:WALL], lethal[-WALL:], lethal[:, :WALL], lethal[:, -WALL:] = True, True, True, True

@@ -121,6 +121,9 @@ def test_a_start_by_a_wall_gets_a_straight_way_out_and_then_the_robot_disc_keeps
     # the path is valid for IsPathValid from the robot, and not from elsewhere
     assert ses.check_path(path, margin, robot=start[:2]).valid
     assert not ses.check_path(path, margin).valid
+    # its own way out does not make the published path look blocked (no replan loop)
+    ses.record_success(req)
+    assert ses.replan_request(s) is None
 
 
 def test_a_goal_by_a_wall_is_reached_by_a_straight_segment_at_the_end():

@@ -1,4 +1,4 @@
-"""The traversal cost term: its field, its integral, its defaults, and that it never buys unsafety."""
+"""The traversal cost term: its field, its integral, its defaults; it never buys unsafety."""
 
 import numpy as np
 import pytest
