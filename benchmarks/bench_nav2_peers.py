@@ -293,8 +293,10 @@ def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
                                       clearance=clr, cost=mean_cost(path, cost, res, origin),
                                       curvature=max_curvature(path), time=dt, pair=i))
             found[planner] = path
-        if len(found) == 3 and len(plots) < 1:
-            plots.append(found)
+        if len(found) == 3:  # the picture: the longest pair that all three planned
+            span = float(np.hypot(*np.subtract(a, b)))
+            if not plots or span > plots[0][0]:
+                plots[:] = [(span, found)]
     return dict(name=name, shape=cost.shape, rows=rows, kinds=kinds, too_close=too_close,
                 failed=failed_connected, cost=cost, res=res, origin=origin, plots=plots,
                 pairs=args.pairs)
@@ -354,11 +356,11 @@ def plot(r, out_dir):
     ax.set_xlim(x0 + c0 * res, x0 + c1 * res)
     ax.set_ylim(y0 + r0 * res, y0 + r1 * res)
     for p, colour in (("navfn", "tab:blue"), ("theta", "tab:orange"), ("mpa", "tab:red")):
-        path = r["plots"][0][p]
+        path = r["plots"][0][1][p]
         ax.plot(path[:, 0], path[:, 1], color=colour, lw=1.5,
                 label={"navfn": "NavFn", "theta": "Theta*", "mpa": "mpa_planner"}[p])
-    ax.legend(loc="upper right")
-    ax.set_title(f"{r['name']}: one pair on the Nav2 costmap")
+    ax.legend(loc="lower left", framealpha=0.9, fontsize=8)
+    ax.set_title(f"{r['name']}: the longest pair, on the Nav2 costmap (black: lethal)")
     os.makedirs(out_dir, exist_ok=True)
     path = os.path.join(out_dir, f"nav2_peers_{r['name']}.png")
     fig.savefig(path, dpi=110, bbox_inches="tight")
