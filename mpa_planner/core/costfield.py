@@ -74,6 +74,7 @@ class CostField:
         self._flat = np.ascontiguousarray(v).ravel()
         self.resolution = res
         self.origin = (float(origin[0]), float(origin[1]))
+        self._at_cells = {}  # grid geometry -> f at its cell centres (see at_cells)
 
     @classmethod
     def from_occupancy_values(cls, values, resolution: float, origin=(0.0, 0.0)) -> "CostField":
@@ -138,6 +139,27 @@ class CostField:
         top = s.take(i) * (1.0 - fu) + s.take(i + dc) * fu
         bottom = s.take(i + dr) * (1.0 - fu) + s.take(i + dr + dc) * fu
         return top * (1.0 - fv) + bottom * fv
+
+    def at_cells(self, grid) -> np.ndarray:
+        """
+        ``(H, W)`` ``f`` at the cell centres of ``grid`` (an OccupancyMap), read-only, kept.
+
+        The values themselves when the grids coincide (a costmap's costs on its own cells).
+        """
+        key = (grid.occupied.shape, grid.resolution, grid.origin)
+        got = self._at_cells.get(key)
+        if got is None:
+            if key == (self.values.shape, self.resolution, self.origin):
+                got = self.values
+            else:
+                rows, cols = np.indices(grid.occupied.shape)
+                c = grid.cell_centres(rows.ravel(), cols.ravel())
+                got = self.at(c[:, 0].copy(), c[:, 1].copy()).reshape(grid.occupied.shape)
+                got.setflags(write=False)
+            if len(self._at_cells) >= 4:
+                self._at_cells.pop(next(iter(self._at_cells)))
+            self._at_cells[key] = got
+        return got
 
     def integral(self, path: np.ndarray) -> float:
         """``integral of f ds`` (m) along the polyline ``path`` ``(K, 2)`` (trapezoids)."""

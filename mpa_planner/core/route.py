@@ -254,10 +254,7 @@ class _GridRoute:
         self.checker = SegmentChecker(self.circles, self.squares, scene.grid)
         self.cell_cost = None  # (H, W) 1 + w f at the cell centres (cost-aware routes)
         if self.cost_weight > 0:
-            rows, cols = np.indices(grid.occupied.shape)
-            c = grid.cell_centres(rows.ravel(), cols.ravel())
-            f = scene.costs.at(c[:, 0].copy(), c[:, 1].copy())
-            self.cell_cost = (1.0 + self.cost_weight * f).reshape(grid.occupied.shape)
+            self.cell_cost = 1.0 + self.cost_weight * scene.costs.at_cells(grid)
 
     @staticmethod
     def _circle_clearance(grid, circles, margin):
@@ -369,8 +366,10 @@ class _GridRoute:
         h, w = self.traversable.shape
         if self.cell_cost is None:
             blocks = self.free.blocks(label)
-        else:  # the blocks' route by cost too (their mean cell cost), made for this query
-            blocks = _Blocks(self.free.labels == label, self.grid.resolution, self.cell_cost)
+        else:  # the blocks' route by cost too (their mean cell cost)
+            blocks = self.free.cost_blocks(
+                label, self.scene.costs, self.cost_weight,
+                lambda: _Blocks(self.free.labels == label, self.grid.resolution, self.cell_cost))
         f, (hb, wb) = blocks.f, blocks.shape
         src = np.unique((np.column_stack(np.divmod(s_idx, w)) // f) @ [wb, 1])
         dst = np.unique((np.column_stack(np.divmod(g_idx, w)) // f) @ [wb, 1])
@@ -464,8 +463,9 @@ class _GridRoute:
         out = [pts[0]]
         i, n = 0, len(pts)
         m = self.margin
-        if self.cost_weight > 0:  # the chain's cost up to each point, step by step
-            steps = [self._segment_cost(pts[k], pts[k + 1]) for k in range(n - 1)]
+        if self.cost_weight > 0:  # the chain's cost up to each point (trapezoids of its steps)
+            g = 1.0 + self.cost_weight * self.scene.costs.at(pts[:, 0].copy(), pts[:, 1].copy())
+            steps = np.hypot(*np.diff(pts, axis=0).T) * 0.5 * (g[:-1] + g[1:])
             upto = np.concatenate([[0.0], np.cumsum(steps)])
 
         def takes(i, j):
@@ -501,6 +501,7 @@ class _FreeCells:
     def __init__(self, traversable: np.ndarray, res: float):
         self.traversable, self.res = traversable, res
         self._blocks: dict = {}
+        self._cost_blocks: dict = {}  # (label, weight) -> (the CostField, its blocks)
 
     @cached_property
     def labels(self) -> np.ndarray:
@@ -515,6 +516,16 @@ class _FreeCells:
         if got is None:
             got = self._blocks[label] = _Blocks(self.labels == label, self.res)
         return got
+
+    def cost_blocks(self, label: int, costs, weight: float, build) -> "_Blocks":
+        """Return the blocks of ``label`` weighed by ``costs`` at ``weight`` (kept, a few)."""
+        key = (label, weight)
+        got = self._cost_blocks.get(key)
+        if got is None or got[0] is not costs:
+            if len(self._cost_blocks) >= 4:
+                self._cost_blocks.pop(next(iter(self._cost_blocks)))
+            got = self._cost_blocks[key] = (costs, build())
+        return got[1]
 
 
 class _Blocks:
