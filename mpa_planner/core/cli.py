@@ -125,8 +125,8 @@ def _print_summary(d, out):
     if d.get("message") and not d["feasible"]:
         w(f"  {d['status']}: {d['message']}\n")
     w(
-        f"  length {d['length']:.6f}   cost {float(d['cost']):.6f}   violation "
-        f"{d['violation']:.3g}\n"
+        f"  length {float(d['length']):.6f}   cost {float(d['cost']):.6f}   violation "
+        f"{float(d['violation']):.3g}\n"
     )
     w(
         f"  certified min clearance {float(d['min_clearance']):.6g}   path polyline clearance "
@@ -402,12 +402,18 @@ def main(argv=None, out=None) -> int:
     out = out or sys.stdout
     args = build_parser().parse_args(argv)
     try:
-        return {
+        code = {
             "scenes": cmd_scenes,
             "plan": cmd_plan,
             "evaluate": cmd_evaluate,
             "bench": cmd_bench,
         }[args.command](args, out)
-    except SceneError as e:
+        out.flush()
+        return code
+    except (SceneError, ValueError) as e:  # bad input: one line naming it (seed=-5, ...)
         sys.stderr.write(f"mpa-planner: error: {e}\n")
         return 2
+    except BrokenPipeError:  # `mpa-planner scenes | head`: the reader left; no traceback
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1

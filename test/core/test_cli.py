@@ -6,6 +6,7 @@ import os
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from mpa_planner.core import load_scene
@@ -197,3 +198,29 @@ def test_plan_cost_weight_turns_the_cost_on_for_a_scene():
     assert code == 0 and costed["success"] and costed["traversal_cost"] > 0.0
     # the cost keeps the path farther from the circles than the shortest path does
     assert costed["min_clearance"] > plain["min_clearance"]
+
+
+def test_an_unreachable_plan_prints_its_reason_in_text_mode(tmp_path):
+    # a closed ring of circles round the goal: no route (the text summary once crashed on inf)
+    ring = [[3 * np.cos(a), 3 * np.sin(a), 0.5] for a in np.linspace(0, 2 * np.pi, 24, False)]
+    f = tmp_path / "ring.json"
+    f.write_text(json.dumps({"start": [-8, -8], "goal": [0, 0], "obstacles": ring,
+                             "bounds": [[-10, 10], [-10, 10]]}))
+    code, out = run("plan", "--scene-file", str(f), "--seed", "1")
+    assert code == 1 and "unreachable" in out and "length inf" in out
+
+
+def test_a_bad_seed_is_one_line_and_exit_2(capsys):
+    code, out = run("plan", "1a", "--seed", "-5")
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and "seed=-5" in err
+
+
+def test_a_reader_that_leaves_early_gets_no_traceback():
+    for _ in range(3):
+        p = subprocess.Popen([sys.executable, "-m", "mpa_planner.core", "scenes"],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        p.stdout.close()  # as `| head` does before the writer is done
+        err = p.stderr.read().decode()
+        p.wait(30)
+        assert "Traceback" not in err and "BrokenPipe" not in err, err
