@@ -560,10 +560,8 @@ def _plan_once(
     callback=None,
     **options,
 ) -> PlanResult:
-    """One plan of :func:`plan` with its settings (``cost_weight`` resolved)."""
+    """One plan of :func:`plan` with its settings (``scene`` checked, ``cost_weight`` resolved)."""
     t0 = time.perf_counter()
-    if not isinstance(scene, Scene):
-        raise InvalidValueError("scene", type(scene).__name__, "must be a Scene")
     if preset not in PRESETS:
         raise InvalidValueError("preset", preset, f"must be one of {tuple(PRESETS)}")
     p = PRESETS[preset]
@@ -686,7 +684,7 @@ def _plan_once(
         margin=plan_margin,
         objective=objective,
         knots_t=knots_t,
-        costs=scene.costs if cost_weight > 0 else None,
+        costs=scene.costs,
         cost_weight=cost_weight,
     )
     guess = route_guess(cost, starts, rng) if route_seed else None
@@ -884,7 +882,7 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
         sc, sub_t, m_w, tangents, xw, fixed = sweep.problem(w, MIN_SAMPLES_PER_PIECE)
         cost = PathCost(sc, len(xw) // 2, m_w, penalty=penalty, margin=plan_margin,
                         knots_t=sub_t, end_tangents=tangents,
-                        costs=scene.costs if cost_weight > 0 else None, cost_weight=cost_weight)
+                        costs=scene.costs, cost_weight=cost_weight)
         sub = Pinned(cost, xw, fixed)
 
         def wcb(it, best_cost, best_x, done=sum(map(len, history)), w=w, sub=sub):
