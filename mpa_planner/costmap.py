@@ -43,10 +43,12 @@ class Costmap:
     A costmap's obstacles at ``threshold`` (see the module docstring).
 
     ``values`` ``(H, W)`` int -1..100 (row 0 at ``y = origin[1]``); ``resolution`` m per cell;
-    ``origin`` (x, y) of the lower-left corner of cell (0, 0).
+    ``origin`` (x, y) of the lower-left corner of cell (0, 0). ``previous``: the costmap it
+    follows, whose clearance lattice it updates where cells changed (see OccupancyMap).
     """
 
-    def __init__(self, values, resolution: float, origin, *, threshold: int, allow_unknown: bool):
+    def __init__(self, values, resolution: float, origin, *, threshold: int, allow_unknown: bool,
+                 previous: "Costmap | None" = None):
         v = np.asarray(values)
         unknown = v < 0
         blocked = v >= threshold
@@ -54,7 +56,9 @@ class Costmap:
         if not allow_unknown:
             blocked |= unknown
             lethal |= unknown
-        self.grid = OccupancyMap(blocked, resolution, origin)
+        # a costmap after another (Nav2's, every cycle) updates its lattice where cells changed
+        self.grid = OccupancyMap(blocked, resolution, origin,
+                                 previous=previous.grid if previous is not None else None)
         self.lethal = lethal
         self.lethal.setflags(write=False)
         self.threshold, self.allow_unknown = int(threshold), bool(allow_unknown)
@@ -112,6 +116,7 @@ class Costmap:
         here = self.clearance_of(x, y)
         res = g.resolution
         room = margin + ESCAPE_ROOM_CELLS * res
+        g.require_reach(room)
         if here >= room:
             return None
         keep = min(here, margin)

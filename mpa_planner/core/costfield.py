@@ -100,6 +100,7 @@ class CostField:
         if grid is not None:
             res, origin = grid.resolution, grid.origin
             h, w = grid.occupied.shape
+            grid.require_reach(inflation_radius)  # (beyond it the cost is 0)
             d = grid.centre_clearance().astype(float)
         else:
             (x0, x1), (y0, y1) = scene.bounds

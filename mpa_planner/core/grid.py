@@ -20,7 +20,10 @@ row 0 at ``y = origin[1]``; cell ``(i, j)`` (row, column) covers
 of the half-cell lattice (cell corners, edge midpoints and centres) to the
 occupied squares: the closest point of a square to a lattice point is itself
 on the lattice, so a Euclidean distance transform of the lattice points that
-occupied squares cover gives it exactly.
+occupied squares cover gives it exactly. It is capped at :attr:`OccupancyMap.lattice_cap`
+(a value of the cap means "at least that far"; planning needs no more), which makes it local:
+a map made ``from_previous`` a map that differs in a few cells (a costmap's moving obstacle)
+recomputes the lattice only within the cap of the changed cells and copies the rest.
 """
 
 from __future__ import annotations
@@ -45,6 +48,14 @@ MAX_CELLS = 25_000_000
 PER_MARGIN_KEPT = 2
 #: relative rounding of the float32 clearance lattice allowed for in :meth:`clearance_bounds`
 LATTICE_ROUNDING = 2.0**-22
+#: the clearance lattice is exact up to this distance (m), or LATTICE_CAP_CELLS cells if more
+#: (beyond it "at least the cap"); margins, escape rooms and inflation radii must stay below it
+#: (:meth:`OccupancyMap.require_reach` lifts it when one does not)
+LATTICE_CAP_M = 2.0
+LATTICE_CAP_CELLS = 8
+#: a map made from a previous one recomputes its lattice locally when the changed cells' box,
+#: grown by twice the cap, covers at most this fraction of the map (else it builds it whole)
+LOCAL_UPDATE_FRACTION = 0.3
 
 
 class OccupancyMap:
@@ -55,7 +66,8 @@ class OccupancyMap:
     lower-left corner of cell (0, 0). Derived data is computed on first use and kept.
     """
 
-    def __init__(self, occupied: np.ndarray, resolution: float, origin=(0.0, 0.0)):
+    def __init__(self, occupied: np.ndarray, resolution: float, origin=(0.0, 0.0), *,
+                 previous: "OccupancyMap | None" = None):
         occ = np.array(occupied, dtype=bool)
         if occ.ndim != 2 or occ.shape[0] < 1 or occ.shape[1] < 1:
             raise InvalidValueError(
@@ -72,6 +84,32 @@ class OccupancyMap:
         self.height, self.width = occ.shape
         self._lock = threading.RLock()
         self._cache: dict = {}
+        #: m, the clearance lattice's cap (see the module docstring)
+        self.lattice_cap = max(LATTICE_CAP_M, LATTICE_CAP_CELLS * self.resolution)
+        #: what the lattice was updated from, if anything (kept until the lattice is built)
+        self._previous = previous if self._same_frame(previous) else None
+        #: lattice points recomputed by the last build (tests, benchmarks)
+        self.lattice_points_built = 0
+
+    def _same_frame(self, other) -> bool:
+        return (isinstance(other, OccupancyMap) and other.occupied.shape == self.occupied.shape
+                and other.resolution == self.resolution and other.origin == self.origin)
+
+    def require_reach(self, distance: float) -> None:
+        """
+        Make the clearance lattice exact up to ``distance`` (m) and two cells more.
+
+        A margin, escape room or inflation radius beyond :attr:`lattice_cap` lifts the cap (the
+        lattice is built again, uncapped).
+        """
+        need = float(distance) + 2.0 * self.resolution
+        with self._lock:
+            if need <= self.lattice_cap:
+                return
+            self.lattice_cap = np.inf
+            self._previous = None
+            for key in ("lattice",):
+                self._cache.pop(key, None)
 
     # ------------------------------------------------------------------ geometry
     @property
@@ -148,26 +186,51 @@ class OccupancyMap:
         ``(2H + 1, 2W + 1)`` float32.
 
         Exact distance (m) from each point of the half-cell lattice (point ``(a, b)`` at ``origin +
-        (b, a) * res / 2``) to the occupied squares (inf if none).
+        (b, a) * res / 2``) to the occupied squares, capped at :attr:`lattice_cap` (inf if none
+        and uncapped).
         """
 
         def build():
-            occ = self.occupied
-            h, w = occ.shape
-            if not occ.any():
-                out = np.full((2 * h + 1, 2 * w + 1), np.inf, dtype=np.float32)
-            else:
-                lat = np.zeros((2 * h + 1, 2 * w + 1), dtype=bool)  # covered by an occupied square
-                for di in (0, 1, 2):
-                    for dj in (0, 1, 2):
-                        lat[di:di + 2 * h:2, dj:dj + 2 * w:2] |= occ
-                out = ndimage.distance_transform_edt(~lat, sampling=0.5 * self.resolution).astype(
-                    np.float32
-                )
+            out = self._local_lattice()
+            if out is None:
+                out = _lattice(self.occupied, self.resolution, self.lattice_cap)
+                self.lattice_points_built = out.size
+            self._previous = None
             out.setflags(write=False)
             return out
 
         return self._cached("lattice", build)
+
+    def _local_lattice(self):
+        """The lattice updated from the previous map's where few cells changed; else None."""
+        prev = self._previous
+        if prev is None or prev.lattice_cap != self.lattice_cap:
+            return None
+        with prev._lock:
+            old = prev._cache.get("lattice")
+        if old is None:
+            return None
+        changed = self.occupied ^ prev.occupied
+        rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
+        if not len(rows):
+            return old  # (read-only: shared)
+        if not np.isfinite(self.lattice_cap):
+            return None
+        h, w = self.occupied.shape
+        k = int(np.ceil(self.lattice_cap / self.resolution)) + 1  # cells within the cap
+        # the values to recompute: within the cap of a changed cell; the input of their
+        # transform: every cell within the cap of those
+        r0, r1 = max(rows[0] - k, 0), min(rows[-1] + 1 + k, h)
+        c0, c1 = max(cols[0] - k, 0), min(cols[-1] + 1 + k, w)
+        a0, a1, b0, b1 = max(r0 - k, 0), min(r1 + k, h), max(c0 - k, 0), min(c1 + k, w)
+        if (a1 - a0) * (b1 - b0) > LOCAL_UPDATE_FRACTION * h * w:
+            return None
+        part = _lattice(self.occupied[a0:a1, b0:b1], self.resolution, self.lattice_cap)
+        out = old.copy()
+        out[2 * r0:2 * r1 + 1, 2 * c0:2 * c1 + 1] = part[2 * (r0 - a0):2 * (r1 - a0) + 1,
+                                                         2 * (c0 - b0):2 * (c1 - b0) + 1]
+        self.lattice_points_built = part.size
+        return out
 
     def clearance_bounds(self, pts: np.ndarray):
         """
@@ -185,15 +248,31 @@ class OccupancyMap:
         D = lat[i, j].astype(np.float64)
         r = step * np.hypot(u - j, v - i)
         # the lattice holds float32: its rounding (< 2^-24 relative) kept out of the bounds
-        return D * (1.0 - LATTICE_ROUNDING) - r, D * (1.0 + LATTICE_ROUNDING) + r
+        hi = D * (1.0 + LATTICE_ROUNDING) + r
+        hi[D >= self.lattice_cap * (1.0 - LATTICE_ROUNDING)] = np.inf  # "at least the cap"
+        return D * (1.0 - LATTICE_ROUNDING) - r, hi
 
     def centre_clearance(self) -> np.ndarray:
         """
         ``(H, W)`` float32.
 
-        Exact distance (m) from each cell centre to the occupied squares (inf if none).
+        Exact distance (m) from each cell centre to the occupied squares, capped as the lattice.
         """
         return self.clearance_lattice()[1::2, 1::2]
+
+
+def _lattice(occ: np.ndarray, resolution: float, cap: float) -> np.ndarray:
+    """The clearance lattice ``(2H + 1, 2W + 1)`` float32 of occupied cells ``occ``, capped."""
+    h, w = occ.shape
+    if not occ.any():
+        return np.full((2 * h + 1, 2 * w + 1), cap, dtype=np.float32)
+    lat = np.zeros((2 * h + 1, 2 * w + 1), dtype=bool)  # covered by an occupied square
+    for di in (0, 1, 2):
+        for dj in (0, 1, 2):
+            lat[di:di + 2 * h:2, dj:dj + 2 * w:2] |= occ
+    out = ndimage.distance_transform_edt(~lat, sampling=0.5 * resolution).astype(np.float32)
+    np.minimum(out, np.float32(cap), out=out)
+    return out
 
 
 def grid_values(data) -> np.ndarray:

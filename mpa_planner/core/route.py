@@ -239,6 +239,7 @@ class _GridRoute:
         self.grid = grid
         # the distance to a square is 0 inside it too: at margin 0 a route must keep a hair off
         self.margin = max(self.asked, MIN_SQUARE_CLEARANCE * grid.resolution)
+        grid.require_reach(self.margin)
         if len(self.circles):
             clr = np.minimum(
                 grid.centre_clearance(), self._circle_clearance(grid, self.circles, self.margin)

@@ -1,0 +1,92 @@
+"""
+The clearance lattice: capped, and updated locally when a map follows another (a costmap's cycle).
+
+Checked against independent facts: a brute-force distance to the occupied squares, and a lattice
+built whole from the new cells.
+"""
+
+import numpy as np
+import pytest
+
+from mpa_planner.core.grid import OccupancyMap
+
+
+def _random_map(shape=(120, 160), fill=0.02, seed=0):
+    rng = np.random.default_rng(seed)
+    occ = rng.random(shape) < fill
+    occ[40:80, 70] = True  # a wall, so that distances vary
+    return occ
+
+
+def _brute_force(occ, res, points):
+    """Exact distance from points (P, 2) (cell units from the origin) to the occupied squares."""
+    rows, cols = np.nonzero(occ)
+    dx = np.maximum(np.maximum(cols[None, :] - points[:, :1], points[:, :1] - cols - 1), 0.0)
+    dy = np.maximum(np.maximum(rows[None, :] - points[:, 1:], points[:, 1:] - rows - 1), 0.0)
+    return res * np.hypot(dx, dy).min(axis=1)
+
+
+def test_the_lattice_is_exact_up_to_its_cap_and_at_least_the_cap_beyond():
+    occ = np.zeros((60, 90), dtype=bool)
+    occ[10:12, 5:8] = True  # one small block: most of the map is farther than the cap
+    g = OccupancyMap(occ, 0.05, (0.0, 0.0))
+    assert g.lattice_cap == pytest.approx(2.0)
+    lat = g.clearance_lattice()
+    a, b = np.mgrid[0:lat.shape[0]:7, 0:lat.shape[1]:5]
+    pts = np.column_stack([b.ravel() / 2.0, a.ravel() / 2.0])  # lattice points in cells
+    truth = _brute_force(occ, 0.05, pts)
+    got = lat[a.ravel(), b.ravel()]
+    near = truth < g.lattice_cap
+    assert near.any() and (~near).any()
+    np.testing.assert_allclose(got[near], truth[near], rtol=1e-6, atol=1e-7)
+    assert np.all(got[~near] == np.float32(g.lattice_cap))
+    # bounds: beyond the cap the upper bound says nothing (inf), the lower bound stays true
+    xy = pts * 0.05
+    lo, hi = g.clearance_bounds(xy)
+    assert np.all(lo <= truth + 1e-9) and np.all(hi[near] >= truth[near] - 1e-9)
+    assert np.all(np.isinf(hi[~near]))
+
+
+def test_a_reach_beyond_the_cap_lifts_it():
+    occ = np.zeros((60, 90), dtype=bool)
+    occ[10:12, 5:8] = True
+    g = OccupancyMap(occ, 0.05, (0.0, 0.0))
+    g.clearance_lattice()
+    g.require_reach(3.5)
+    assert g.lattice_cap == np.inf
+    far = g.clearance_lattice()[-1, -1]
+    truth = _brute_force(occ, 0.05, np.array([[90.0, 60.0]]))[0]
+    assert far == pytest.approx(truth, rel=1e-6) and far > 3.5
+
+
+@pytest.mark.parametrize("change", ["added", "removed", "moved"])
+def test_a_map_after_another_updates_its_lattice_locally_and_exactly(change):
+    occ = _random_map((600, 900), fill=0.01)  # 5 cm cells: 30 m x 45 m
+    occ[300:306, 290:296] = True  # a 0.3 m box
+    before = OccupancyMap(occ, 0.05, (-3.0, 2.0))
+    before.clearance_lattice()
+    new = occ.copy()
+    if change == "added":
+        new[100:106, 600:606] = True
+    elif change == "moved":  # by 0.2 m, as a costmap's obstacle moves in a cycle
+        new[300:306, 290:296] = False
+        new[300:306, 294:300] = True
+    else:  # the wall taken away: a change over 2 m long
+        new[40:80, 70] = False
+    after = OccupancyMap(new, 0.05, (-3.0, 2.0), previous=before)
+    whole = OccupancyMap(new, 0.05, (-3.0, 2.0))
+    np.testing.assert_array_equal(after.clearance_lattice(), whole.clearance_lattice())
+    assert whole.lattice_points_built == whole.clearance_lattice().size
+    # a small change costs a small part of a whole build
+    assert after.lattice_points_built <= 0.1 * whole.lattice_points_built
+
+
+def test_an_unchanged_map_shares_the_lattice_and_another_frame_builds_it_whole():
+    occ = _random_map()
+    before = OccupancyMap(occ, 0.05, (0.0, 0.0))
+    lat = before.clearance_lattice()
+    same = OccupancyMap(occ.copy(), 0.05, (0.0, 0.0), previous=before)
+    assert same.clearance_lattice() is lat and same.lattice_points_built == 0
+    moved = OccupancyMap(occ.copy(), 0.05, (0.05, 0.0), previous=before)  # another origin
+    moved.clearance_lattice()
+    assert moved.lattice_points_built == lat.size
