@@ -119,6 +119,13 @@ GRID_ATTEMPTS = (
     (None, None, FLANK_CELLS),
 )
 
+#: on a grid route (the default preset) the optimiser and the refinement end once the best cost
+#: has improved by at most GRID_STALL_TOL of itself in GRID_STALL_ITERATIONS iterations: the
+#: route's seed is within a fraction of a percent of the result there (measured on Nav2
+#: costmaps: 0.003-0.15 %), and the rest of the budget bought nothing
+GRID_STALL_ITERATIONS = 15
+GRID_STALL_TOL = 1e-4
+
 #: the cost term's weight when the scene has costs (a Nav2 costmap's) and none is given: a metre
 #: along an inscribed edge costs this many metres more (see costfield.py)
 DEFAULT_COST_WEIGHT = 1.2
@@ -558,9 +565,15 @@ def _plan_once(
     flank_cells: float | None = None,
     cost_weight: float = 0.0,
     callback=None,
+    automatic_budget: bool = False,
     **options,
 ) -> PlanResult:
-    """One plan of :func:`plan` with its settings (``scene`` checked, ``cost_weight`` resolved)."""
+    """
+    One plan of :func:`plan` with its settings (``scene`` checked, ``cost_weight`` resolved).
+
+    ``automatic_budget``: the agents and iterations are the planner's own (not the caller's), so
+    on a grid route the runs end once they stall (GRID_STALL_ITERATIONS).
+    """
     t0 = time.perf_counter()
     if preset not in PRESETS:
         raise InvalidValueError("preset", preset, f"must be one of {tuple(PRESETS)}")
@@ -663,6 +676,7 @@ def _plan_once(
             iterations=max_iterations, rng=rng, refine=refine, callback=callback,
             safeguards=safeguards, path_spacing=path_spacing, t0=t0, seed=seed_used,
             refine_floor=refine_given is None, cost_weight=cost_weight,
+            stall=_stall(p, route, route_seed) if automatic_budget else None,
             settings=dict(preset=preset, attempts=1, num_agents=num_agents,
                           max_iterations=max_iterations, num_middle_points=n_mid,
                           num_interpolation_points=n_int, penalty=float(penalty),
@@ -687,7 +701,9 @@ def _plan_once(
         costs=scene.costs,
         cost_weight=cost_weight,
     )
-    guess = route_guess(cost, starts, rng) if route_seed else None
+    stall = _stall(p, route, route_seed) if automatic_budget else None
+    guess = (route_guess(cost, starts, rng, stall_iterations=stall, stall_tol=GRID_STALL_TOL)
+             if route_seed else None)
     if route_seed and route.method == "grid" and algorithm == "mpa":
         if "num_populations" not in options:
             opts["num_populations"] = 1  # see GRID_SEED_NOISE
@@ -697,6 +713,7 @@ def _plan_once(
         callback.reserve_for(n_int)
     x, history, nfev, status, message, used = _optimise(
         cost, algorithm, opts, num_agents, max_iterations, rng, guess, route, refine, callback,
+        stall=stall,
     )
     # a penalty method ends on the boundary, often a hair inside it: the shortest agent that was
     # certified clear (V == 0) on the way wins then
@@ -766,7 +783,8 @@ def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
             scene, seed=seed,
             num_agents=full["num_agents"] if agents is None else agents,
             max_iterations=full["max_iterations"] if iterations is None else iterations,
-            flank_cells=flank, callback=None if callback is None else later, **kw)
+            flank_cells=flank, callback=None if callback is None else later,
+            automatic_budget=True, **kw)
         evaluations += out.evaluations
         history.append(out.history)
         done += out.iterations
@@ -857,13 +875,14 @@ def plan_through(legs, callback=None, **kwargs) -> PlanResult:
 
 def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algorithm, opts,
                   agents, iterations, rng, refine, callback, safeguards, path_spacing, t0, seed,
-                  settings, refine_floor=True, cost_weight=0.0) -> PlanResult:
+                  settings, refine_floor=True, cost_weight=0.0, stall=None) -> PlanResult:
     """
     Plan a long grid route window by window (:mod:`~mpa_planner.core.windows`), from ``x0``.
 
     Every window runs the optimiser (``agents`` x ``iterations``) and its share of the
     refinement (``refine`` in all; with ``refine_floor`` at least WINDOW_REFINE a window) on its
-    own sub-problem, seeded at the current points; then the whole spline is certified.
+    own sub-problem, seeded at the current points (``stall``: see :func:`_optimise`); then the
+    whole spline is certified.
     """
     sweep = Sweep(scene, x0, chord_parameters(scene, x0), n_int)
     wins = windows_for(len(x0) // 2)
@@ -891,7 +910,7 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
             return callback(done + it, best_cost, whole)
         xf, h, nf, status, msg, used = _optimise(
             sub, algorithm, opts, agents, iterations, rng, sub.free(xw), route, refine_w,
-            None if callback is None else wcb)
+            None if callback is None else wcb, stall=stall)
         x = sub.full(xf)
         t = cost.terms(x[None, :])
         if safeguards and cost.best_feasible is not None and not (
@@ -926,12 +945,20 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
     return _finished(out, callback)
 
 
-def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refine, callback):
+def _stall(preset: dict, route, route_seed: bool) -> int | None:
+    """GRID_STALL_ITERATIONS for a plan seeded by a grid route with the safeguards, else None."""
+    on_grid = route is not None and route.method == "grid" and route_seed
+    return GRID_STALL_ITERATIONS if on_grid and preset["safeguards"] else None
+
+
+def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refine, callback,
+              stall=None):
     """
     One run of the optimiser and the final refinement on ``cost``.
 
-    The first population is seeded around ``guess`` (when given). Returns ``(x, history, nfev,
-    status, message, opts)``.
+    The first population is seeded around ``guess`` (when given). ``stall``: iterations without
+    progress (GRID_STALL_TOL) that end MPA and the refinement (None: they run their budget).
+    Returns ``(x, history, nfev, status, message, opts)``.
     """
     opts = dict(opts)
     if guess is not None:
@@ -947,6 +974,8 @@ def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refi
         opts["init"] = init
 
     minimize = minimize_mpa if algorithm == "mpa" else minimize_pso
+    if algorithm == "mpa" and stall is not None:
+        opts.update(stall_iterations=stall, stall_tol=GRID_STALL_TOL)
     res = minimize(cost, cost.lower, cost.upper, num_agents=agents, max_iterations=iterations,
                    seed=rng, callback=callback, **opts)
     x, history, nfev = res.x, res.history, res.nfev
@@ -960,6 +989,8 @@ def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refi
             callback=callback,
             iteration_offset=res.nit,
             sigma0=REFINE_SIGMA,
+            stall_iterations=stall,
+            stall_tol=GRID_STALL_TOL,
         )
         if ref.fun < res.fun:
             x = ref.x

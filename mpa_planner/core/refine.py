@@ -32,11 +32,15 @@ def refine_population(
     sigma0: float = 0.02,
     callback=None,
     iteration_offset: int = 0,
+    stall_iterations: int | None = None,
+    stall_tol: float = 1e-4,
 ) -> OptimizeResult:
     """
     Refine ``starts`` ``(S, d)`` under ``fun(X (n, d)) -> (n,)`` within ``fun.lower/upper``.
 
-    ``sigma0`` is the initial step as a fraction of each variable's range.
+    ``sigma0`` is the initial step as a fraction of each variable's range. ``stall_iterations``:
+    when given, it ends once the best cost has improved by at most ``stall_tol`` of itself over
+    that many iterations.
     Returns ``OptimizeResult`` with ``x``, ``fun``, ``nfev``, ``nit``, ``history``, ``status``.
     """
     x = np.array(starts, dtype=float, ndmin=2)
@@ -69,6 +73,10 @@ def refine_population(
         history[it] = f[b]
         if callback is not None and callback(iteration_offset + it, float(f[b]), x[b].copy()):
             status = 1
+            break
+        if (stall_iterations is not None and it >= stall_iterations
+                and history[it - stall_iterations] - history[it]
+                <= stall_tol * abs(history[it])):
             break
     b = int(np.argmin(f))
     return OptimizeResult(

@@ -332,15 +332,19 @@ def route_guess(
     rng: np.random.Generator,
     *,
     refine_iterations: int = SEED_REFINE_ITERATIONS,
+    stall_iterations: int | None = None,
+    stall_tol: float = 1e-4,
 ) -> np.ndarray:
     """
     Return the best of the candidate middle points ``starts`` (each ``(2N,)``), refined briefly.
 
-    Measured by ``cost`` (a PathCost).
+    Measured by ``cost`` (a PathCost); ``stall_iterations``, ``stall_tol``: the refinement ends
+    early without progress (see :func:`~mpa_planner.core.refine.refine_population`).
     """
     x = np.clip(np.array(starts), cost.lower, cost.upper)
     if refine_iterations:
         return refine_population(
-            cost, x, rng, iterations=refine_iterations, sigma0=SEED_REFINE_SIGMA
+            cost, x, rng, iterations=refine_iterations, sigma0=SEED_REFINE_SIGMA,
+            stall_iterations=stall_iterations, stall_tol=stall_tol,
         ).x
     return x[int(np.argmin(cost(x)))]

@@ -370,9 +370,12 @@ def test_a_grid_route_tries_quick_attempts_first_and_the_full_budget_only_when_t
                     (20, 150, FLANK_CELLS, 2)]  # from the same seed, the full budget last
         assert calls == attempts[:fail_first + 1]
         assert res.success and res.settings["attempts"] == fail_first + 1
-        assert res.iterations == len(res.history) > (fail_first + 1) * 80
-    full = real(sc, margin=0.1, seed=2, num_agents=20, max_iterations=150)
-    assert res.length == full.length  # the last attempt is the plan without quick ones
+        # every attempt's work is counted; each ran at least the stall's iterations
+        stall = planner.GRID_STALL_ITERATIONS
+        assert res.iterations == len(res.history) >= (fail_first + 1) * 2 * (stall + 1)
+    # the planner's own budget ends when it stalls; a budget the caller gives runs in full
+    told = real(sc, margin=0.1, seed=2, num_agents=20, max_iterations=150, refine=100)
+    assert told.iterations == 250 and res.iterations < told.iterations
 
 
 def test_a_map_keeps_its_route_structures_for_the_last_margins_only():

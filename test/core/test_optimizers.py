@@ -267,3 +267,28 @@ def test_mpa_equals_the_reference_loop_on_the_same_draws(n):
     np.testing.assert_allclose(res.history, hist, rtol=1e-12, atol=1e-12)
     assert res.fun == pytest.approx(fit, rel=1e-12, abs=1e-12)
     np.testing.assert_allclose(res.x, pos, rtol=1e-12, atol=1e-12)
+
+
+def test_a_stalled_run_ends_early_as_converged_and_an_unstalled_one_runs_its_budget():
+    from mpa_planner.core.optimizers import minimize_mpa
+    from mpa_planner.core.refine import refine_population
+
+    def flat(X):  # a plateau: nothing to gain after the first iteration
+        return np.ones(len(X))
+
+    lo, hi = np.zeros(4), np.ones(4)
+    res = minimize_mpa(flat, lo, hi, num_agents=6, max_iterations=200, seed=0,
+                       stall_iterations=10)
+    assert res.status == 0 and res.nit == 11 and "converged" in res.message
+    full = minimize_mpa(flat, lo, hi, num_agents=6, max_iterations=200, seed=0)
+    assert full.nit == 200
+    # a function that keeps improving is not stopped
+    sphere = minimize_mpa(lambda X: np.sum((X - 0.3) ** 2, axis=1) + 1.0, lo, hi, num_agents=6,
+                          max_iterations=60, seed=0, stall_iterations=50, stall_tol=0.0)
+    assert sphere.nit >= 51
+    flat.lower, flat.upper = lo, hi
+    ref = refine_population(flat, np.full((1, 4), 0.5), np.random.default_rng(0), iterations=100,
+                            stall_iterations=5)
+    assert ref.nit == 6
+    with pytest.raises(ValueError, match="stall_iterations"):
+        minimize_mpa(flat, lo, hi, num_agents=6, max_iterations=20, seed=0, stall_iterations=0)

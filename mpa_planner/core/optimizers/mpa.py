@@ -140,6 +140,8 @@ def minimize_mpa(
     num_populations: int = 1,
     init="uniform",
     callback=None,
+    stall_iterations: int | None = None,
+    stall_tol: float = 1e-4,
 ) -> OptimizeResult:
     """
     Minimise a vectorised ``fun(X (n, d)) -> (n,)`` over the box ``[lower, upper]``.
@@ -149,6 +151,8 @@ def minimize_mpa(
     :func:`initial_population`) or an array ``(num_populations * num_agents, d)``.
     ``callback(it, best_fun, best_x)`` is called after every iteration; a true
     return value stops the run (``result.status == 1``).
+    ``stall_iterations``: when given, the run ends (converged, ``status == 0``) once the best cost
+    has improved by at most ``stall_tol`` of itself over that many iterations (None: never).
 
     Returns a ``scipy.optimize.OptimizeResult`` with ``x`` ``(d,)``, ``fun``,
     ``nit``, ``nfev``, ``history`` ``(nit,)`` (best cost after each iteration),
@@ -165,6 +169,9 @@ def minimize_mpa(
     if S < 1:
         raise ValueError(f"num_populations={num_populations!r}: must be >= 1")
     d = lower.size
+    stall = None if stall_iterations is None else int(stall_iterations)
+    if stall is not None and stall < 1:
+        raise ValueError(f"stall_iterations={stall_iterations!r}: must be >= 1 or None")
     memory = variant == "original"
     prey = initial_population(init, S * n, lower, upper, rng).reshape(S, n, d)
     span = upper - lower
@@ -286,6 +293,13 @@ def minimize_mpa(
             history[it] = top_fit[best]
             if callback is not None and callback(it, float(top_fit[best]), top_pos[best].copy()):
                 status, message, stop = 1, "stopped by callback", True
+                break
+            if stall is not None and it >= stall and history[it - stall] - history[it] <= (
+                stall_tol * abs(history[it])
+            ):
+                message = (f"converged: the best cost improved by at most {stall_tol:g} of itself "
+                           f"in {stall} iterations")
+                stop = True
                 break
         if stop:
             break
