@@ -118,9 +118,8 @@ def obstacles_from_msg(msg, frame_id: str, max_obstacles: int) -> tuple[CircleOb
     return tuple(out)
 
 
-def _grid_data(msg, field: str, frame_id: str, max_cells: int):
-    """Return ``(data (H, W) int8, resolution, origin (x, y, yaw))`` of an OccupancyGrid."""
-    _check_frame(field, msg.header.frame_id, frame_id)
+def check_grid_size(msg, field: str, max_cells: int) -> int:
+    """Return an OccupancyGrid's cells from its header, or raise InputError above ``max_cells``."""
     info = msg.info
     cells = int(info.width) * int(info.height)
     if cells > max_cells:
@@ -129,6 +128,14 @@ def _grid_data(msg, field: str, frame_id: str, max_cells: int):
             f"{field}: {info.width}x{info.height} = {cells} cells, more than "
             f"max_map_cells={max_cells}",
         )
+    return cells
+
+
+def _grid_data(msg, field: str, frame_id: str, max_cells: int):
+    """Return ``(data (H, W) int8, resolution, origin (x, y, yaw))`` of an OccupancyGrid."""
+    _check_frame(field, msg.header.frame_id, frame_id)
+    info = msg.info
+    cells = check_grid_size(msg, field, max_cells)
     if len(msg.data) != cells:
         raise InputError(
             Code.INVALID_INPUT,
@@ -158,13 +165,18 @@ def map_to_grid(msg, frame_id: str, threshold: int, unknown_is_occupied: bool, m
         raise InputError(Code.INVALID_INPUT, f"map.{e}") from None
 
 
-def costmap_from_msg(msg, frame_id: str, threshold: int, allow_unknown: bool, max_cells: int):
-    """Return the :class:`~mpa_planner.costmap.Costmap` of Nav2's costmap as an OccupancyGrid."""
+def costmap_from_msg(msg, frame_id: str, threshold: int, allow_unknown: bool, max_cells: int,
+                     previous=None):
+    """
+    Return the :class:`~mpa_planner.costmap.Costmap` of Nav2's costmap as an OccupancyGrid.
+
+    ``previous``: the costmap before it, whose derived data is updated where cells changed.
+    """
     data, resolution, origin = _grid_data(msg, "costmap", frame_id, max_cells)
     try:
         res, xy = grid_geometry(resolution, origin)
         return Costmap(grid_values(data), res, xy, threshold=threshold,
-                       allow_unknown=allow_unknown)
+                       allow_unknown=allow_unknown, previous=previous)
     except SceneError as e:
         raise InputError(Code.INVALID_INPUT, f"costmap.{e}") from None
 

@@ -32,6 +32,9 @@ __all__ = ["HAVE_NAV2", "Nav2Server"]
 #: s, how often an action callback looks at its plan while it waits (for a cancel request; the
 #: end of the plan wakes it at once)
 POLL = 0.05
+#: s a finished goal's result is kept for a late get_result (Nav2's clients ask at once; rclpy's
+#: default of 900 s kept every path of the last 15 minutes)
+RESULT_TIMEOUT = 30.0
 
 
 class Nav2Refusal(Exception):
@@ -47,7 +50,8 @@ class Nav2Server:
     The Nav2 action servers and IsPathValid service of a planner node.
 
     ``node`` gives ``settings``, ``session``, ``active``, ``pose(field, msg)``,
-    ``robot_start()``, ``submit_navigation(req)``, ``answer(req)``, ``reject(err, what)``.
+    ``robot_start()``, ``begin_navigation()``, ``submit_navigation(req, ticket)``,
+    ``cancel_navigation(req)``, ``answer(req)``, ``reject(err, what)``.
     """
 
     def __init__(self, node, callback_group):
@@ -59,6 +63,7 @@ class Nav2Server:
                 goal_callback=self._on_goal,
                 cancel_callback=lambda _handle: CancelResponse.ACCEPT,
                 callback_group=callback_group,
+                result_timeout=RESULT_TIMEOUT,
             )
             for action, name in (
                 (ComputePathToPose, s.compute_path_to_pose_action),
@@ -104,6 +109,7 @@ class Nav2Server:
         began = node.get_clock().now()
         result = action.Result()
         through = action is ComputePathThroughPoses
+        ticket = node.begin_navigation()  # as Nav2's planner server: a newer goal preempts now
         try:
             req = self._request(handle.request, through)
         except (Nav2Refusal, InputError) as e:
@@ -115,10 +121,10 @@ class Nav2Server:
             result.error_code, result.error_msg = getattr(action.Result, name), str(e)
             handle.abort()
             return result
-        node.submit_navigation(req)
+        node.submit_navigation(req, ticket)
         while not req.done.wait(POLL):
             if handle.is_cancel_requested or not node.context.ok():
-                req.cancel.set()
+                node.cancel_navigation(req)
         path, _status = node.answer(req)
         if req.code == Code.NONE:
             result.path = path

@@ -13,8 +13,11 @@ for ``nav2_lifecycle_manager``. See README.md and docs/nav2.md.
 
 from __future__ import annotations
 
+import hashlib
 import queue
 import signal
+import sys
+import threading
 
 import numpy as np
 import rclpy
@@ -29,17 +32,19 @@ from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.lifecycle import LifecycleNode, TransitionCallbackReturn
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import serialize_message
 from rclpy.signals import SignalHandlerOptions
 from visualization_msgs.msg import MarkerArray
 
 from . import conversions as conv
 from . import node_parameters
+from .background import BackgroundJobs
 from .nav2_server import HAVE_NAV2, Nav2Server
 from .session import FeedbackLengths, PlannerSession
 from .status import Code, InputError
 from .tf_poses import HAVE_TF, TfPoses
 from .throttle import RecentMessages, RepeatThrottle
-from .worker import PlannerWorker, PlanRequest
+from .worker import PREEMPTED_MESSAGE, PlannerWorker, PlanRequest
 
 LATCHED = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
@@ -55,6 +60,13 @@ ACTION_POLL = 0.005
 #: the one preempting it, for our action and each of Nav2's two), and free threads for the rest
 ACTION_WAITERS = 6
 FREE_THREADS = 2
+#: s, the interpreter's thread switch interval in the node's process (see _run)
+SWITCH_INTERVAL = 0.0005
+#: s a stopping node waits for each planning thread (daemons: a plan still computing is left)
+WORKER_JOIN = 0.2
+#: s a finished action goal's result is kept for a late get_result (rclpy's default, 900 s, kept
+#: every path of the last 15 minutes: a Nav2 behaviour tree asks for it at once)
+ACTION_RESULT_TIMEOUT = 30.0
 #: action feedback messages the feedback topic keeps (a fast plan sends them in bursts)
 FEEDBACK_DEPTH = 100
 
@@ -81,7 +93,9 @@ class PlannerMixin:
         self._recent = {k: RecentMessages() for k in ("obstacles", "map", "costmap")}
         self.active = False
         self._interfaces = []
-        self._tf = self._nav2 = self._nav = self._queries = None
+        self._tf = self._nav2 = self._nav = self._queries = self._inputs = None
+        self._nav_order = threading.Lock()  # navigation goals: planned in the order they began
+        self._nav_ticket = 0
 
     @property
     def settings(self):
@@ -123,10 +137,12 @@ class PlannerMixin:
             self, ComputePath, "compute_path", self._execute_action,
             goal_callback=self._accept_goal,
             cancel_callback=lambda _handle: CancelResponse.ACCEPT, callback_group=slow,
-            feedback_pub_qos_profile=QoSProfile(depth=FEEDBACK_DEPTH))
+            feedback_pub_qos_profile=QoSProfile(depth=FEEDBACK_DEPTH),
+            result_timeout=ACTION_RESULT_TIMEOUT)
         self._interfaces = (
             [self._plan_pub, self._status_pub, self._marker_pub], subs, services
         )
+        self._inputs = BackgroundJobs(on_error=log.error)  # maps and costmaps, off the executor
         self._nav = PlannerWorker(self._on_plan_done, mode="latest", on_error=log.error,
                                   name="mpa_planner_navigation")
         self._queries = PlannerWorker(self._on_plan_done, mode="queue",
@@ -233,10 +249,10 @@ class PlannerMixin:
         """
         Return ``convert(msg, settings)`` for a new message on ``kind``.
 
-        None for the other durability's copy of one already taken, or a rejected one (logged and
-        answered; the last good one stays).
+        None for the other durability's copy of one already taken (known by a digest of its
+        bytes), or a rejected one (logged and answered; the last good one stays).
         """
-        if not self._recent[kind].first(msg):
+        if not self._recent[kind].first(_digest(msg)):
             return None
         try:
             return convert(msg, self._settings)
@@ -244,7 +260,22 @@ class PlannerMixin:
             self.reject(e, kind)
             return None
 
+    def _grid_too_large(self, kind: str, msg: OccupancyGrid) -> bool:
+        """Refuse a map or costmap larger than max_map_cells from its header, before its data."""
+        try:
+            conv.check_grid_size(msg, kind, self._settings.max_map_cells)
+        except InputError as e:
+            self.reject(e, kind)
+            return True
+        return False
+
     def _on_map(self, msg: OccupancyGrid) -> None:
+        if self._grid_too_large("map", msg) or self._inputs is None:
+            return
+        self._inputs.submit("map", lambda: self._take_map(msg))
+
+    def _take_map(self, msg: OccupancyGrid) -> None:
+        """Input thread: convert a map, build what plans need from it, then use it."""
         grid = self._converted("map", msg, lambda m, s: conv.map_to_grid(
             m, s.global_frame, s.map_occupied_threshold, s.map_unknown_is_occupied,
             s.max_map_cells))
@@ -260,16 +291,24 @@ class PlannerMixin:
         self._world_changed()
 
     def _on_costmap(self, msg: OccupancyGrid) -> None:
+        if self._grid_too_large("costmap", msg) or self._inputs is None:
+            return
+        self._inputs.submit("costmap", lambda: self._take_costmap(msg))
+
+    def _take_costmap(self, msg: OccupancyGrid) -> None:
+        """Input thread: convert a costmap, build what plans need from it, then use it."""
         s = self._settings
         costmap = self._converted("costmap", msg, lambda m, s: conv.costmap_from_msg(
-            m, s.global_frame, s.cost_threshold, s.allow_unknown, s.max_map_cells))
+            m, s.global_frame, s.cost_threshold, s.allow_unknown, s.max_map_cells,
+            previous=self.session.costmap))
         if costmap is None:
             return
         first = self.session.costmap is None
-        if not self.session.set_costmap(costmap):
+        if costmap.same_obstacles(self.session.costmap):
             return  # the same obstacles (Nav2 publishes the whole costmap every cycle)
         costmap.grid.clearance_lattice()
         costmap.costs  # (made here, not in the first plan)
+        self.session.set_costmap(costmap)
         if first:
             self.get_logger().info(
                 f"costmap {msg.info.width}x{msg.info.height} at {msg.info.resolution} m "
@@ -304,17 +343,53 @@ class PlannerMixin:
         if not self.active:
             self.reject(InputError(Code.UNKNOWN, "goal_pose: the node is not active"), "goal")
             return
+        ticket = self.begin_navigation()
         try:
             req = self.session.request(self.pose("goal", msg), s, start=self._known_start(),
                                        source="topic")
         except InputError as e:
             self.reject(e, "goal_pose")
             return
-        self._nav.submit(req)
+        self.submit_navigation(req, ticket)
 
-    def submit_navigation(self, req: PlanRequest) -> None:
-        """Plan ``req`` on the navigation thread (it preempts the running navigation plan)."""
-        self._nav.submit(req)
+    def begin_navigation(self) -> int:
+        """
+        A navigation goal starts: the running one is answered PREEMPTED now, as Nav2's servers do.
+
+        Returns the goal's ticket for :meth:`submit_navigation`: goals are planned in the order
+        they began, whichever thread validates its goal first.
+        """
+        with self._nav_order:
+            self._nav_ticket += 1
+            ticket = self._nav_ticket
+        if self._nav is not None:
+            self._nav.preempt_all()
+        return ticket
+
+    def submit_navigation(self, req: PlanRequest, ticket: int | None = None) -> None:
+        """
+        Plan ``req`` on the navigation thread (it preempts the running navigation plan).
+
+        With the ``ticket`` of :meth:`begin_navigation`: a goal that a newer one began after is
+        answered PREEMPTED instead.
+        """
+        nav = self._nav
+        if nav is None:
+            raise InputError(Code.UNKNOWN, "the node is not active")
+        with self._nav_order:
+            stale = ticket is not None and ticket != self._nav_ticket
+            if not stale:
+                nav.submit(req)
+        if stale:
+            nav.answer(req, Code.PREEMPTED, PREEMPTED_MESSAGE)
+
+    def cancel_navigation(self, req: PlanRequest) -> None:
+        """Cancel a navigation request: answered CANCELED at once, its plan stopped."""
+        nav = self._nav
+        if nav is not None:
+            nav.cancel(req)
+        else:
+            req.cancel.set()
 
     def reject(self, err: InputError, what: str, publish: bool = True) -> None:
         """
@@ -407,13 +482,14 @@ class PlannerMixin:
             return response
         self._queries.submit(req)
         while not req.done.wait(SERVICE_POLL):
-            if not rclpy.ok(context=self.context):
-                req.cancel.set()
+            if not rclpy.ok(context=self.context) and self._queries is not None:
+                self._queries.cancel(req)
         response.path, response.status = self.answer(req)
         return response
 
     def _execute_action(self, goal_handle):
         result = ComputePath.Result()
+        ticket = self.begin_navigation()
         try:
             req = self._request_from(goal_handle.request, "action")
         except InputError as e:
@@ -433,10 +509,10 @@ class PlannerMixin:
                     )
                 )
 
-        self._nav.submit(req)
+        self.submit_navigation(req, ticket)
         while not req.done.wait(ACTION_POLL):
             if goal_handle.is_cancel_requested or not rclpy.ok(context=self.context):
-                req.cancel.set()
+                self.cancel_navigation(req)
             publish_updates()
         publish_updates()  # the last ones before the result
         result.path, result.status = self.answer(req)
@@ -475,11 +551,11 @@ class PlannerMixin:
         return self._settings.max_queued_queries + 1 + ACTION_WAITERS + FREE_THREADS
 
     def stop_planning(self) -> None:
-        """Stop the workers: running plans end within one iteration; their waiters are answered."""
-        for worker in (self._nav, self._queries):
+        """Stop the workers: every request is answered at once; running plans stop at a check."""
+        for worker in (self._nav, self._queries, self._inputs):
             if worker is not None:
-                worker.stop()
-        self._nav = self._queries = None
+                worker.stop(timeout=WORKER_JOIN)
+        self._nav = self._queries = self._inputs = None
 
 
 class PlannerNode(PlannerMixin, Node):
@@ -537,6 +613,11 @@ class LifecyclePlannerNode(PlannerMixin, LifecycleNode):
         return super().destroy_node()
 
 
+def _digest(msg) -> bytes:
+    """A digest of a message's bytes (two equal messages, NaN fields too, have the same)."""
+    return hashlib.blake2b(serialize_message(msg), digest_size=16).digest()
+
+
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -547,6 +628,10 @@ def _run(make_node, args=None) -> None:
 
     Ctrl-C and SIGTERM stop the plan, let waiting callbacks answer, then close cleanly.
     """
+    # The planning thread is pure Python in places and holds the interpreter for up to the
+    # switch interval (5 ms by default) at every hand-over; a goal's acceptance takes several
+    # hand-overs, so a shorter one keeps the node's answers prompt while a plan runs.
+    sys.setswitchinterval(SWITCH_INTERVAL)
     # Our own handlers, so the context stays valid until the callbacks have finished.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     # a signal while the node is being made is taken once it is whole (an interrupt inside the

@@ -42,15 +42,19 @@ RECENT_MESSAGES = 4
 
 
 class RecentMessages:
-    """``first(msg)``: False for a message equal to one of the last few seen, else True."""
+    """
+    ``first(key)``: False for a key equal to one of the last few seen, else True.
+
+    Keys are small (the node gives a digest of a message's bytes): a map's data is not kept.
+    """
 
     def __init__(self, size: int = RECENT_MESSAGES):
         self._size, self._seen, self._lock = int(size), [], threading.Lock()
 
-    def first(self, msg) -> bool:
+    def first(self, key) -> bool:
         with self._lock:
-            if any(m == msg for m in self._seen):
+            if any(m == key for m in self._seen):
                 return False
-            self._seen.append(msg)
+            self._seen.append(key)
             del self._seen[: -self._size]
             return True

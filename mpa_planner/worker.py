@@ -9,9 +9,10 @@ ends within one iteration and reports ``PREEMPTED``. In ``"queue"`` mode
 (queries: each gets its own plan) requests wait in order, at most
 ``max_pending`` of them; one more is answered ``BUSY`` at once.
 
-Results come back through ``on_done(request)`` on the worker thread;
-``request.done`` is set afterwards, so a service or action callback can wait on
-it; ``request.code`` (:class:`~mpa_planner.status.Code`) and ``request.message``
+Results come back through ``on_done(request)``, once per request, on the worker thread (or, for
+a request preempted, canceled or stopped while it runs, at once on the thread that said so: the
+plan still running is stopped and its result dropped); ``request.done`` is set afterwards, so a
+service or action callback can wait on it; ``request.code`` (:class:`~mpa_planner.status.Code`) and ``request.message``
 say how it ended. Whatever a plan raises is caught: a rejected scene is answered
 with its input code, anything else ``UNKNOWN`` (``error`` and ``traceback`` say
 what happened), and the thread goes on with the next request. ROS-free (it only
@@ -48,6 +49,8 @@ PREEMPTED_MESSAGE = "preempted by a newer goal"
 #: m between the poses of a lead-in or lead-out segment when the plan has no path_spacing
 LEAD_SPACING = 0.05
 CANCELED_MESSAGE = "canceled"
+#: s a canceled plan has to stop by itself (and answer with its work) before it is answered
+CANCEL_GRACE = 0.05
 
 _log = logging.getLogger(__name__)
 
@@ -80,6 +83,8 @@ class PlanRequest:
         default_factory=threading.Event
     )  # a newer request replaced it
     done: threading.Event = field(default_factory=threading.Event)
+    #: taken by the one answer a request gets (see PlannerWorker._finish)
+    answering: threading.Lock = field(default_factory=threading.Lock, repr=False)
     code: Code | None = None  # how it ended (NONE: a certified path)
     message: str = ""  # why, when not NONE
     result: object = None  # PlanResult of the plan (also when stopped early)
@@ -133,9 +138,10 @@ class PlannerWorker:
                 raise RuntimeError("worker is stopped")
             dropped, busy = [], False
             if self.mode == "latest":
-                if self._running is not None:
+                if self._running is not None:  # answered now; its plan stops at its next check
                     self._running.preempted.set()
-                dropped = list(self._pending)
+                    dropped.append(self._running)
+                dropped += list(self._pending)
                 self._pending.clear()
             elif len(self._pending) + (self._running is not None) > self.max_pending:
                 busy = True  # (the thread may not have taken the first one yet)
@@ -153,24 +159,55 @@ class PlannerWorker:
                 "planner; try again later",
             )
 
+    def answer(self, req: PlanRequest, code: Code, message: str) -> None:
+        """Answer ``req`` without planning it (unless it was answered already)."""
+        self._finish(req, code, message)
+
+    def preempt_all(self) -> None:
+        """Answer the running and the queued requests PREEMPTED at once (a newer goal came)."""
+        with self._cv:
+            dropped = list(self._pending) + ([self._running] if self._running else [])
+            self._pending.clear()
+        for old in dropped:
+            old.preempted.set()
+            self._finish(old, Code.PREEMPTED, PREEMPTED_MESSAGE)
+
+    def cancel(self, req: PlanRequest, grace: float = CANCEL_GRACE) -> None:
+        """
+        Cancel ``req``: answered CANCELED within ``grace`` s.
+
+        The running plan stops at its next check and answers with the work it did; one that
+        does not within ``grace`` is answered without it.
+        """
+        req.cancel.set()
+        with self._cv:
+            queued = req in self._pending
+            if queued:
+                self._pending.remove(req)
+            running = req is self._running
+        if running and not queued:
+            req.done.wait(grace)
+        self._finish(req, Code.CANCELED, CANCELED_MESSAGE)
+
     def cancel_all(self) -> None:
         """Cancel the running and the queued requests (answered CANCELED); the thread goes on."""
         with self._cv:
-            if self._running is not None:
-                self._running.cancel.set()
-            dropped = list(self._pending)
+            dropped = list(self._pending) + ([self._running] if self._running else [])
             self._pending.clear()
         for old in dropped:
             old.cancel.set()
             self._finish(old, Code.CANCELED, CANCELED_MESSAGE)
 
-    def stop(self, timeout: float = 2.0) -> None:
-        """Stop: the running plan ends within one iteration; queued ones are canceled."""
+    def stop(self, timeout: float = 0.5) -> None:
+        """
+        Stop: the running and the queued requests are answered CANCELED at once.
+
+        The running plan stops at its next check; the (daemon) thread is waited for at most
+        ``timeout`` s.
+        """
         with self._cv:
             self._stopping = True
-            if self._running is not None:
-                self._running.cancel.set()
-            dropped = list(self._pending)
+            dropped = list(self._pending) + ([self._running] if self._running else [])
             self._pending.clear()
             self._cv.notify()
         for old in dropped:
@@ -235,6 +272,8 @@ class PlannerWorker:
             req.error, req.traceback = e, traceback.format_exc()
             self._finish(req, Code.UNKNOWN, f"the plan failed: {type(e).__name__}: {e}")
             return
+        if req.answering.locked():  # answered already (preempted, canceled, stopped): dropped
+            return
         if res.success and (req.lead_in is not None or req.lead_out is not None):
             _join_leads(res, req.lead_in, req.lead_out, kw.get("path_spacing") or LEAD_SPACING)
         req.result = res
@@ -252,7 +291,13 @@ class PlannerWorker:
             self._finish(req, Code.NO_VALID_PATH, res.message)
 
     def _finish(self, req: PlanRequest, code: Code, message: str) -> None:
-        """Answer ``req``: ``on_done`` (whose failure is reported, never raised), then ``done``."""
+        """
+        Answer ``req`` once: ``on_done`` (whose failure is reported, never raised), then ``done``.
+
+        A request already answered (or being answered) keeps its first answer.
+        """
+        if not req.answering.acquire(blocking=False):
+            return
         req.code, req.message = code, message
         try:
             self._on_done(req)

@@ -44,11 +44,17 @@ def test_latest_request_wins_and_preempts_quickly():
     queued = PlanRequest(scene=scenes.get("1b"), plan_kwargs=dict(seed=0, max_iterations=100000))
     latest = PlanRequest(scene=scenes.get("1c"), plan_kwargs=dict(seed=0))
     w.submit(queued)
+    t0 = time.monotonic()
     w.submit(latest)
-    assert long.done.wait(2) and queued.done.wait(2)
+    # answered at once, by the thread that preempted them, whatever the plan is doing
+    assert long.done.is_set() and queued.done.is_set()
+    assert time.monotonic() - t0 < 0.1
     assert long.code == Code.PREEMPTED and queued.code == Code.PREEMPTED
-    assert long.result.status == "stopped" and long.result.iterations < 100000
+    assert long.result is None  # the preempted plan's result is dropped
+    n = len(its)
     assert latest.done.wait(10) and latest.code == Code.NONE
+    assert len(its) - n < 100  # and it stopped at its next check
+    assert [r.code for r in done].count(Code.PREEMPTED) == 2  # each answered once
     w.stop()
     assert [r.code for r in done][-1] == Code.NONE
 
@@ -59,8 +65,13 @@ def test_cancel_and_stop():
     req = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=100000))
     w.submit(req)
     time.sleep(0.2)
-    req.cancel.set()
+    req.cancel.set()  # seen at the plan's next check
     assert req.done.wait(2) and req.code == Code.CANCELED
+    other = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=100000))
+    w.submit(other)
+    time.sleep(0.2)
+    w.cancel(other)  # answered at once
+    assert other.done.is_set() and other.code == Code.CANCELED
     running = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, max_iterations=100000))
     w.submit(running)
     time.sleep(0.2)

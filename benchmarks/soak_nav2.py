@@ -1,0 +1,371 @@
+#!/usr/bin/env python3
+"""
+Nav2 soak: planner_node as Nav2's planner server under a behaviour tree's load, over DDS.
+
+Three processes: the installed ``planner_node`` (named ``planner_server``, with
+``config/nav2_params.yaml``), a costmap publisher (this script with ``--publish``) and this
+client. The publisher sends a Nav2-like global costmap of a warehouse of our own
+(``core.maps.warehouse``, 1006 x 1674 cells at 3 cm; nav2_bringup's Jazzy inflation: robot
+0.22 m, inflation radius 0.70 m, cost scaling 3.0) about every ``--period`` s, with a 0.3 m
+lethal square moving 0.2 m a cycle through free space. The client sends a ``ComputePathToPose``
+goal every ``--period`` s between random cells of cost < 128 (``use_start`` true), as a
+behaviour tree replans; a goal still planning is then preempted by the next.
+
+It prints goals sent / answered / succeeded / preempted / failed by code, goal-to-result and
+goal-acceptance percentiles, how late preempted goals were answered (from the newer goal's
+acceptance), paths entering a lethal cell of the costmap of their cycle, the node's RSS over
+time, and how the node exits on SIGINT (seconds, exit code, traceback). ``--json FILE`` writes the
+figures (the CI test reads them). Asserts nothing.
+
+    python benchmarks/soak_nav2.py [--duration 600] [--period 1.0] [--seed 0] [--json FILE]
+
+Needs the build and nav2_msgs (``make setup`` builds them from ../shared/ros-extras); without
+nav2_msgs it says so in one line and exits 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import array
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+from scipy import ndimage
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+#: nav2_bringup's Jazzy global costmap: inflation layer and robot
+ROBOT_RADIUS, INFLATION_RADIUS, COST_SCALING = 0.22, 0.70, 3.0
+COSTMAP_TOPIC = "/global_costmap/costmap"
+#: the moving obstacle: side (m) and step per cycle (m)
+BOX_SIDE, BOX_STEP = 0.3, 0.2
+#: the client's goals: cells of cost below this (Nav2's 0-252 scale), at least this far apart (m)
+FREE_COST, MIN_SPAN = 128, 1.0
+#: s the client waits for the last answers before it stops the node
+DRAIN = 10.0
+
+
+# ----------------------------------------------------------------------------- the world
+def warehouse():
+    from mpa_planner.core import maps
+
+    grid, res = maps.warehouse(seed=0)
+    return grid >= 50, res
+
+
+def nav2_costs(lethal: np.ndarray, res: float) -> np.ndarray:
+    """Nav2's inflation (0-254) of ``lethal`` cells: 254 lethal, 253 inscribed, then decaying."""
+    d = ndimage.distance_transform_edt(~lethal) * res  # cell centre to lethal cell centre
+    cost = np.where(d <= INFLATION_RADIUS,
+                    np.floor(252.0 * np.exp(-COST_SCALING * (d - ROBOT_RADIUS))), 0.0)
+    cost = np.where(d <= ROBOT_RADIUS, 253, np.minimum(cost, 252)).astype(np.int16)
+    cost[lethal] = 254
+    return cost
+
+
+def occupancy_values(cost: np.ndarray) -> np.ndarray:
+    """Nav2's translation of costs 0-254 to nav_msgs/OccupancyGrid values (0-100)."""
+    out = np.rint(1.0 + 97.0 * (cost.astype(float) - 1.0) / 251.0).astype(np.int8)
+    out[cost == 0] = 0
+    out[cost == 253] = 99
+    out[cost == 254] = 100
+    return out
+
+
+def publish(period: float, seed: int) -> None:
+    """The publisher process: a costmap every ``period`` s with the moving square in it."""
+    import rclpy
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    occ, res = warehouse()
+    rng = np.random.default_rng(seed + 1)
+    side, step = int(round(BOX_SIDE / res)), max(1, int(round(BOX_STEP / res)))
+    # where the whole box fits free (its lower-left cell), by a box sum
+    fits = ndimage.uniform_filter(occ.astype(float), size=side, origin=-(side // 2)) < 1e-9
+    fits[-side:, :] = False
+    fits[:, -side:] = False
+    spots = np.argwhere(fits)
+    rclpy.init()
+    node = rclpy.create_node("soak_costmap_publisher")
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub = node.create_publisher(OccupancyGrid, COSTMAP_TOPIC, qos)
+    msg = OccupancyGrid()
+    msg.header.frame_id = "map"
+    msg.info.resolution = res
+    msg.info.height, msg.info.width = occ.shape
+    msg.info.origin.orientation.w = 1.0
+    at, heading = spots[rng.integers(len(spots))], rng.integers(4)
+    moves = np.array([(0, 1), (1, 0), (0, -1), (-1, 0)]) * step
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(1))
+    signal.signal(signal.SIGINT, lambda *_: stop.append(1))
+    next_t = time.monotonic()
+    while not stop:
+        nxt = at + moves[heading]
+        if not (0 <= nxt[0] < occ.shape[0] and 0 <= nxt[1] < occ.shape[1] and fits[tuple(nxt)]):
+            heading = rng.integers(4)  # blocked: turn (or jump when boxed in)
+            if rng.random() < 0.1:
+                at = spots[rng.integers(len(spots))]
+        else:
+            at = nxt
+        lethal = occ.copy()
+        lethal[at[0]:at[0] + side, at[1]:at[1] + side] = True
+        values = occupancy_values(nav2_costs(lethal, res))
+        msg.header.stamp = node.get_clock().now().to_msg()
+        msg.data = array.array("b", values.tobytes())
+        pub.publish(msg)
+        next_t += period
+        while not stop and time.monotonic() < next_t:
+            rclpy.spin_once(node, timeout_sec=min(0.05, max(0.0, next_t - time.monotonic())))
+    node.destroy_node()
+    rclpy.try_shutdown()
+
+
+# ------------------------------------------------------------------------------ the run
+def rss_mb(pid: int) -> float:
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")
+
+
+def pct(values, q):
+    return float(np.percentile(values, q)) if len(values) else float("nan")
+
+
+def start_node(log):
+    from ament_index_python.packages import get_package_prefix
+
+    exe = os.path.join(get_package_prefix("mpa_planner"), "lib", "mpa_planner", "planner_node")
+    params = os.path.join(ROOT, "config", "nav2_params.yaml")
+    return subprocess.Popen(
+        [exe, "--ros-args", "-r", "__node:=planner_server", "--params-file", params],
+        stdout=log, stderr=subprocess.STDOUT, start_new_session=True, env=dict(os.environ))
+
+
+def run(args) -> dict:
+    import rclpy
+    from geometry_msgs.msg import PoseStamped
+    from nav2_msgs.action import ComputePathToPose
+    from nav_msgs.msg import OccupancyGrid
+    from rclpy.action import ActionClient
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    log = tempfile.NamedTemporaryFile("w+", suffix=".log", delete=False)
+    node_proc = start_node(log)
+    publisher = subprocess.Popen(
+        [sys.executable, os.path.abspath(__file__), "--publish", "--period", str(args.period),
+         "--seed", str(args.seed)], start_new_session=True, env=dict(os.environ))
+    rclpy.init()
+    client = rclpy.create_node("soak_client")
+    latest = {}  # the costmap the client saw last: values (H, W), resolution
+
+    def on_costmap(msg):
+        v = np.frombuffer(bytes(msg.data), dtype=np.int8).reshape(msg.info.height, msg.info.width)
+        latest.update(values=v, res=msg.info.resolution, stamp=time.monotonic())
+
+    qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    client.create_subscription(OccupancyGrid, COSTMAP_TOPIC, on_costmap, qos)
+    action = ActionClient(client, ComputePathToPose, "compute_path_to_pose")
+    t_ready = time.monotonic()
+    while not (action.server_is_ready() and latest) and time.monotonic() - t_ready < 60:
+        rclpy.spin_once(client, timeout_sec=0.05)
+    if not (action.server_is_ready() and latest):
+        raise SystemExit("soak: the node's action or the costmap never came up")
+    time.sleep(2.0)  # the node takes its first costmap
+    rng = np.random.default_rng(args.seed)
+    goals, rss = [], []
+    t0 = time.monotonic()
+    next_goal = next_rss = t0
+
+    def send():
+        v, res = latest["values"], latest["res"]
+        ok = np.argwhere((v >= 0) & (v < 1 + 97 * (FREE_COST - 1) / 251))
+        while True:
+            a, b = ok[rng.integers(len(ok), size=2)]
+            if np.hypot(*(a - b)) * res >= MIN_SPAN:
+                break
+        g = dict(id=len(goals), sent=time.monotonic(), accepted=None, answered=None,
+                 status=None, code=None, poses=0, lethal_hits=None, values=v, res=res)
+        req = ComputePathToPose.Goal()
+        for pose, cell in ((req.start, a), (req.goal, b)):
+            pose.header.frame_id = "map"
+            pose.pose.position.x = (cell[1] + 0.5) * res
+            pose.pose.position.y = (cell[0] + 0.5) * res
+            pose.pose.orientation.w = 1.0
+        req.use_start = True
+        future = action.send_goal_async(req)
+
+        def accepted(f, g=g):
+            handle = f.result()
+            g["accepted"] = time.monotonic()
+            if not handle.accepted:
+                g["status"], g["answered"] = "REJECTED", g["accepted"]
+                return
+            handle.get_result_async().add_done_callback(lambda r, g=g: result(r, g))
+
+        future.add_done_callback(accepted)
+        goals.append(g)
+
+    def result(f, g):
+        g["answered"] = time.monotonic()
+        r = f.result()
+        g["status"] = {4: "SUCCEEDED", 5: "CANCELED", 6: "ABORTED"}.get(r.status, str(r.status))
+        g["code"] = int(r.result.error_code)
+        pts = np.array([(p.pose.position.x, p.pose.position.y) for p in r.result.path.poses])
+        g["poses"] = len(pts)
+        if len(pts):
+            g["lethal_hits"] = lethal_hits(pts, g.pop("values"), g.pop("res"))
+
+    while time.monotonic() - t0 < args.duration:
+        now = time.monotonic()
+        if now >= next_goal:
+            send()
+            next_goal += args.period
+        if now >= next_rss:
+            rss.append((now - t0, rss_mb(node_proc.pid)))
+            next_rss += 1.0
+        rclpy.spin_once(client, timeout_sec=0.005)
+    t_drain = time.monotonic()
+    while any(g["answered"] is None for g in goals) and time.monotonic() - t_drain < DRAIN:
+        rclpy.spin_once(client, timeout_sec=0.02)
+    rss.append((time.monotonic() - t0, rss_mb(node_proc.pid)))
+    # the stop: SIGINT while costmaps still arrive and a last goal plans
+    send()
+    spin_until = time.monotonic() + 0.3
+    while time.monotonic() < spin_until:
+        rclpy.spin_once(client, timeout_sec=0.01)
+    t_int = time.monotonic()
+    os.killpg(node_proc.pid, signal.SIGINT)
+    try:
+        rc = node_proc.wait(timeout=10.0)
+    except subprocess.TimeoutExpired:
+        os.killpg(node_proc.pid, signal.SIGKILL)
+        rc = node_proc.wait()
+    exit_s = time.monotonic() - t_int
+    goals.pop()  # (the goal sent at the stop is not counted)
+    publisher.send_signal(signal.SIGTERM)
+    try:
+        publisher.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        publisher.kill()
+    action.destroy()
+    client.destroy_node()
+    rclpy.try_shutdown()
+    log.seek(0)
+    output = log.read()
+    log.close()
+    os.unlink(log.name)
+    return summarise(goals, rss, exit_s, rc, output, args)
+
+
+def lethal_hits(pts, values, res) -> int:
+    """Poses of a path, sampled every 1 cm, that lie in a lethal cell of ``values``."""
+    seg = np.diff(pts, axis=0)
+    n = np.maximum(1, np.ceil(np.hypot(*seg.T) / 0.01).astype(int))
+    dense = np.vstack([pts[:1]] + [a + s * np.linspace(0, 1, k + 1)[1:, None]
+                                   for a, s, k in zip(pts[:-1], seg, n)])
+    i = np.clip((dense[:, 1] / res).astype(int), 0, values.shape[0] - 1)
+    j = np.clip((dense[:, 0] / res).astype(int), 0, values.shape[1] - 1)
+    return int(np.count_nonzero(values[i, j] >= 100))
+
+
+def summarise(goals, rss, exit_s, rc, output, args) -> dict:
+    answered = [g for g in goals if g["answered"] is not None]
+    lat = [1e3 * (g["answered"] - g["sent"]) for g in answered]
+    acc = [1e3 * (g["accepted"] - g["sent"]) for g in goals if g["accepted"] is not None]
+    by = {}
+    for g in answered:
+        key = g["status"] if g["status"] != "ABORTED" else f"ABORTED({g['code']})"
+        by[key] = by.get(key, 0) + 1
+    # preempted: aborted with code 0 and no path while a newer goal had been accepted
+    late = []
+    for g, newer in zip(goals, goals[1:]):
+        if g["status"] == "ABORTED" and g["code"] == 0 and newer["accepted"] is not None:
+            late.append(1e3 * max(0.0, g["answered"] - newer["accepted"]))
+    first_minute = [m for t, m in rss if t >= min(60.0, args.duration / 3)]
+    growth = (rss[-1][1] - first_minute[0]) if first_minute else float("nan")
+    return dict(
+        duration=args.duration, period=args.period, seed=args.seed,
+        sent=len(goals), answered=len(answered), unanswered=[g["id"] for g in goals
+                                                            if g["answered"] is None],
+        succeeded=by.get("SUCCEEDED", 0), preempted=len(late), outcomes=by,
+        latency_ms=dict(p50=pct(lat, 50), p99=pct(lat, 99), max=max(lat, default=float("nan"))),
+        succeeded_latency_ms=dict(
+            p50=pct([1e3 * (g["answered"] - g["sent"]) for g in answered
+                     if g["status"] == "SUCCEEDED"], 50),
+            p99=pct([1e3 * (g["answered"] - g["sent"]) for g in answered
+                     if g["status"] == "SUCCEEDED"], 99)),
+        acceptance_ms=dict(p50=pct(acc, 50), p99=pct(acc, 99), max=max(acc, default=float("nan"))),
+        preempted_answer_ms=dict(p50=pct(late, 50), p99=pct(late, 99),
+                                 max=max(late, default=float("nan"))),
+        lethal_paths=sum(1 for g in answered if g.get("lethal_hits")),
+        rss_mb=[(round(t, 1), round(m, 1)) for t, m in rss],
+        rss_growth_after_warmup_mb=growth, warmup_s=min(60.0, args.duration / 3),
+        exit_s=exit_s, exit_code=rc, traceback="Traceback" in output,
+        node_log_tail=output.splitlines()[-5:],
+    )
+
+
+def report(r: dict) -> None:
+    print(f"soak: {r['duration']:g} s, a goal every {r['period']:g} s, seed {r['seed']}")
+    print(f"  goals sent {r['sent']}, answered {r['answered']}, succeeded {r['succeeded']}, "
+          f"preempted {r['preempted']}; outcomes {r['outcomes']}; never answered "
+          f"{r['unanswered'] or 'none'}")
+    for name in ("latency_ms", "succeeded_latency_ms", "acceptance_ms", "preempted_answer_ms"):
+        v = r[name]
+        print(f"  {name:22s} " + ", ".join(f"{k} {x:.1f}" for k, x in v.items()))
+    print(f"  paths entering a lethal cell of their cycle's costmap: {r['lethal_paths']}")
+    pts = r["rss_mb"]
+    marks = [pts[0]] + [p for p in pts if p[0] >= 60 and int(p[0]) % 60 == 0] + [pts[-1]]
+    print("  node RSS (s, MB): " + ", ".join(f"({t:g}, {m:g})" for t, m in marks))
+    print(f"  RSS growth after the first {r['warmup_s']:g} s: "
+          f"{r['rss_growth_after_warmup_mb']:+.1f} MB")
+    print(f"  SIGINT: exited in {r['exit_s']:.2f} s, code {r['exit_code']}, "
+          f"traceback {'yes' if r['traceback'] else 'no'}")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--duration", type=float, default=600.0, help="s of goals")
+    ap.add_argument("--period", type=float, default=1.0, help="s between goals (and costmaps)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--json", default="", help="write the figures here")
+    ap.add_argument("--publish", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.publish:
+        publish(args.period, args.seed)
+        return 0
+    try:
+        import nav2_msgs.action  # noqa: F401
+    except ImportError:
+        print("soak_nav2: nav2_msgs is not installed (make setup builds it from "
+              "../shared/ros-extras); nothing to run")
+        return 0
+    os.environ.setdefault("ROS_DOMAIN_ID", str(100 + os.getpid() % 100))
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    r = run(args)
+    report(r)
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(r, f, indent=1, default=float)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
