@@ -18,6 +18,7 @@ time, and how the node exits on SIGINT (seconds, exit code, traceback). ``--json
 figures (the CI test reads them). Asserts nothing.
 
     python benchmarks/soak_nav2.py [--duration 600] [--period 1.0] [--seed 0] [--json FILE]
+        [--warmup 60] [--node-param NAME:=VALUE ...]
 
 Needs the build and nav2_msgs (``make setup`` builds them from ../shared/ros-extras); without
 nav2_msgs it says so in one line and exits 0.
@@ -147,13 +148,14 @@ def pct(values, q):
     return float(np.percentile(values, q)) if len(values) else float("nan")
 
 
-def start_node(log):
+def start_node(log, extra=()):
     from ament_index_python.packages import get_package_prefix
 
     exe = os.path.join(get_package_prefix("mpa_planner"), "lib", "mpa_planner", "planner_node")
     params = os.path.join(ROOT, "config", "nav2_params.yaml")
+    more = [a for p in extra for a in ("-p", p)]
     return subprocess.Popen(
-        [exe, "--ros-args", "-r", "__node:=planner_server", "--params-file", params],
+        [exe, "--ros-args", "-r", "__node:=planner_server", "--params-file", params, *more],
         stdout=log, stderr=subprocess.STDOUT, start_new_session=True, env=dict(os.environ))
 
 
@@ -166,7 +168,7 @@ def run(args) -> dict:
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
     log = tempfile.NamedTemporaryFile("w+", suffix=".log", delete=False)
-    node_proc = start_node(log)
+    node_proc = start_node(log, args.node_param)
     publisher = subprocess.Popen(
         [sys.executable, os.path.abspath(__file__), "--publish", "--period", str(args.period),
          "--seed", str(args.seed)], start_new_session=True, env=dict(os.environ))
@@ -275,11 +277,12 @@ def run(args) -> dict:
 
 
 def lethal_hits(pts, values, res) -> int:
-    """Poses of a path, sampled every 1 cm, that lie in a lethal cell of ``values``."""
+    """Points of a path, every 1 cm along its segments, that lie in a lethal cell of ``values``."""
     seg = np.diff(pts, axis=0)
-    n = np.maximum(1, np.ceil(np.hypot(*seg.T) / 0.01).astype(int))
-    dense = np.vstack([pts[:1]] + [a + s * np.linspace(0, 1, k + 1)[1:, None]
-                                   for a, s, k in zip(pts[:-1], seg, n)])
+    longest = float(np.hypot(*seg.T).max()) if len(seg) else 0.0
+    t = np.linspace(0.0, 1.0, max(1, int(np.ceil(longest / 0.01))) + 1)[:-1]  # (vectorised)
+    dense = (pts[:-1, None, :] + t[None, :, None] * seg[:, None, :]).reshape(-1, 2)
+    dense = np.vstack([dense, pts[-1:]])
     i = np.clip((dense[:, 1] / res).astype(int), 0, values.shape[0] - 1)
     j = np.clip((dense[:, 0] / res).astype(int), 0, values.shape[1] - 1)
     return int(np.count_nonzero(values[i, j] >= 100))
@@ -298,8 +301,12 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
     for g, newer in zip(goals, goals[1:]):
         if g["status"] == "ABORTED" and g["code"] == 0 and newer["accepted"] is not None:
             late.append(1e3 * max(0.0, g["answered"] - newer["accepted"]))
-    first_minute = [m for t, m in rss if t >= min(60.0, args.duration / 3)]
-    growth = (rss[-1][1] - first_minute[0]) if first_minute else float("nan")
+    # growth: the median of the last fifth of the samples after the warm-up minus that of the
+    # first fifth (one sample swings with the arrays a cycle allocates)
+    warmup = min(args.warmup, args.duration / 3)
+    after = [m for t, m in rss if t >= warmup]
+    k = max(1, len(after) // 5)
+    growth = float(np.median(after[-k:]) - np.median(after[:k])) if after else float("nan")
     return dict(
         duration=args.duration, period=args.period, seed=args.seed,
         sent=len(goals), answered=len(answered), unanswered=[g["id"] for g in goals
@@ -316,7 +323,7 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
                                  max=max(late, default=float("nan"))),
         lethal_paths=sum(1 for g in answered if g.get("lethal_hits")),
         rss_mb=[(round(t, 1), round(m, 1)) for t, m in rss],
-        rss_growth_after_warmup_mb=growth, warmup_s=min(60.0, args.duration / 3),
+        rss_growth_after_warmup_mb=growth, warmup_s=warmup,
         exit_s=exit_s, exit_code=rc, traceback="Traceback" in output,
         node_log_tail=output.splitlines()[-5:],
     )
@@ -334,8 +341,8 @@ def report(r: dict) -> None:
     pts = r["rss_mb"]
     marks = [pts[0]] + [p for p in pts if p[0] >= 60 and int(p[0]) % 60 == 0] + [pts[-1]]
     print("  node RSS (s, MB): " + ", ".join(f"({t:g}, {m:g})" for t, m in marks))
-    print(f"  RSS growth after the first {r['warmup_s']:g} s: "
-          f"{r['rss_growth_after_warmup_mb']:+.1f} MB")
+    print(f"  RSS growth after the first {r['warmup_s']:g} s (median of the last fifth of the "
+          f"samples minus the first's): {r['rss_growth_after_warmup_mb']:+.1f} MB")
     print(f"  SIGINT: exited in {r['exit_s']:.2f} s, code {r['exit_code']}, "
           f"traceback {'yes' if r['traceback'] else 'no'}")
 
@@ -346,6 +353,10 @@ def main(argv=None) -> int:
     ap.add_argument("--period", type=float, default=1.0, help="s between goals (and costmaps)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", default="", help="write the figures here")
+    ap.add_argument("--warmup", type=float, default=60.0,
+                    help="s after which the RSS growth is measured (at most a third of the run)")
+    ap.add_argument("--node-param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="a parameter of the node besides config/nav2_params.yaml (repeatable)")
     ap.add_argument("--publish", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.publish:

@@ -43,3 +43,4 @@ planner_node:
     publish_markers: true
     feedback_every: 10             # action feedback period, iterations
     max_queued_queries: 4          # read-only; plan_path calls waiting besides the running one (more: BUSY)
+    action_result_timeout: 30.0    # read-only; s a finished goal's result is kept (rclpy's default: 900)

@@ -32,9 +32,6 @@ __all__ = ["HAVE_NAV2", "Nav2Server"]
 #: s, how often an action callback looks at its plan while it waits (for a cancel request; the
 #: end of the plan wakes it at once)
 POLL = 0.05
-#: s a finished goal's result is kept for a late get_result (Nav2's clients ask at once; rclpy's
-#: default of 900 s kept every path of the last 15 minutes)
-RESULT_TIMEOUT = 30.0
 
 
 class Nav2Refusal(Exception):
@@ -63,7 +60,7 @@ class Nav2Server:
                 goal_callback=self._on_goal,
                 cancel_callback=lambda _handle: CancelResponse.ACCEPT,
                 callback_group=callback_group,
-                result_timeout=RESULT_TIMEOUT,
+                result_timeout=s.action_result_timeout,
             )
             for action, name in (
                 (ComputePathToPose, s.compute_path_to_pose_action),

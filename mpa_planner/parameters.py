@@ -210,6 +210,11 @@ PARAMETERS: dict[str, Spec] = {
         1000,
         read_only=True,
     ),
+    "action_result_timeout": Spec(
+        30.0, float, "s a finished action goal's result is kept for a late get_result "
+        "(rclpy's default is 900 s; Nav2's clients ask at once) (read at start-up)", 0.1, 86400.0,
+        read_only=True,
+    ),
 }
 
 
@@ -328,6 +333,7 @@ class Settings:
     publish_markers: bool
     feedback_every: int
     max_queued_queries: int
+    action_result_timeout: float
 
     @classmethod
     def from_values(cls, values: dict) -> "Settings":

@@ -13,7 +13,9 @@ for ``nav2_lifecycle_manager``. See README.md and docs/nav2.md.
 
 from __future__ import annotations
 
+import ctypes
 import hashlib
+import os
 import queue
 import signal
 import sys
@@ -60,13 +62,11 @@ ACTION_POLL = 0.005
 #: the one preempting it, for our action and each of Nav2's two), and free threads for the rest
 ACTION_WAITERS = 6
 FREE_THREADS = 2
-#: s, the interpreter's thread switch interval in the node's process (see _run)
-SWITCH_INTERVAL = 0.0005
+#: glibc malloc arenas of the node's process (see _limit_malloc_arenas); mallopt's M_ARENA_MAX
+MALLOC_ARENAS = 2
+M_ARENA_MAX = -8
 #: s a stopping node waits for each planning thread (daemons: a plan still computing is left)
 WORKER_JOIN = 0.2
-#: s a finished action goal's result is kept for a late get_result (rclpy's default, 900 s, kept
-#: every path of the last 15 minutes: a Nav2 behaviour tree asks for it at once)
-ACTION_RESULT_TIMEOUT = 30.0
 #: action feedback messages the feedback topic keeps (a fast plan sends them in bursts)
 FEEDBACK_DEPTH = 100
 
@@ -138,7 +138,7 @@ class PlannerMixin:
             goal_callback=self._accept_goal,
             cancel_callback=lambda _handle: CancelResponse.ACCEPT, callback_group=slow,
             feedback_pub_qos_profile=QoSProfile(depth=FEEDBACK_DEPTH),
-            result_timeout=ACTION_RESULT_TIMEOUT)
+            result_timeout=s.action_result_timeout)
         self._interfaces = (
             [self._plan_pub, self._status_pub, self._marker_pub], subs, services
         )
@@ -613,6 +613,23 @@ class LifecyclePlannerNode(PlannerMixin, LifecycleNode):
         return super().destroy_node()
 
 
+def _limit_malloc_arenas() -> None:
+    """
+    At most MALLOC_ARENAS glibc malloc arenas in this process (unless MALLOC_ARENA_MAX is set).
+
+    Every thread that allocates (executor threads, the planning and input threads) gets an arena
+    of its own by default, each grown to its high-water mark of messages and arrays: under Nav2's
+    load the node's RSS then climbed ~130 MB in its first minute and swung +-25 MB a second;
+    with two arenas it stays flat (measured by benchmarks/soak_nav2.py). Nothing elsewhere.
+    """
+    if os.environ.get("MALLOC_ARENA_MAX") or not sys.platform.startswith("linux"):
+        return
+    try:
+        ctypes.CDLL("libc.so.6").mallopt(M_ARENA_MAX, MALLOC_ARENAS)
+    except (OSError, AttributeError):  # not glibc
+        pass
+
+
 def _digest(msg) -> bytes:
     """A digest of a message's bytes (two equal messages, NaN fields too, have the same)."""
     return hashlib.blake2b(serialize_message(msg), digest_size=16).digest()
@@ -628,10 +645,7 @@ def _run(make_node, args=None) -> None:
 
     Ctrl-C and SIGTERM stop the plan, let waiting callbacks answer, then close cleanly.
     """
-    # The planning thread is pure Python in places and holds the interpreter for up to the
-    # switch interval (5 ms by default) at every hand-over; a goal's acceptance takes several
-    # hand-overs, so a shorter one keeps the node's answers prompt while a plan runs.
-    sys.setswitchinterval(SWITCH_INTERVAL)
+    _limit_malloc_arenas()  # (before any thread allocates)
     # Our own handlers, so the context stays valid until the callbacks have finished.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     # a signal while the node is being made is taken once it is whole (an interrupt inside the
