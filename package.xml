@@ -22,9 +22,11 @@
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
-  <!-- optional at runtime (the node runs without them and says so): Nav2 interfaces, TF -->
+  <!-- optional at runtime (the node runs without them and says so): Nav2 interfaces, TF,
+       Nav2's partial costmap updates -->
   <exec_depend>nav2_msgs</exec_depend>
   <exec_depend>tf2_ros</exec_depend>
+  <exec_depend>map_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

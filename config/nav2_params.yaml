@@ -6,7 +6,7 @@
     global_frame: map                        # Nav2's global frame (the global costmap's)
     robot_base_frame: base_link              # the start of a goal with use_start false (from TF)
     transform_tolerance: 0.1                 # s
-    costmap_topic: /global_costmap/costmap   # Nav2's global costmap (set always_send_full_costmap: true there)
+    costmap_topic: /global_costmap/costmap   # Nav2's global costmap, and its _updates (map_msgs)
     cost_threshold: 100                      # lethal cells are the obstacles, kept robot_radius away
     cost_weight: 1.2                         # the costmap's cost in the path's cost (0: shortest path)
     allow_unknown: true                      # as Nav2's planners by default

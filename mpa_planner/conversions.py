@@ -181,6 +181,32 @@ def costmap_from_msg(msg, frame_id: str, threshold: int, allow_unknown: bool, ma
         raise InputError(Code.INVALID_INPUT, f"costmap.{e}") from None
 
 
+def costmap_with_update(msg, costmap, frame_id: str):
+    """
+    Return ``costmap`` (a :class:`~mpa_planner.costmap.Costmap`) with Nav2's partial update.
+
+    ``msg``: a map_msgs/OccupancyGridUpdate (``x``, ``y``, ``width``, ``height`` in cells, row-major
+    ``data``); InputError when there is no costmap yet or the patch does not fit in it.
+    """
+    field = "costmap_update"
+    _check_frame(field, msg.header.frame_id, frame_id)
+    if costmap is None:
+        raise InputError(Code.INVALID_INPUT, f"{field}: no costmap yet to update")
+    x, y, w, h = int(msg.x), int(msg.y), int(msg.width), int(msg.height)
+    rows, cols = costmap.values.shape
+    if w < 1 or h < 1 or x + w > cols or y + h > rows:
+        raise InputError(Code.INVALID_INPUT, f"{field}: the patch x={x}, y={y}, {w}x{h} does not "
+                         f"fit in the {cols}x{rows} costmap")
+    if len(msg.data) != w * h:
+        raise InputError(Code.INVALID_INPUT, f"{field}.data: {len(msg.data)} values, expected "
+                         f"width * height = {w * h}")
+    try:
+        patch = grid_values(np.asarray(msg.data, dtype=np.int8).reshape(h, w))
+    except SceneError as e:
+        raise InputError(Code.INVALID_INPUT, f"{field}.{e}") from None
+    return costmap.updated(x, y, patch)
+
+
 def path_to_msg(points: np.ndarray, frame_id: str, stamp, goal_yaw: float | None) -> Path:
     """
     nav_msgs/Path through ``points`` ``(K, 2)``.

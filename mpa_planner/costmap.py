@@ -66,6 +66,24 @@ class Costmap:
         self._costs = None
 
     @property
+    def values(self) -> np.ndarray:
+        """``(H, W)`` the OccupancyGrid values it was made from (not to be changed)."""
+        return self._values
+
+    def updated(self, x: int, y: int, patch) -> "Costmap":
+        """
+        Return the costmap with the cells ``[y, y + h) x [x, x + w)`` set to ``patch`` ``(h, w)``.
+
+        As Nav2's partial updates (map_msgs/OccupancyGridUpdate): its derived data is updated
+        from this one's where cells changed.
+        """
+        values = self._values.copy()
+        h, w = patch.shape
+        values[y:y + h, x:x + w] = patch
+        return Costmap(values, self.grid.resolution, self.grid.origin, threshold=self.threshold,
+                       allow_unknown=self.allow_unknown, previous=self)
+
+    @property
     def costs(self) -> CostField:
         """Return the normalised costs of the cells (made on first use; see costfield.py)."""
         if self._costs is None:

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import itertools
 import os
 import queue
 import signal
@@ -42,6 +43,13 @@ from . import conversions as conv
 from . import node_parameters
 from .background import BackgroundJobs
 from .nav2_server import HAVE_NAV2, Nav2Server
+
+try:  # Nav2's partial costmap updates (map_msgs: a ROS install, or ../shared/ros-extras)
+    from map_msgs.msg import OccupancyGridUpdate
+
+    HAVE_MAP_MSGS = True
+except ImportError:
+    HAVE_MAP_MSGS = False
 from .session import FeedbackLengths, PlannerSession
 from .status import Code, InputError
 from .tf_poses import HAVE_TF, TfPoses
@@ -90,7 +98,9 @@ class PlannerMixin:
         self.session = PlannerSession()
         self.session.apply_scene(self._settings.scene)
         self._throttle = RepeatThrottle()
-        self._recent = {k: RecentMessages() for k in ("obstacles", "map", "costmap")}
+        self._recent = {k: RecentMessages()
+                        for k in ("obstacles", "map", "costmap", "costmap_update")}
+        self._updates = itertools.count()  # each partial update its own input job, in order
         self.active = False
         self._interfaces = []
         self._tf = self._nav2 = self._nav = self._queries = self._inputs = None
@@ -122,6 +132,10 @@ class PlannerMixin:
             if s.costmap_topic:
                 subs.append(self.create_subscription(OccupancyGrid, s.costmap_topic,
                                                      self._on_costmap, qos))
+            if s.costmap_topic and HAVE_MAP_MSGS:  # Nav2's costmap_updates
+                subs.append(self.create_subscription(
+                    OccupancyGridUpdate, s.costmap_topic + "_updates", self._on_costmap_update,
+                    qos))
         if s.use_robot_pose:
             subs.append(self.create_subscription(ROBOT_POSE_MSGS[s.robot_pose_type],
                                                  s.robot_pose_topic, self._on_robot_pose,
@@ -154,6 +168,8 @@ class PlannerMixin:
             ("Nav2 actions and is_path_valid service (nav2_msgs is not installed)", HAVE_NAV2),
             ("robot pose and frames from TF (tf2_ros is not installed; the start comes from "
              "start_pose or the robot pose topic, poses must be in global_frame)", HAVE_TF),
+            ("partial costmap updates (map_msgs is not installed: set Nav2's "
+             "always_send_full_costmap)", HAVE_MAP_MSGS or not s.costmap_topic),
         ) if not have]
         for what in off:
             log.info(f"off: {what}")
@@ -295,23 +311,41 @@ class PlannerMixin:
             return
         self._inputs.submit("costmap", lambda: self._take_costmap(msg))
 
+    def _on_costmap_update(self, msg) -> None:
+        if self._inputs is None:
+            return
+        # in order, after the costmap they follow (never dropped: each changes some cells)
+        self._inputs.submit(f"costmap_update {next(self._updates)}",
+                            lambda: self._take_costmap_update(msg))
+
     def _take_costmap(self, msg: OccupancyGrid) -> None:
         """Input thread: convert a costmap, build what plans need from it, then use it."""
         s = self._settings
         costmap = self._converted("costmap", msg, lambda m, s: conv.costmap_from_msg(
             m, s.global_frame, s.cost_threshold, s.allow_unknown, s.max_map_cells,
             previous=self.session.costmap))
-        if costmap is None:
-            return
+        if costmap is not None:
+            self._use_costmap(costmap, msg.info)
+
+    def _take_costmap_update(self, msg) -> None:
+        """Input thread: Nav2's partial update of the last costmap."""
+        costmap = self._converted("costmap_update", msg, lambda m, s: conv.costmap_with_update(
+            m, self.session.costmap, s.global_frame))
+        if costmap is not None:
+            self._use_costmap(costmap)
+
+    def _use_costmap(self, costmap, info=None) -> None:
+        """Input thread: build what plans need from a new costmap, then plan on it."""
+        s = self._settings
         first = self.session.costmap is None
         if costmap.same_obstacles(self.session.costmap):
             return  # the same obstacles (Nav2 publishes the whole costmap every cycle)
         costmap.grid.clearance_lattice()
         costmap.costs  # (made here, not in the first plan)
         self.session.set_costmap(costmap)
-        if first:
+        if first and info is not None:
             self.get_logger().info(
-                f"costmap {msg.info.width}x{msg.info.height} at {msg.info.resolution} m "
+                f"costmap {info.width}x{info.height} at {info.resolution} m "
                 f"(cost >= {s.cost_threshold} is an obstacle): it replaces the map"
             )
         self._publish_markers(None)  # Nav2 replans through its behaviour tree

@@ -215,3 +215,22 @@ def test_a_via_pose_in_a_lethal_cell_names_it():
         ses.request((45 * RES, 5 * RES, None), s, start=(5 * RES, 5 * RES, None),
                     vias=[(30.5 * RES, 10.5 * RES, None)])
     assert e.value.code == Code.GOAL_OCCUPIED and "goals[0]" in str(e.value)
+
+
+def test_a_partial_update_is_the_costmap_of_the_patched_values():
+    # Nav2's costmap_updates: a patch of cells; the result is the costmap of the whole new values,
+    # its lattice updated locally (no whole build)
+    v = np.zeros((300, 400), dtype=np.int8)
+    v[100:200, 150] = 100
+    base = Costmap(v, 0.05, (1.0, 2.0), threshold=100, allow_unknown=True)
+    base.grid.clearance_lattice()
+    patch = np.full((4, 6), 100, dtype=np.int8)
+    upd = base.updated(300, 40, patch)
+    whole = v.copy()
+    whole[40:44, 300:306] = 100
+    ref = Costmap(whole, 0.05, (1.0, 2.0), threshold=100, allow_unknown=True)
+    assert np.array_equal(upd.values, whole) and np.array_equal(base.values, v)  # (a copy)
+    assert np.array_equal(upd.grid.occupied, ref.grid.occupied)
+    np.testing.assert_array_equal(upd.grid.clearance_lattice(), ref.grid.clearance_lattice())
+    assert upd.grid.lattice_points_built < 0.5 * ref.grid.lattice_points_built
+    assert np.array_equal(upd.costs.values, ref.costs.values)

@@ -156,3 +156,34 @@ def test_bad_maps_keep_the_last_good_one(ros):
     n = len(ros.statuses)
     ros.goal.publish(pose(8.0, 9.0))
     assert ros.spin_until(lambda: any(s.success for s in ros.statuses[n:]), 20)
+
+
+def test_a_partial_costmap_update_that_does_not_fit_is_refused_naming_the_field():
+    msgs = pytest.importorskip("map_msgs.msg", reason="map_msgs is not installed "
+                               "(make setup builds it from ../shared/ros-extras)")
+    from mpa_planner import conversions as conv
+    from mpa_planner.costmap import Costmap
+    from mpa_planner.status import Code, InputError
+
+    base = Costmap(np.zeros((10, 20), np.int8), 0.1, (0.0, 0.0), threshold=100,
+                   allow_unknown=True)
+
+    def update(x, y, w, h, data, frame="map"):
+        u = msgs.OccupancyGridUpdate()
+        u.header.frame_id, u.x, u.y, u.width, u.height = frame, x, y, w, h
+        u.data = list(data)
+        return u
+
+    ok = conv.costmap_with_update(update(18, 8, 2, 2, [100, 0, 0, 100]), base, "map")
+    assert ok.values[8, 18] == 100 and ok.values[9, 19] == 100 and ok.values[8, 19] == 0
+    for msg, costmap, words in (
+        (update(19, 8, 2, 2, [0] * 4), base, "does not fit"),
+        (update(0, 0, 2, 2, [0] * 3), base, "costmap_update.data: 3 values"),
+        (update(0, 0, 1, 1, [101]), base, "costmap_update.data"),
+        (update(0, 0, 1, 1, [0]), None, "no costmap yet"),
+        (update(0, 0, 1, 1, [0], frame="odom"), base, "frame_id"),
+    ):
+        with pytest.raises(InputError) as e:
+            conv.costmap_with_update(msg, costmap, "map")
+        assert words in str(e.value)
+        assert e.value.code in (Code.INVALID_INPUT, Code.FRAME_MISMATCH)

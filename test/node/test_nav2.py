@@ -434,3 +434,31 @@ def test_without_the_extras_the_node_runs_and_says_what_is_off():
     out = node.output
     assert out.count("off: Nav2 actions") == 1 and out.count("off: robot pose and frames") == 1
     assert "Traceback" not in out
+
+
+def test_nav2_partial_costmap_updates_are_applied(ros):
+    """Nav2 publishes costmap_updates (map_msgs/OccupancyGridUpdate) unless told to send it full."""
+    msgs = pytest.importorskip("map_msgs.msg", reason="map_msgs is not installed "
+                               "(make setup builds it from ../shared/ros-extras)")
+    c = ros
+    updates = c.node.create_publisher(msgs.OccupancyGridUpdate, "global_costmap/costmap_updates",
+                                      latched_qos())
+
+    def patch(values):
+        u = msgs.OccupancyGridUpdate()
+        u.header.frame_id = "map"
+        u.x, u.y, u.width, u.height = 60, 50, 1, 20  # the door in the wall at x = 3 m
+        u.data = np.asarray(values, dtype=np.int8).ravel().tolist()
+        updates.publish(u)
+        c.spin_for(1.0)  # taken on the node's input thread
+
+    try:
+        patch(np.full((20, 1), 100))  # the door shut: the far side cannot be reached
+        status, r = run(c, c.to_pose, bt_goal(5.0, 4.5))
+        assert status == GoalStatus.STATUS_ABORTED and r.error_code == TO.NO_VALID_PATH, \
+            r.error_msg
+    finally:
+        patch(c.values[50:70, 60:61])  # open again
+    status, r = run(c, c.to_pose, bt_goal(5.0, 4.5))
+    assert status == GoalStatus.STATUS_SUCCEEDED, r.error_msg
+    c.node.destroy_publisher(updates)
