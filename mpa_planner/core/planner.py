@@ -123,8 +123,10 @@ GRID_ATTEMPTS = (
 #: has improved by at most GRID_STALL_TOL of itself in GRID_STALL_ITERATIONS iterations: the
 #: route's seed is within a fraction of a percent of the result there (measured on Nav2
 #: costmaps: 0.003-0.15 %), and the rest of the budget bought nothing
-GRID_STALL_ITERATIONS = 15
+GRID_STALL_ITERATIONS = 8
 GRID_STALL_TOL = 1e-4
+#: ... and the seed's brief refinement ends at a gain of at most this (the final one polishes)
+SEED_STALL_TOL = 1e-3
 
 #: the cost term's weight when the scene has costs (a Nav2 costmap's) and none is given: a metre
 #: along an inscribed edge costs this many metres more (see costfield.py)
@@ -702,7 +704,7 @@ def _plan_once(
         cost_weight=cost_weight,
     )
     stall = _stall(p, route, route_seed) if automatic_budget else None
-    guess = (route_guess(cost, starts, rng, stall_iterations=stall, stall_tol=GRID_STALL_TOL)
+    guess = (route_guess(cost, starts, rng, stall_iterations=stall, stall_tol=SEED_STALL_TOL)
              if route_seed else None)
     if route_seed and route.method == "grid" and algorithm == "mpa":
         if "num_populations" not in options:
