@@ -103,10 +103,24 @@ class Costmap:
         )
 
     def clearance_of(self, x: float, y: float) -> float:
-        """Exact distance (m) from ``(x, y)`` to the obstacle cells' squares."""
-        z = np.array([complex(x, y)] * 2)
-        return float(polyline_clearance(z, np.zeros((0, 3)), squares=self.grid.exposed_squares(),
-                                        grid=self.grid)[0])
+        """Exact distance (m) from ``(x, y)`` to the obstacle cells' squares (inf: none)."""
+        g = self.grid
+        squares = g.exposed_squares()
+        if not len(squares):
+            return float("inf")
+        _, hi = g.clearance_bounds(np.array([[x, y]], float))
+        tree = g.square_tree()
+        h = float(squares[0, 2])
+        if np.isfinite(hi[0]):  # the squares that can be the nearest: centres within hi + h sqrt 2
+            near = tree.query_ball_point((x, y), float(hi[0]) + h * np.sqrt(2.0) + 1e-9)
+        else:
+            near = [tree.query((x, y))[1]]
+            d0 = float(np.hypot(*(squares[near[0], :2] - (x, y))))
+            near = tree.query_ball_point((x, y), d0 + h * np.sqrt(2.0) + 1e-9)
+        sq = squares[np.asarray(near, dtype=np.intp)]
+        dx = np.maximum(np.abs(sq[:, 0] - x) - sq[:, 2], 0.0)
+        dy = np.maximum(np.abs(sq[:, 1] - y) - sq[:, 2], 0.0)
+        return float(np.hypot(dx, dy).min())
 
     def escape_point(self, field: str, point, margin: float):
         """

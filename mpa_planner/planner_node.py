@@ -340,8 +340,7 @@ class PlannerMixin:
         first = self.session.costmap is None
         if costmap.same_obstacles(self.session.costmap):
             return  # the same obstacles (Nav2 publishes the whole costmap every cycle)
-        costmap.grid.clearance_lattice()
-        costmap.costs  # (made here, not in the first plan)
+        self.session.prepare_costmap(costmap, s)  # lattice, costs, routes: not in the first plan
         self.session.set_costmap(costmap)
         if first and info is not None:
             self.get_logger().info(

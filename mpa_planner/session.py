@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core import Scene, SceneError, polyline_clearance, scenes
+from .core import Scene, SceneError, polyline_clearance, prepare, scenes
 from .parameters import Settings
 from .status import Code, InputError, error_from_scene
 from .worker import PlanRequest
@@ -120,6 +120,11 @@ class PlannerSession:
     def set_map(self, grid) -> None:
         with self._lock:
             self.map = grid
+
+    def prepare_costmap(self, costmap, settings: Settings) -> None:
+        """Build what plans on ``costmap`` with ``settings`` need, before it is used (see prepare)."""
+        prepare(costmap.grid, settings.margin, costs=costmap.costs,
+                cost_weight=settings.cost_weight, bounds=_bounds(costmap.grid, settings))
 
     def set_costmap(self, costmap) -> bool:
         """Take a :class:`~mpa_planner.costmap.Costmap`; False when its obstacles are the same."""

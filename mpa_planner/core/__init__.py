@@ -15,7 +15,16 @@ from .geometry import Clearance, polyline_clearance, spline_clearance
 from .grid import OccupancyMap, load_map_file, map_from_grid, scene_from_grid
 from .objective import PathCost
 from .optimizers import minimize_mpa, minimize_pso
-from .planner import ALGORITHMS, PRESETS, PlanResult, PlanStatus, evaluate, plan, plan_through
+from .planner import (
+    ALGORITHMS,
+    PRESETS,
+    PlanResult,
+    PlanStatus,
+    evaluate,
+    plan,
+    plan_through,
+    prepare,
+)
 from .scene import (
     CircleObstacle,
     InvalidValueError,

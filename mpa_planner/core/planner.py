@@ -20,7 +20,7 @@ from .objective import OBJECTIVES, PathCost
 from .optimizers import minimize_mpa, minimize_pso
 from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
-from .route import Route, find_route
+from .route import Route, find_route, prepare_routes
 from .seeding import (
     FLANK_CELLS,
     MAX_MIDDLE_POINTS,
@@ -36,7 +36,8 @@ from .seeding import (
 from .scene import InvalidValueError, Scene, points_array
 from .windows import WINDOWED_ABOVE, Pinned, Sweep, WholeCurve, whole_spline, windows_for
 
-__all__ = ["plan", "plan_through", "evaluate", "PlanResult", "PlanStatus", "PRESETS", "ALGORITHMS"]
+__all__ = ["plan", "plan_through", "evaluate", "prepare", "PlanResult", "PlanStatus", "PRESETS",
+           "ALGORITHMS"]
 
 ALGORITHMS = ("mpa", "pso")
 
@@ -1031,6 +1032,28 @@ def _planning_slack(scene, margin: float) -> float:
     ends = np.array([scene.start, scene.goal])
     room = float(np.min(clearance_estimate(scene, ends))) - margin
     return float(np.clip(0.5 * room, 0.0, slack))
+
+
+def prepare(grid, margin: float = 0.0, *, costs=None, cost_weight: float | None = None,
+            bounds=None) -> None:
+    """
+    Build ahead what plans on the map ``grid`` at ``margin`` will need (a map just received).
+
+    Its clearance lattice, and the route structures at the margin the default preset plans at
+    (the margin and the planning slack that a start and goal with room get, for scenes of
+    ``bounds``, the map's own by default), weighed by ``costs`` (a
+    :class:`~mpa_planner.core.costfield.CostField`) as :func:`plan` would weigh them
+    (``cost_weight`` None: DEFAULT_COST_WEIGHT with costs). Plans on that map then find them
+    built; their results are the same.
+    """
+    grid.clearance_lattice()
+    if cost_weight is None:
+        cost_weight = DEFAULT_COST_WEIGHT if costs is not None else 0.0
+    (x0, x1), (y0, y1) = grid.bounds if bounds is None else bounds
+    slack = max(PLANNING_SLACK * float(np.hypot(x1 - x0, y1 - y0)),
+                PLANNING_SLACK_CELLS * grid.resolution)
+    prepare_routes(grid, float(margin) + slack, costs if cost_weight > 0 else None,
+                   float(cost_weight))
 
 
 def _without_plan(margin, objective, algorithm, seed, t0, **fields) -> PlanResult:

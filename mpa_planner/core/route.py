@@ -41,6 +41,7 @@ from .spatial import disc_box_cells
 __all__ = [
     "Route",
     "find_route",
+    "prepare_routes",
     "simplify",
     "SegmentChecker",
     "EXACT_ROUTE_MAX_CIRCLES",
@@ -221,6 +222,32 @@ def find_route(scene, margin: float, cost_weight: float = 0.0) -> Route:
             "tangent-graph",
         )
     return _GridRoute(scene, margin).solve()
+
+
+def prepare_routes(grid: OccupancyMap, margin: float, costs=None, cost_weight: float = 0.0) -> None:
+    """
+    Build what grid routes on ``grid`` at ``margin`` need, ahead of the first query.
+
+    The traversable cells, their components and (with ``costs`` and ``cost_weight > 0``) the
+    cells' costs and the cost-weighed blocks of every large component: kept on the map (and the
+    CostField) as a query would keep them, so that a plan on a costmap that just arrived does not
+    pay for them (the node calls it on its input thread).
+    """
+    margin = max(float(margin), MIN_SQUARE_CLEARANCE * grid.resolution)
+    grid.require_reach(margin)
+    clr = grid.centre_clearance()
+    free = grid.per_margin(margin, lambda: _FreeCells(clr >= margin, grid.resolution))
+    big = np.flatnonzero(free.sizes > COARSE_ABOVE_CELLS)
+    big = big[big > 0]
+    if cost_weight > 0 and costs is not None:
+        cell_cost = 1.0 + cost_weight * costs.at_cells(grid)
+        for label in big:
+            free.cost_blocks(int(label), costs, float(cost_weight),
+                             lambda label=label: _Blocks(free.labels == label, grid.resolution,
+                                                         cell_cost))
+    else:
+        for label in big:
+            free.blocks(int(label))
 
 
 class _GridRoute:
@@ -458,8 +485,10 @@ class _GridRoute:
         Line-of-sight shortening.
 
         From each kept point, jump to the farthest later point it sees, or else the next one (a
-        grid step, which keeps the margin); a binary search over the chain, each step an exact
-        segment test.
+        grid step, which keeps the margin): jumps of 2, 4, 8... points while they are taken, then
+        a binary search below the first that is not, each step an exact segment test. The tests
+        are of segments about as long as the jump (work grows with the route, not with the
+        map's span).
         """
         out = [pts[0]]
         i, n = 0, len(pts)
@@ -477,10 +506,19 @@ class _GridRoute:
             return True
 
         while i < n - 1:
-            lo, hi = i + 1, n - 1  # lo is always seen (a grid step)
-            if takes(i, hi):
-                lo = hi
-            while hi - lo > 1:
+            lo, hi = i + 1, None  # lo is always seen (a grid step)
+            k = 2  # galloping: jumps of 2, 4, 8... points until one is not taken
+            while hi is None and i + k < n - 1:
+                if takes(i, i + k):
+                    lo, k = i + k, 2 * k
+                else:
+                    hi = i + k
+            if hi is None and lo < n - 1:  # the rest of the chain
+                if takes(i, n - 1):
+                    lo = n - 1
+                else:
+                    hi = n - 1
+            while hi is not None and hi - lo > 1:  # then a binary search below the failure
                 mid = (lo + hi) // 2
                 if takes(i, mid):
                     lo = mid

@@ -234,3 +234,22 @@ def test_a_partial_update_is_the_costmap_of_the_patched_values():
     np.testing.assert_array_equal(upd.grid.clearance_lattice(), ref.grid.clearance_lattice())
     assert upd.grid.lattice_points_built < 0.5 * ref.grid.lattice_points_built
     assert np.array_equal(upd.costs.values, ref.costs.values)
+
+
+def test_clearance_of_is_the_exact_distance_to_the_obstacle_squares():
+    rng = np.random.default_rng(3)
+    v = np.where(rng.random((60, 80)) < 0.03, 100, 0).astype(np.int8)
+    v[:, :3] = 0
+    cm = Costmap(v, 0.05, (-1.0, 0.5), threshold=100, allow_unknown=True)
+    rows, cols = np.nonzero(v >= 100)
+    for x, y in rng.uniform((-1.2, 0.3), (3.2, 3.7), size=(200, 2)):
+        x0, y0 = -1.0 + cols * 0.05, 0.5 + rows * 0.05
+        dx = np.maximum(np.maximum(x0 - x, x - x0 - 0.05), 0.0)
+        dy = np.maximum(np.maximum(y0 - y, y - y0 - 0.05), 0.0)
+        assert cm.clearance_of(x, y) == pytest.approx(float(np.hypot(dx, dy).min()), abs=1e-12)
+    one = np.zeros((100, 100), np.int8)
+    one[2, 3] = 100  # beyond the lattice's cap (2 m) from the far corner
+    far = Costmap(one, 0.05, (0.0, 0.0), threshold=100, allow_unknown=True)
+    assert far.clearance_of(4.9, 4.9) == pytest.approx(float(np.hypot(4.9 - 0.2, 4.9 - 0.15)))
+    empty = Costmap(np.zeros((5, 5), np.int8), 0.1, (0, 0), threshold=100, allow_unknown=True)
+    assert empty.clearance_of(0.2, 0.2) == float("inf")
