@@ -253,3 +253,36 @@ def test_clearance_of_is_the_exact_distance_to_the_obstacle_squares():
     assert far.clearance_of(4.9, 4.9) == pytest.approx(float(np.hypot(4.9 - 0.2, 4.9 - 0.15)))
     empty = Costmap(np.zeros((5, 5), np.int8), 0.1, (0, 0), threshold=100, allow_unknown=True)
     assert empty.clearance_of(0.2, 0.2) == float("inf")
+
+
+def test_a_prepared_costmap_plans_the_same_paths_with_its_route_structures_built_ahead():
+    from scipy import ndimage
+
+    h, w = 400, 420  # one free component above COARSE_ABOVE_CELLS: the block search runs
+    lethal = np.zeros((h, w), bool)
+    lethal[::80, :] = True
+    lethal[:, ::70] = True
+    for c in range(20, w, 70):  # doors 0.75 m wide in the walls along the rows
+        lethal[::80, c:c + 15] = False
+    for r in range(30, h, 80):  # ... and in those along the columns
+        lethal[r:r + 15, ::70] = False
+    d = ndimage.distance_transform_edt(~lethal)
+    values = np.where(d <= 3, 99, np.clip(np.round(60 * (8 - d) / 5), 0, 60)).astype(np.int8)
+    values[lethal] = 100
+    s = settings(robot_radius=0.12, seed=4)
+    out = []
+    for ahead in (False, True):
+        cm = Costmap(values, RES, (0.0, 0.0), threshold=100, allow_unknown=True)
+        session = PlannerSession()
+        if ahead:
+            session.prepare_costmap(cm, s)
+            kept = dict(cm.grid._cache["per_margin"])
+            assert len(kept) == 1 and next(iter(kept.values()))._cost_blocks
+        session.set_costmap(cm)
+        req = session.request((18.5, 17.0, None), s, start=(1.5, 1.5, None))
+        res = plan(req.scene, **req.plan_kwargs)
+        assert res.success
+        if ahead:  # the plan used what was built ahead
+            assert dict(cm.grid._cache["per_margin"]).keys() == kept.keys()
+        out.append(res)
+    np.testing.assert_array_equal(out[0].path, out[1].path)
