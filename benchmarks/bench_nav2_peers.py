@@ -21,7 +21,11 @@ cells whose centres keep ``robot_radius - res/sqrt(2)`` do not (a necessary one)
 undecided (counted). Prints figures and the issue's targets with ratios; asserts nothing.
 
     python benchmarks/bench_nav2_peers.py [--pairs 30] [--only turtlebot3_world,depot]
-        [--plots DIR]
+        [--plots DIR] [--changing]
+
+``--changing``: before each of our plans a new costmap (a small lethal box moved in the map's most
+open spot), processed as the node's input thread processes it; its time is printed apart (the
+plan's time is what a goal waits, the costmap having arrived before it).
 
 Without ``../shared/nav2-peers`` (or g++) it says so in one line and exits 0.
 """
@@ -261,8 +265,32 @@ def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
     radius = costmaps.JAZZY_BRINGUP["robot_radius"]
     s = node_settings(**args.override)
     session = PlannerSession()
-    session.set_costmap(Costmap(values, res, origin, threshold=s.cost_threshold,
-                                allow_unknown=s.allow_unknown))
+    first = Costmap(values, res, origin, threshold=s.cost_threshold, allow_unknown=s.allow_unknown)
+    session.prepare_costmap(first, s)
+    session.set_costmap(first)
+    # --changing: before every plan a new costmap, a 6-cell lethal box moved by a cell in the most
+    # open spot of the map (as Nav2's obstacle layer changes it every cycle), taken as the node's
+    # input thread takes it (a Costmap after the last one, prepared); its time is "input"
+    room = ndimage.distance_transform_edt(cost < 253)  # cells from the inscribed zone
+    yy, xx = np.mgrid[0:cost.shape[0], 0:cost.shape[1]]
+    inputs = []
+
+    def new_costmap(k, a, b):
+        """The box in the most open spot at least 1.5 m from the pair's ends."""
+        far = np.ones(cost.shape, bool)
+        for px, py in (a, b):
+            far &= np.hypot((xx + 0.5) * res + origin[0] - px,
+                            (yy + 0.5) * res + origin[1] - py) >= 1.5
+        spot = np.unravel_index(np.argmax(np.where(far, room, -1.0)), cost.shape)
+        v = values.copy()
+        r0, c0 = spot[0] - 3, spot[1] - 3 + (k % 2)
+        v[r0:r0 + 6, c0:c0 + 6] = 100
+        t0 = time.perf_counter()
+        cm = Costmap(v, res, origin, threshold=s.cost_threshold, allow_unknown=s.allow_unknown,
+                     previous=session.costmap)
+        session.prepare_costmap(cm, s)
+        session.set_costmap(cm)
+        inputs.append(time.perf_counter() - t0)
     peers = nav2_peers.Peers(cost, res, origin)
     lethal = Lethal(cost, res, origin)
     connected = Connectivity(lethal, cost.shape, radius)
@@ -277,6 +305,8 @@ def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
         found = {}
         for planner in ("navfn", "theta", "mpa"):
             if planner == "mpa":
+                if args.changing:
+                    new_costmap(i, a, b)
                 path, dt, msg = plan_as_node(session, s, a, b)
             else:
                 t0 = time.perf_counter()
@@ -299,7 +329,7 @@ def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
                 plots[:] = [(span, found)]
     return dict(name=name, shape=cost.shape, rows=rows, kinds=kinds, too_close=too_close,
                 failed=failed_connected, cost=cost, res=res, origin=origin, plots=plots,
-                pairs=args.pairs)
+                pairs=args.pairs, inputs=inputs)
 
 
 def report(r):
@@ -323,6 +353,15 @@ def report(r):
               f"{m['clearance']:.3f} ({mins[p]:.3f}) | {m['cost']:.3f} | {m['curvature']:.1f} | "
               f"{1000 * m['time']:.0f} | {r['too_close'][p]} |")
     ours, th = med["mpa"], med["theta"]
+    t = {p: [x["time"] for x in rows] for p, rows in r["rows"].items()}
+    if t["mpa"]:
+        q = {p: (1000 * float(np.median(v)), 1000 * float(np.percentile(v, 99))) for p, v in t.items()
+             if v}
+        print("time ms, median / p99: " + "; ".join(
+            f"{names[p]} {a:.0f} / {b:.0f}" for p, (a, b) in q.items())
+            + f"; ours / Theta*'s median {q['mpa'][0] / max(q['theta'][0], 1e-9):.0f}x"
+            + (f"; input thread per changed costmap (convert, lattice, costs, routes) median "
+               f"{1000 * float(np.median(r['inputs'])):.0f} ms" if r["inputs"] else ""))
     solved_connected = k["connected"] - len(r["failed"])
     print(f"targets: success on connected pairs {solved_connected}/{k['connected']}"
           f"{' (failed: ' + '; '.join(f'pair {i}: {m}' for i, m in r['failed']) + ')' if r['failed'] else ''}; "  # noqa: E501
@@ -373,6 +412,8 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", default="", help="comma-separated: turtlebot3_world,depot,warehouse")
     ap.add_argument("--plots", default="", help="folder for one picture per map (matplotlib)")
+    ap.add_argument("--changing", action="store_true",
+                    help="a new costmap (a small box moved) before every plan, as on a robot")
     ap.add_argument("--cost-weight", type=float, default=None,
                     help="instead of the configuration's cost_weight (to explore it)")
     args = ap.parse_args(argv)
