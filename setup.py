@@ -26,9 +26,9 @@ setup(
     tests_require=["pytest"],
     entry_points={
         "console_scripts": [
-            "planner_node = mpa_planner.planner_node:main",
-            "lifecycle_planner_node = mpa_planner.planner_node:lifecycle_main",
-            "demo = mpa_planner.demo:main",
+            "planner_node = mpa_planner.entry_points:planner_node",
+            "lifecycle_planner_node = mpa_planner.entry_points:lifecycle_planner_node",
+            "mpa_planner_demo = mpa_planner.entry_points:demo",
             "mpa-planner = mpa_planner.core.cli:main",
         ],
     },

@@ -5,14 +5,14 @@ Launch mpa_planner as a Nav2 planner server beside Nav2 (see docs/nav2.md).
 its actions are ``/mpa/compute_path_to_pose`` and ``/mpa/compute_path_through_poses``), with
 ``config/nav2_params.yaml`` (or ``params_file:=...``), brought up by its own
 ``nav2_lifecycle_manager`` when that package is installed (``use_lifecycle_manager:=false``
-leaves it unconfigured for another manager).
+leaves it unconfigured for another manager). A ``params_file`` that does not exist is an error.
 """
 
 import os
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, LogInfo
+from launch.actions import DeclareLaunchArgument, LogInfo, OpaqueFunction
 from launch.conditions import IfCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
@@ -24,6 +24,13 @@ def _have(package: str) -> bool:
         return True
     except PackageNotFoundError:
         return False
+
+
+def _check_params(context):
+    path = context.launch_configurations["params_file"]
+    if not os.path.isfile(path):  # not a warning and the defaults (which never see the costmap)
+        raise RuntimeError(f"params_file:={path}: no such file")
+    return []
 
 
 def generate_launch_description():
@@ -40,6 +47,7 @@ def generate_launch_description():
         DeclareLaunchArgument("use_sim_time", default_value="false"),
         DeclareLaunchArgument("use_lifecycle_manager", default_value="true",
                               description="bring the node up with its own lifecycle manager"),
+        OpaqueFunction(function=_check_params),
         Node(
             package="mpa_planner",
             executable="lifecycle_planner_node",

@@ -269,9 +269,10 @@ def status_msg(
     if result is not None:
         st.success = code == PlannerStatus.NONE and bool(result.success)
         st.algorithm = result.algorithm
-        st.length = float(result.length)
-        st.cost = float(result.cost) if math.isfinite(result.cost) else float("inf")
-        st.min_clearance = float(result.min_clearance)
+        if st.success:  # the figures of a path; a failed plan has none (its work is below)
+            st.length = float(result.length)
+            st.cost = float(result.cost) if math.isfinite(result.cost) else float("inf")
+            st.min_clearance = float(result.min_clearance)
         st.iterations = int(result.iterations)
         st.evaluations = int(result.evaluations)
         st.planning_time = float(result.wall_time)

@@ -48,7 +48,7 @@ class Nav2Server:
 
     ``node`` gives ``settings``, ``session``, ``active``, ``pose(field, msg)``,
     ``robot_start()``, ``begin_navigation()``, ``submit_navigation(req, ticket)``,
-    ``cancel_navigation(req)``, ``answer(req)``, ``reject(err, what)``.
+    ``cancel_navigation(req)``, ``answer(req)``, ``reject(err, what)``, ``refused_inactive(what)``.
     """
 
     def __init__(self, node, callback_group):
@@ -81,8 +81,11 @@ class Nav2Server:
 
     # ----------------------------------------------------------------- actions
     def _on_goal(self, _goal) -> GoalResponse:
-        """Accept at once (as Nav2), unless the node is not active (lifecycle)."""
-        return GoalResponse.ACCEPT if self._node.active else GoalResponse.REJECT
+        """Accept at once (as Nav2), unless the node is not active (lifecycle: logged)."""
+        if not self._node.active:
+            self._node.refused_inactive("nav2 goal")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
 
     def _request(self, goal, through: bool):
         node = self._node

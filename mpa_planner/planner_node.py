@@ -104,6 +104,7 @@ class PlannerMixin:
         self.active = False
         self._interfaces = []
         self._tf = self._nav2 = self._nav = self._queries = self._inputs = None
+        self._costmap_said = False
         self._nav_order = threading.Lock()  # navigation goals: planned in the order they began
         self._nav_ticket = 0
 
@@ -156,6 +157,7 @@ class PlannerMixin:
         self._interfaces = (
             [self._plan_pub, self._status_pub, self._marker_pub], subs, services
         )
+        self._costmap_said = False  # the first costmap's line, again after cleanup -> configure
         self._inputs = BackgroundJobs(on_error=log.error)  # maps and costmaps, off the executor
         self._nav = PlannerWorker(self._on_plan_done, mode="latest", on_error=log.error,
                                   name="mpa_planner_navigation")
@@ -286,12 +288,17 @@ class PlannerMixin:
         return False
 
     def _on_map(self, msg: OccupancyGrid) -> None:
-        if self._grid_too_large("map", msg) or self._inputs is None:
+        """
+        A map (map_server's: latched, rare) is taken at once, so a goal sent after it plans on it.
+
+        Nav2's costmaps, which change every cycle, go to the input thread instead.
+        """
+        if self._grid_too_large("map", msg):
             return
-        self._inputs.submit("map", lambda: self._take_map(msg))
+        self._take_map(msg)
 
     def _take_map(self, msg: OccupancyGrid) -> None:
-        """Input thread: convert a map, build what plans need from it, then use it."""
+        """Convert a map, build what plans need from it, then use it."""
         grid = self._converted("map", msg, lambda m, s: conv.map_to_grid(
             m, s.global_frame, s.map_occupied_threshold, s.map_unknown_is_occupied,
             s.max_map_cells))
@@ -300,9 +307,10 @@ class PlannerMixin:
         grid.clearance_lattice()  # once per map, not in the first plan
         self.session.set_map(grid)
         self.get_logger().info(
-            f"map {msg.info.width}x{msg.info.height} at {msg.info.resolution} m: "
+            f"map {msg.info.width}x{msg.info.height} at {msg.info.resolution:.6g} m: "
             f"{int(grid.occupied.sum())} occupied cells, "
-            f"{len(grid.exposed_squares())} facing free space, bounds {grid.bounds}"
+            f"{len(grid.exposed_squares())} facing free space, bounds "
+            f"{_rounded(grid.bounds)}"
         )
         self._world_changed()
 
@@ -337,14 +345,15 @@ class PlannerMixin:
     def _use_costmap(self, costmap, info=None) -> None:
         """Input thread: build what plans need from a new costmap, then plan on it."""
         s = self._settings
-        first = self.session.costmap is None
+        first = not self._costmap_said
         if costmap.same_obstacles(self.session.costmap):
             return  # the same obstacles (Nav2 publishes the whole costmap every cycle)
         self.session.prepare_costmap(costmap, s)  # lattice, costs, routes: not in the first plan
         self.session.set_costmap(costmap)
         if first and info is not None:
+            self._costmap_said = True  # (once per configure)
             self.get_logger().info(
-                f"costmap {info.width}x{info.height} at {info.resolution} m "
+                f"costmap {info.width}x{info.height} at {info.resolution:.6g} m "
                 f"(cost >= {s.cost_threshold} is an obstacle): it replaces the map"
             )
         self._publish_markers(None)  # Nav2 replans through its behaviour tree
@@ -493,7 +502,15 @@ class PlannerMixin:
 
     # ------------------------------------------------------- service / action
     def _accept_goal(self, _goal) -> GoalResponse:
-        return GoalResponse.ACCEPT if self.active else GoalResponse.REJECT
+        if not self.active:
+            self.refused_inactive("compute_path goal")
+            return GoalResponse.REJECT
+        return GoalResponse.ACCEPT
+
+    def refused_inactive(self, what: str) -> None:
+        """Log (throttled) a goal refused because the node is not active (lifecycle)."""
+        self.reject(InputError(Code.UNKNOWN, f"{what}: the node is not active"), what,
+                    publish=False)
 
     def _request_from(self, request, source: str, **kw) -> PlanRequest:
         if not self.active:
@@ -661,6 +678,11 @@ def _limit_malloc_arenas() -> None:
         ctypes.CDLL("libc.so.6").mallopt(M_ARENA_MAX, MALLOC_ARENAS)
     except (OSError, AttributeError):  # not glibc
         pass
+
+
+def _rounded(bounds) -> tuple:
+    """Bounds ``((x0, x1), (y0, y1))`` without float32 noise (a message's float32 fields)."""
+    return tuple(tuple(float(f"{v:.7g}") for v in pair) for pair in bounds)
 
 
 def _digest(msg) -> bytes:

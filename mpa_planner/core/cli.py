@@ -164,7 +164,18 @@ def cmd_scenes(args, out):
     return 0
 
 
+def _check_plotting(option: str, path) -> None:
+    """A figure was asked for: say at once (before planning) when matplotlib is missing."""
+    if path:
+        try:
+            import matplotlib  # noqa: F401
+        except ImportError:
+            raise SceneError(option, path, "figures need matplotlib: pip install "
+                             "'mpa_planner[plot]' (or pip install matplotlib)") from None
+
+
 def cmd_plan(args, out):
+    _check_plotting("--plot", args.plot)
     scene = _scene(args)
     kw = {
         k: getattr(args, k)
@@ -204,8 +215,8 @@ def cmd_plan(args, out):
     except SceneError:
         exact = None
     d = _summary(res, scene, exact)
-    if args.json:
-        json.dump(d, out, indent=2)
+    if args.json:  # one object on one line (`| jq` shows it indented)
+        json.dump(d, out, separators=(",", ":"))
         out.write("\n")
     else:
         _print_summary(d, out)
@@ -220,8 +231,8 @@ def cmd_plan(args, out):
                 shortest=shortest_path(scene, margin=args.margin) if exact is not None else None,
             )
         except RuntimeError as e:
-            sys.stderr.write(f"mpa-planner: {e}\n")
-            return 1
+            sys.stderr.write(f"mpa-planner: error: --plot: {e}\n")
+            return 2
         if not args.json:
             out.write(f"  figure written to {args.plot}\n")
     return 0 if res.success else 1
@@ -270,17 +281,18 @@ def cmd_evaluate(args, out):
     ):
         d.pop(k, None)
     if args.json:
-        json.dump(d, out, indent=2)
+        json.dump(d, out, separators=(",", ":"))
         out.write("\n")
     else:
         d.update(evaluations=0, iterations=0, wall_time=0.0, seed=None, algorithm="evaluate")
         _print_summary(d, out)
-    return 0
+    return 0 if res.feasible else 1
 
 
 def cmd_bench(args, out):
     from .experiments import write_all
 
+    _check_plotting("--convergence-plot", args.convergence_plot)
     tables = [t.strip() for t in args.tables.split(",") if t.strip()]
     bad = [t for t in tables if t not in ("1", "2", "3", "4")]
     if bad:

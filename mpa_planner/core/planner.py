@@ -386,6 +386,8 @@ def _finished(out: PlanResult, callback) -> PlanResult:
 
     A plan stopped by its time limit is OK with its path if certified, else TIMEOUT.
     """
+    if out.status == PlanStatus.OK and out.feasible and out.message:
+        out.message = f"a certified collision-free path (the optimiser: {out.message})"
     if out.status == PlanStatus.OK and not out.feasible:
         out.message = (
             f"the optimiser found no certified collision-free path (best: min clearance "

@@ -309,8 +309,13 @@ class Scene:
                         name,
                         getattr(self, name),
                         f"inside obstacle {j} {self.obstacles[j].as_tuple()} inflated by margin "
-                        f"{margin}",
+                        f"{margin:g}",
                     )
+            if self.grid is not None and self._in_map(p):
+                own = self.grid.cell_of(p[0], p[1])
+                if self.grid.occupied[own]:  # (deep inside too: unknown space, a thick wall)
+                    raise OccupiedError(name, getattr(self, name),
+                                        f"is in an occupied map cell (row {own[0]}, col {own[1]})")
             if len(sq):
                 d = box_distance(complex(*p), sq)
                 j = int(np.argmin(d))
@@ -319,9 +324,15 @@ class Scene:
                     raise OccupiedError(
                         name,
                         getattr(self, name),
+                        f"is on the edge of occupied map cell (row {i_}, col {j_})"
+                        if d[j] <= 0.0 else
                         f"{d[j]:.4g} m from occupied map cell (row {i_}, col {j_}), less than "
-                        f"margin {margin}",
+                        f"margin {margin:g}",
                     )
+
+    def _in_map(self, p) -> bool:
+        (x0, x1), (y0, y1) = self.grid.bounds
+        return x0 <= p[0] <= x1 and y0 <= p[1] <= y1
 
     def with_endpoints(
         self, start: Sequence[float] | None = None, goal: Sequence[float] | None = None

@@ -1,5 +1,5 @@
 # The obstacles the planner avoids. header.frame_id must equal the node's
-# frame_id parameter (empty is taken as frame_id).
+# global_frame parameter (empty is taken as global_frame).
 std_msgs/Header header
 CircleObstacle[] circles
 # Each polygon stands for its circumscribed (minimum enclosing) circle, as in

@@ -22,8 +22,9 @@ bool success
 uint16 error_code
 string error_msg
 string algorithm               # mpa | pso
+# length, cost and min_clearance describe the path of a success (0 when there is none)
 float64 length                 # m, length of the planned spline's polyline (paper Eq. 8)
-float64 cost                   # objective value L (1 + rho V)
+float64 cost                   # objective value L (1 + rho V) (+ the cost term on a costmap)
 float64 min_clearance          # m, certified distance of the continuous path to the nearest obstacle edge
 uint32 iterations
 uint64 evaluations             # objective evaluations (agents x evaluations per iteration)

@@ -85,12 +85,15 @@ def test_plan_text_pso_paper_objective():
 def test_evaluate_paper_points():
     code, out = run("evaluate", "1a", "--paper", "--objective", "paper", "--json")
     d = json.loads(out)
+    assert out.count("\n") == 1  # one object, one line
+    # the paper's own path grazes an obstacle: not feasible, exit 1 (as a plan without a path)
     assert (
-        code == 0 and d["length"] == pytest.approx(7.546620, abs=1e-5) and d["feasible"] is False
+        code == 1 and d["length"] == pytest.approx(7.546620, abs=1e-5) and d["feasible"] is False
     )
     assert d["min_clearance"] < 0
     code, out = run("evaluate", "1a", "--middle-points", "1,0.2 2,0.5 3,2 3.5,4", "--json")
-    assert code == 0 and len(json.loads(out)["middle_points"]) == 4
+    d = json.loads(out)
+    assert code == (0 if d["feasible"] else 1) and len(d["middle_points"]) == 4
 
 
 @pytest.mark.parametrize(
@@ -224,3 +227,13 @@ def test_a_reader_that_leaves_early_gets_no_traceback():
         err = p.stderr.read().decode()
         p.wait(30)
         assert "Traceback" not in err and "BrokenPipe" not in err, err
+
+
+def test_a_figure_without_matplotlib_is_one_line_before_planning(monkeypatch, capsys, tmp_path):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # as if not installed
+    code, out = run("plan", "1a", "--seed", "0", "--plot", str(tmp_path / "p.png"))
+    err = capsys.readouterr().err
+    assert code == 2 and out == "" and err.count("\n") == 1
+    assert "--plot" in err and "matplotlib" in err and "Traceback" not in err

@@ -15,9 +15,23 @@ def test_ament_index_finds_package_and_executables():
     assert os.path.isfile(
         os.path.join(prefix, "share", "ament_index", "resource_index", "packages", "mpa_planner")
     )
-    for exe in ("planner_node", "demo"):
+    for exe in ("planner_node", "lifecycle_planner_node", "mpa_planner_demo", "mpa-planner"):
         path = os.path.join(prefix, "lib", "mpa_planner", exe)
         assert os.path.isfile(path) and os.access(path, os.X_OK), path
+
+
+def test_the_node_scripts_say_in_one_line_when_ros_is_missing(tmp_path):
+    import subprocess
+    import sys
+
+    # a Python without ROS on its path: the entry points' own check answers
+    code = ("import sys; sys.modules['rclpy'] = None; "
+            "from mpa_planner.entry_points import planner_node; planner_node()")
+    env = {k: v for k, v in os.environ.items()}
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                       cwd=str(tmp_path))
+    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
+    assert p.stderr.count("\n") == 1 and "needs ROS 2 Jazzy" in p.stderr, p.stderr
 
 
 def test_share_holds_manifest_params_and_launch():

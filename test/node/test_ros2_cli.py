@@ -39,18 +39,19 @@ def ros2(*args, timeout=30.0):
     return p.returncode, p.stdout + p.stderr
 
 
-def ros2_until(words, *args, tries=5):
+def ros2_until(words, *args, tries=10):
     """
     Run ``ros2 ARGS`` until its output holds ``words``; return the last output.
 
-    A fresh ``--no-daemon`` node may not have discovered the planner yet ("Node not found").
+    A fresh ``--no-daemon`` node may not have discovered the planner yet ("Node not found"; on a
+    loaded machine that took more than five tries half a second apart).
     """
     out = ""
-    for _ in range(tries):
+    for k in range(tries):
         _, out = ros2(*args)
         if words in out:
             break
-        time.sleep(0.5)
+        time.sleep(0.5 + 0.25 * k)
     return out
 
 
@@ -180,6 +181,25 @@ def test_ros2_launch_with_a_params_file_and_ctrl_c(client):
         os.unlink(f.name)
     assert took < EXIT_WITHIN, f"planner_node took {took:.2f} s to exit after SIGINT"
     assert "Traceback" not in node.output, node.output
+
+
+def test_ros2_launch_takes_a_scene_and_refuses_a_missing_params_file(client):
+    """README's sequence: ``ros2 launch ... scene:=1a``, then a goal_pose, plans from 1a's start."""
+    node = Started("launch", "mpa_planner", "planner.launch.py", "scene:=1a")
+    try:
+        node.node_pid()
+        out = ros2_until("value is", "param", "get", "--no-daemon", "/planner_node", "scene")
+        assert "String value is: 1a" in out, out
+        n = len(client.statuses)
+        rc, out = ros2(*PUB_ONCE, "/goal_pose", POSE, GOAL)
+        assert client.spin_until(lambda: len(client.statuses) > n, 20), out
+        assert client.statuses[-1].success, client.statuses[-1].error_msg
+    finally:
+        took = node.interrupt()
+    assert took < EXIT_WITHIN and "Traceback" not in node.output, node.output
+    for launch_file in ("planner.launch.py", "nav2_planner.launch.py"):
+        rc, out = ros2("launch", "mpa_planner", launch_file, "params_file:=/no/such.yaml")
+        assert rc != 0 and "params_file:=/no/such.yaml: no such file" in out, out
 
 
 def test_ros2_launch_beside_nav2_lifecycle_set_and_a_nav2_goal(client):

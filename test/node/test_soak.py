@@ -25,9 +25,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 DURATION, WARMUP = 30.0, 12.0
 #: results kept this long (s), so that the node reaches its steady memory within the warm-up
 RESULT_TIMEOUT = 5.0
-#: MB: 20 MB in the 9 minutes after the first of a 10-minute run, scaled to this run's
-#: (30 - 12) s, plus what the allocator moves from one second to the next (measured +-3 MB)
-RSS_GROWTH = 20.0 * (DURATION - WARMUP) / 540.0 + 4.0
+#: MB the node's RSS may grow after the warm-up. Scaled to this run, #21's 20 MB in 9 minutes is
+#: under 1 MB, less than one step of the allocator's high-water mark (a longer route's arrays:
+#: measured +11 MB once, then flat over 10 minutes); the leak this guards against grew 116 MB a
+#: minute (about 35 MB over these 18 s), so a bound of one such step tells them apart.
+RSS_GROWTH = 12.0
 #: ms within which a preempted goal is answered after the newer goal's acceptance (the benchmark
 #: measures p99 49 ms, max 72 ms over 10 minutes; here a loaded CI machine is allowed twice that)
 PREEMPTED_WITHIN = 200.0
