@@ -163,14 +163,20 @@ class PlannerWorker:
         """Answer ``req`` without planning it (unless it was answered already)."""
         self._finish(req, code, message)
 
-    def preempt_all(self) -> None:
-        """Answer the running and the queued requests PREEMPTED at once (a newer goal came)."""
+    def _end_all(self, flag: str, code: Code, message: str, stopping: bool = False) -> None:
+        """Answer the running and the queued requests ``code`` at once, their ``flag`` set."""
         with self._cv:
+            self._stopping = self._stopping or stopping
             dropped = list(self._pending) + ([self._running] if self._running else [])
             self._pending.clear()
+            self._cv.notify()
         for old in dropped:
-            old.preempted.set()
-            self._finish(old, Code.PREEMPTED, PREEMPTED_MESSAGE)
+            getattr(old, flag).set()
+            self._finish(old, code, message)
+
+    def preempt_all(self) -> None:
+        """Answer the running and the queued requests PREEMPTED at once (a newer goal came)."""
+        self._end_all("preempted", Code.PREEMPTED, PREEMPTED_MESSAGE)
 
     def cancel(self, req: PlanRequest, grace: float = CANCEL_GRACE) -> None:
         """
@@ -191,12 +197,7 @@ class PlannerWorker:
 
     def cancel_all(self) -> None:
         """Cancel the running and the queued requests (answered CANCELED); the thread goes on."""
-        with self._cv:
-            dropped = list(self._pending) + ([self._running] if self._running else [])
-            self._pending.clear()
-        for old in dropped:
-            old.cancel.set()
-            self._finish(old, Code.CANCELED, CANCELED_MESSAGE)
+        self._end_all("cancel", Code.CANCELED, CANCELED_MESSAGE)
 
     def stop(self, timeout: float = 0.5) -> None:
         """
@@ -205,14 +206,7 @@ class PlannerWorker:
         The running plan stops at its next check; the (daemon) thread is waited for at most
         ``timeout`` s.
         """
-        with self._cv:
-            self._stopping = True
-            dropped = list(self._pending) + ([self._running] if self._running else [])
-            self._pending.clear()
-            self._cv.notify()
-        for old in dropped:
-            old.cancel.set()
-            self._finish(old, Code.CANCELED, CANCELED_MESSAGE)
+        self._end_all("cancel", Code.CANCELED, CANCELED_MESSAGE, stopping=True)
         self._thread.join(timeout)
 
     # ----------------------------------------------------------------- thread
