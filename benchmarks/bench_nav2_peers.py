@@ -276,7 +276,7 @@ def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
     inputs = []
 
     def new_costmap(k, a, b):
-        """The box in the most open spot at least 1.5 m from the pair's ends."""
+        """Put the box in the most open spot at least 1.5 m from the pair's ends."""
         far = np.ones(cost.shape, bool)
         for px, py in (a, b):
             far &= np.hypot((xx + 0.5) * res + origin[0] - px,
@@ -355,8 +355,8 @@ def report(r):
     ours, th = med["mpa"], med["theta"]
     t = {p: [x["time"] for x in rows] for p, rows in r["rows"].items()}
     if t["mpa"]:
-        q = {p: (1000 * float(np.median(v)), 1000 * float(np.percentile(v, 99))) for p, v in t.items()
-             if v}
+        q = {p: (1000 * float(np.median(v)), 1000 * float(np.percentile(v, 99)))
+             for p, v in t.items() if v}
         print("time ms, median / p99: " + "; ".join(
             f"{names[p]} {a:.0f} / {b:.0f}" for p, (a, b) in q.items())
             + f"; ours / Theta*'s median {q['mpa'][0] / max(q['theta'][0], 1e-9):.0f}x"

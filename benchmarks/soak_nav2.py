@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import array
 import json
-import math
 import os
 import signal
 import subprocess
@@ -82,7 +81,7 @@ def occupancy_values(cost: np.ndarray) -> np.ndarray:
 
 
 def publish(period: float, seed: int) -> None:
-    """The publisher process: a costmap every ``period`` s with the moving square in it."""
+    """Publish a costmap every ``period`` s with the moving square in it (the publisher)."""
     import rclpy
     from nav_msgs.msg import OccupancyGrid
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -161,7 +160,6 @@ def start_node(log, extra=()):
 
 def run(args) -> dict:
     import rclpy
-    from geometry_msgs.msg import PoseStamped
     from nav2_msgs.action import ComputePathToPose
     from nav_msgs.msg import OccupancyGrid
     from rclpy.action import ActionClient
@@ -309,8 +307,8 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
     growth = float(np.median(after[-k:]) - np.median(after[:k])) if after else float("nan")
     return dict(
         duration=args.duration, period=args.period, seed=args.seed,
-        sent=len(goals), answered=len(answered), unanswered=[g["id"] for g in goals
-                                                            if g["answered"] is None],
+        sent=len(goals), answered=len(answered),
+        unanswered=[g["id"] for g in goals if g["answered"] is None],
         succeeded=by.get("SUCCEEDED", 0), preempted=len(late), outcomes=by,
         latency_ms=dict(p50=pct(lat, 50), p99=pct(lat, 99), max=max(lat, default=float("nan"))),
         succeeded_latency_ms=dict(

@@ -46,7 +46,8 @@ def generate_launch_description():
             DeclareLaunchArgument(
                 "scene",
                 default_value="",
-                description="a built-in scene (1a 1b 1c 4a 4b 4c) instead of the file's; '' keeps it",
+                description="a built-in scene (1a 1b 1c 4a 4b 4c) instead of the file's; "
+                "'' keeps it",
             ),
             OpaqueFunction(function=_node),
         ]

@@ -185,8 +185,8 @@ def costmap_with_update(msg, costmap, frame_id: str):
     """
     Return ``costmap`` (a :class:`~mpa_planner.costmap.Costmap`) with Nav2's partial update.
 
-    ``msg``: a map_msgs/OccupancyGridUpdate (``x``, ``y``, ``width``, ``height`` in cells, row-major
-    ``data``); InputError when there is no costmap yet or the patch does not fit in it.
+    ``msg``: a map_msgs/OccupancyGridUpdate (``x``, ``y``, ``width``, ``height`` in cells,
+    row-major ``data``); InputError when there is no costmap yet or the patch does not fit in it.
     """
     field = "costmap_update"
     _check_frame(field, msg.header.frame_id, frame_id)

@@ -289,7 +289,7 @@ class PlannerMixin:
 
     def _on_map(self, msg: OccupancyGrid) -> None:
         """
-        A map (map_server's: latched, rare) is taken at once, so a goal sent after it plans on it.
+        Take a map (map_server's: latched, rare) at once, so that a goal sent after it uses it.
 
         Nav2's costmaps, which change every cycle, go to the input thread instead.
         """
@@ -328,7 +328,6 @@ class PlannerMixin:
 
     def _take_costmap(self, msg: OccupancyGrid) -> None:
         """Input thread: convert a costmap, build what plans need from it, then use it."""
-        s = self._settings
         costmap = self._converted("costmap", msg, lambda m, s: conv.costmap_from_msg(
             m, s.global_frame, s.cost_threshold, s.allow_unknown, s.max_map_cells,
             previous=self.session.costmap))
@@ -396,7 +395,7 @@ class PlannerMixin:
 
     def begin_navigation(self) -> int:
         """
-        A navigation goal starts: the running one is answered PREEMPTED now, as Nav2's servers do.
+        Begin a navigation goal: the running one is answered PREEMPTED now, as Nav2's servers do.
 
         Returns the goal's ticket for :meth:`submit_navigation`: goals are planned in the order
         they began, whichever thread validates its goal first.
@@ -686,7 +685,7 @@ def _rounded(bounds) -> tuple:
 
 
 def _digest(msg) -> bytes:
-    """A digest of a message's bytes (two equal messages, NaN fields too, have the same)."""
+    """Return a digest of a message's bytes (equal messages, NaN fields too, have the same)."""
     return hashlib.blake2b(serialize_message(msg), digest_size=16).digest()
 
 

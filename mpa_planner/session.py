@@ -122,7 +122,7 @@ class PlannerSession:
             self.map = grid
 
     def prepare_costmap(self, costmap, settings: Settings) -> None:
-        """Build what plans on ``costmap`` with ``settings`` need, before it is used (see prepare)."""
+        """Build what plans on ``costmap`` with ``settings`` need, before it is used (prepare)."""
         prepare(costmap.grid, settings.margin, costs=costmap.costs,
                 cost_weight=settings.cost_weight, bounds=_bounds(costmap.grid, settings))
 

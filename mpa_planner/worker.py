@@ -3,16 +3,17 @@ Planning threads: a navigation worker (the latest request wins) and a query work
 
 ``PlannerWorker(on_done)`` runs one plan at a time on its own thread. In the
 default ``"latest"`` mode (the robot's navigation goals) ``submit`` never
-blocks: it hands the request to the thread and asks the running plan (if any)
-to stop; the optimiser checks that flag every iteration, so a preempted plan
-ends within one iteration and reports ``PREEMPTED``. In ``"queue"`` mode
+blocks: it hands the request to the thread and answers the running one (if any)
+``PREEMPTED`` at once; that plan stops at its next check (every optimiser
+iteration). In ``"queue"`` mode
 (queries: each gets its own plan) requests wait in order, at most
 ``max_pending`` of them; one more is answered ``BUSY`` at once.
 
 Results come back through ``on_done(request)``, once per request, on the worker thread (or, for
 a request preempted, canceled or stopped while it runs, at once on the thread that said so: the
 plan still running is stopped and its result dropped); ``request.done`` is set afterwards, so a
-service or action callback can wait on it; ``request.code`` (:class:`~mpa_planner.status.Code`) and ``request.message``
+service or action callback can wait on it; ``request.code``
+(:class:`~mpa_planner.status.Code`) and ``request.message``
 say how it ended. Whatever a plan raises is caught: a rejected scene is answered
 with its input code, anything else ``UNKNOWN`` (``error`` and ``traceback`` say
 what happened), and the thread goes on with the next request. ROS-free (it only

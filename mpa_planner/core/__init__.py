@@ -49,6 +49,7 @@ __all__ = [
     "plan",
     "plan_through",
     "evaluate",
+    "prepare",
     "PlanResult",
     "PlanStatus",
     "PRESETS",

@@ -165,7 +165,7 @@ def cmd_scenes(args, out):
 
 
 def _check_plotting(option: str, path) -> None:
-    """A figure was asked for: say at once (before planning) when matplotlib is missing."""
+    """Say at once (before planning) when a figure is asked for and matplotlib is missing."""
     if path:
         try:
             import matplotlib  # noqa: F401

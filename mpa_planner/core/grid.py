@@ -202,7 +202,7 @@ class OccupancyMap:
         return self._cached("lattice", build)
 
     def _local_lattice(self):
-        """The lattice updated from the previous map's where few cells changed; else None."""
+        """Return the lattice updated from the previous map's where few cells changed, or None."""
         prev = self._previous
         if prev is None or prev.lattice_cap != self.lattice_cap:
             return None
@@ -262,7 +262,7 @@ class OccupancyMap:
 
 
 def _lattice(occ: np.ndarray, resolution: float, cap: float) -> np.ndarray:
-    """The clearance lattice ``(2H + 1, 2W + 1)`` float32 of occupied cells ``occ``, capped."""
+    """Return the clearance lattice ``(2H + 1, 2W + 1)`` float32 of cells ``occ``, capped."""
     h, w = occ.shape
     if not occ.any():
         return np.full((2 * h + 1, 2 * w + 1), cap, dtype=np.float32)

@@ -224,7 +224,8 @@ def find_route(scene, margin: float, cost_weight: float = 0.0) -> Route:
     return _GridRoute(scene, margin).solve()
 
 
-def prepare_routes(grid: OccupancyMap, margin: float, costs=None, cost_weight: float = 0.0) -> None:
+def prepare_routes(grid: OccupancyMap, margin: float, costs=None,
+                   cost_weight: float = 0.0) -> None:
     """
     Build what grid routes on ``grid`` at ``margin`` need, ahead of the first query.
 

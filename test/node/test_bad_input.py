@@ -58,12 +58,16 @@ def _expect(ros, publish, code, words):
     """Publish, then wait for a status with ``code`` (statuses still in flight are skipped)."""
     n = len(ros.statuses)
     publish()
-    assert ros.spin_until(
-        lambda: any(s.error_code == code for s in ros.statuses[n:]), 10
-    ), f"no status {code} for {words}: {[(s.error_code, s.error_msg) for s in ros.statuses[n:]]}"
-    st = next(s for s in ros.statuses[n:] if s.error_code == code)
+
+    def answer():  # (a late status of an earlier step may come first: skipped)
+        return next((s for s in ros.statuses[n:] if s.error_code == code and words in s.error_msg),
+                    None)
+
+    assert ros.spin_until(lambda: answer() is not None, 10), (
+        f"no {code} with {words!r}: "
+        f"{[(s.error_code, s.error_msg) for s in ros.statuses[n:]]}")
+    st = answer()
     assert not st.success
-    assert words in st.error_msg, st.error_msg
     assert ros.node_proc.proc.poll() is None, ros.node_proc.output
     return st
 

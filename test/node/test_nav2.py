@@ -437,7 +437,7 @@ def test_without_the_extras_the_node_runs_and_says_what_is_off():
 
 
 def test_nav2_partial_costmap_updates_are_applied(ros):
-    """Nav2 publishes costmap_updates (map_msgs/OccupancyGridUpdate) unless told to send it full."""
+    """Nav2 publishes costmap_updates (map_msgs/OccupancyGridUpdate) unless told to send full."""
     msgs = pytest.importorskip("map_msgs.msg", reason="map_msgs is not installed "
                                "(make setup builds it from ../shared/ros-extras)")
     c = ros

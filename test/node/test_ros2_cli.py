@@ -184,7 +184,7 @@ def test_ros2_launch_with_a_params_file_and_ctrl_c(client):
 
 
 def test_ros2_launch_takes_a_scene_and_refuses_a_missing_params_file(client):
-    """README's sequence: ``ros2 launch ... scene:=1a``, then a goal_pose, plans from 1a's start."""
+    """Run the README's ``ros2 launch ... scene:=1a``: a goal_pose plans from 1a's start."""
     node = Started("launch", "mpa_planner", "planner.launch.py", "scene:=1a")
     try:
         node.node_pid()

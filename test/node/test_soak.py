@@ -1,6 +1,7 @@
 """
-A short Nav2 soak over DDS (benchmarks/soak_nav2.py, about 30 s): the node under a behaviour tree's
-load on a warehouse-size costmap that changes every second.
+A short Nav2 soak over DDS (benchmarks/soak_nav2.py, about 30 s).
+
+The node under a behaviour tree's load on a warehouse-size costmap that changes every second.
 
 Asserts what the node guarantees its clients (#21): every goal ends, a preempted goal is answered
 promptly after the newer one's acceptance, no path enters a lethal cell, memory stays flat after
