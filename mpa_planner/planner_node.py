@@ -43,6 +43,11 @@ from . import conversions as conv
 from . import node_parameters
 from .background import BackgroundJobs
 from .nav2_server import HAVE_NAV2, Nav2Server
+from .session import FeedbackLengths, PlannerSession
+from .status import Code, InputError
+from .tf_poses import HAVE_TF, TfPoses
+from .throttle import RecentMessages, RepeatThrottle
+from .worker import PREEMPTED_MESSAGE, PlannerWorker, PlanRequest
 
 try:  # Nav2's partial costmap updates (map_msgs: a ROS install, or ../shared/ros-extras)
     from map_msgs.msg import OccupancyGridUpdate
@@ -50,11 +55,6 @@ try:  # Nav2's partial costmap updates (map_msgs: a ROS install, or ../shared/ro
     HAVE_MAP_MSGS = True
 except ImportError:
     HAVE_MAP_MSGS = False
-from .session import FeedbackLengths, PlannerSession
-from .status import Code, InputError
-from .tf_poses import HAVE_TF, TfPoses
-from .throttle import RecentMessages, RepeatThrottle
-from .worker import PREEMPTED_MESSAGE, PlannerWorker, PlanRequest
 
 LATCHED = QoSProfile(
     depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL
