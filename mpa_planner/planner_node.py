@@ -127,16 +127,19 @@ class PlannerMixin:
             ),
         ]
         for qos in WORLD_QOS:
-            subs.append(self.create_subscription(ObstacleArray, "obstacles", self._on_obstacles,
-                                                 qos))
-            subs.append(self.create_subscription(OccupancyGrid, "map", self._on_map, qos))
+            src = int(qos.durability)  # which of the two copies a message is (see _converted)
+            subs.append(self.create_subscription(
+                ObstacleArray, "obstacles", lambda m, src=src: self._on_obstacles(m, src), qos))
+            subs.append(self.create_subscription(
+                OccupancyGrid, "map", lambda m, src=src: self._on_map(m, src), qos))
             if s.costmap_topic:
-                subs.append(self.create_subscription(OccupancyGrid, s.costmap_topic,
-                                                     self._on_costmap, qos))
+                subs.append(self.create_subscription(
+                    OccupancyGrid, s.costmap_topic,
+                    lambda m, src=src: self._on_costmap(m, src), qos))
             if s.costmap_topic and HAVE_MAP_MSGS:  # Nav2's costmap_updates
                 subs.append(self.create_subscription(
-                    OccupancyGridUpdate, s.costmap_topic + "_updates", self._on_costmap_update,
-                    qos))
+                    OccupancyGridUpdate, s.costmap_topic + "_updates",
+                    lambda m, src=src: self._on_costmap_update(m, src), qos))
         if s.use_robot_pose:
             subs.append(self.create_subscription(ROBOT_POSE_MSGS[s.robot_pose_type],
                                                  s.robot_pose_topic, self._on_robot_pose,
@@ -263,14 +266,15 @@ class PlannerMixin:
         except InputError as e:
             self.reject(e, "robot pose", publish=False)
 
-    def _converted(self, kind: str, msg, convert):
+    def _converted(self, kind: str, msg, convert, source=None):
         """
         Return ``convert(msg, settings)`` for a new message on ``kind``.
 
         None for the other durability's copy of one already taken (known by a digest of its
-        bytes), or a rejected one (logged and answered; the last good one stays).
+        bytes and the subscription, ``source``, that delivered it: the same content published
+        again is taken again), or a rejected one (logged and answered; the last good one stays).
         """
-        if not self._recent[kind].first(_digest(msg)):
+        if not self._recent[kind].first(_digest(msg), source):
             return None
         try:
             return convert(msg, self._settings)
@@ -287,7 +291,7 @@ class PlannerMixin:
             return True
         return False
 
-    def _on_map(self, msg: OccupancyGrid) -> None:
+    def _on_map(self, msg: OccupancyGrid, source=None) -> None:
         """
         Take a map (map_server's: latched, rare) at once, so that a goal sent after it uses it.
 
@@ -295,13 +299,13 @@ class PlannerMixin:
         """
         if self._grid_too_large("map", msg):
             return
-        self._take_map(msg)
+        self._take_map(msg, source)
 
-    def _take_map(self, msg: OccupancyGrid) -> None:
+    def _take_map(self, msg: OccupancyGrid, source=None) -> None:
         """Convert a map, build what plans need from it, then use it."""
         grid = self._converted("map", msg, lambda m, s: conv.map_to_grid(
             m, s.global_frame, s.map_occupied_threshold, s.map_unknown_is_occupied,
-            s.max_map_cells))
+            s.max_map_cells), source)
         if grid is None:
             return
         grid.clearance_lattice()  # once per map, not in the first plan
@@ -314,30 +318,30 @@ class PlannerMixin:
         )
         self._world_changed()
 
-    def _on_costmap(self, msg: OccupancyGrid) -> None:
+    def _on_costmap(self, msg: OccupancyGrid, source=None) -> None:
         if self._grid_too_large("costmap", msg) or self._inputs is None:
             return
-        self._inputs.submit("costmap", lambda: self._take_costmap(msg))
+        self._inputs.submit("costmap", lambda: self._take_costmap(msg, source))
 
-    def _on_costmap_update(self, msg) -> None:
+    def _on_costmap_update(self, msg, source=None) -> None:
         if self._inputs is None:
             return
         # in order, after the costmap they follow (never dropped: each changes some cells)
         self._inputs.submit(f"costmap_update {next(self._updates)}",
-                            lambda: self._take_costmap_update(msg))
+                            lambda: self._take_costmap_update(msg, source))
 
-    def _take_costmap(self, msg: OccupancyGrid) -> None:
+    def _take_costmap(self, msg: OccupancyGrid, source=None) -> None:
         """Input thread: convert a costmap, build what plans need from it, then use it."""
         costmap = self._converted("costmap", msg, lambda m, s: conv.costmap_from_msg(
             m, s.global_frame, s.cost_threshold, s.allow_unknown, s.max_map_cells,
-            previous=self.session.costmap))
+            previous=self.session.costmap), source)
         if costmap is not None:
             self._use_costmap(costmap, msg.info)
 
-    def _take_costmap_update(self, msg) -> None:
+    def _take_costmap_update(self, msg, source=None) -> None:
         """Input thread: Nav2's partial update of the last costmap."""
         costmap = self._converted("costmap_update", msg, lambda m, s: conv.costmap_with_update(
-            m, self.session.costmap, s.global_frame))
+            m, self.session.costmap, s.global_frame), source)
         if costmap is not None:
             self._use_costmap(costmap)
 
@@ -357,9 +361,9 @@ class PlannerMixin:
             )
         self._publish_markers(None)  # Nav2 replans through its behaviour tree
 
-    def _on_obstacles(self, msg: ObstacleArray) -> None:
+    def _on_obstacles(self, msg: ObstacleArray, source=None) -> None:
         obstacles = self._converted("obstacles", msg, lambda m, s: conv.obstacles_from_msg(
-            m, s.global_frame, s.max_obstacles))
+            m, s.global_frame, s.max_obstacles), source)
         if obstacles is None:
             return
         self.session.set_obstacles(obstacles)
