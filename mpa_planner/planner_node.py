@@ -349,10 +349,8 @@ class PlannerMixin:
         """Input thread: build what plans need from a new costmap, then plan on it."""
         s = self._settings
         first = not self._costmap_said
-        if costmap.same_obstacles(self.session.costmap):
+        if not self.session.use_costmap(costmap, s):  # prepared first: not in the first plan
             return  # the same obstacles (Nav2 publishes the whole costmap every cycle)
-        self.session.prepare_costmap(costmap, s)  # lattice, costs, routes: not in the first plan
-        self.session.set_costmap(costmap)
         if first and info is not None:
             self._costmap_said = True  # (once per configure)
             self.get_logger().info(

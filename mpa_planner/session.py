@@ -126,6 +126,21 @@ class PlannerSession:
         prepare(costmap.grid, settings.margin, costs=costmap.costs,
                 cost_weight=settings.cost_weight, bounds=_bounds(costmap.grid, settings))
 
+    def use_costmap(self, costmap, settings: Settings) -> bool:
+        """
+        Take ``costmap`` prepared for ``settings`` (:meth:`prepare_costmap`), then plan on it.
+
+        False (nothing built) when its obstacles are the same as the last one's.
+        """
+        with self._lock:
+            last = self.costmap
+        if costmap.same_obstacles(last):
+            return False
+        self.prepare_costmap(costmap, settings)
+        with self._lock:
+            self.costmap = costmap
+        return True
+
     def set_costmap(self, costmap) -> bool:
         """Take a :class:`~mpa_planner.costmap.Costmap`; False when its obstacles are the same."""
         with self._lock:

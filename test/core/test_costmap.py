@@ -286,3 +286,14 @@ def test_a_prepared_costmap_plans_the_same_paths_with_its_route_structures_built
             assert dict(cm.grid._cache["per_margin"]).keys() == kept.keys()
         out.append(res)
     np.testing.assert_array_equal(out[0].path, out[1].path)
+
+
+def test_use_costmap_prepares_a_new_costmap_and_skips_one_with_the_same_obstacles():
+    s = settings(robot_radius=0.12)
+    session = PlannerSession()
+    first = Costmap(room_costmap(), RES, (0.0, 0.0), threshold=100, allow_unknown=True)
+    assert session.use_costmap(first, s) and session.costmap is first
+    assert "lattice" in first.grid._cache and first.grid._cache["per_margin"]  # built ahead
+    same = Costmap(room_costmap(), RES, (0.0, 0.0), threshold=100, allow_unknown=True)
+    assert not session.use_costmap(same, s) and session.costmap is first
+    assert "lattice" not in same.grid._cache  # nothing built for it
