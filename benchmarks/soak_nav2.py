@@ -301,7 +301,7 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
             late.append(1e3 * max(0.0, g["answered"] - newer["accepted"]))
     # growth: the median of the last fifth of the samples after the warm-up minus that of the
     # first fifth (one sample swings with the arrays a cycle allocates)
-    warmup = min(args.warmup, args.duration / 3)
+    warmup = min(args.warmup, args.duration / 2)
     after = [m for t, m in rss if t >= warmup]
     k = max(1, len(after) // 5)
     growth = float(np.median(after[-k:]) - np.median(after[:k])) if after else float("nan")
@@ -352,7 +352,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--json", default="", help="write the figures here")
     ap.add_argument("--warmup", type=float, default=60.0,
-                    help="s after which the RSS growth is measured (at most a third of the run)")
+                    help="s after which the RSS growth is measured (at most half the run)")
     ap.add_argument("--node-param", action="append", default=[], metavar="NAME:=VALUE",
                     help="a parameter of the node besides config/nav2_params.yaml (repeatable)")
     ap.add_argument("--publish", action="store_true", help=argparse.SUPPRESS)
