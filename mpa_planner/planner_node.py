@@ -70,9 +70,10 @@ ACTION_POLL = 0.005
 #: the one preempting it, for our action and each of Nav2's two), and free threads for the rest
 ACTION_WAITERS = 6
 FREE_THREADS = 2
-#: glibc malloc arenas of the node's process (see _limit_malloc_arenas); mallopt's M_ARENA_MAX
-MALLOC_ARENAS = 2
-M_ARENA_MAX = -8
+#: glibc malloc of the node's process (see _tune_malloc): at most this many arenas, and blocks
+#: of at least this many bytes mapped apart (returned to the system when freed); mallopt's codes
+MALLOC_ARENAS, MALLOC_MMAP_THRESHOLD = 2, 4 << 20
+M_ARENA_MAX, M_MMAP_THRESHOLD = -8, -3
 #: s a stopping node waits for each planning thread (daemons: a plan still computing is left)
 WORKER_JOIN = 0.2
 #: action feedback messages the feedback topic keeps (a fast plan sends them in bursts)
@@ -127,19 +128,19 @@ class PlannerMixin:
             ),
         ]
         for qos in WORLD_QOS:
-            src = int(qos.durability)  # which of the two copies a message is (see _converted)
+            # (msg, info) callbacks: info tells one sample's two copies (see _new_sample)
             subs.append(self.create_subscription(
-                ObstacleArray, "obstacles", lambda m, src=src: self._on_obstacles(m, src), qos))
+                ObstacleArray, "obstacles", lambda m, i: self._on_obstacles(m, i), qos))
             subs.append(self.create_subscription(
-                OccupancyGrid, "map", lambda m, src=src: self._on_map(m, src), qos))
+                OccupancyGrid, "map", lambda m, i: self._on_map(m, i), qos))
             if s.costmap_topic:
                 subs.append(self.create_subscription(
                     OccupancyGrid, s.costmap_topic,
-                    lambda m, src=src: self._on_costmap(m, src), qos))
+                    lambda m, i: self._on_costmap(m, i), qos))
             if s.costmap_topic and HAVE_MAP_MSGS:  # Nav2's costmap_updates
                 subs.append(self.create_subscription(
                     OccupancyGridUpdate, s.costmap_topic + "_updates",
-                    lambda m, src=src: self._on_costmap_update(m, src), qos))
+                    lambda m, i: self._on_costmap_update(m, i), qos))
         if s.use_robot_pose:
             subs.append(self.create_subscription(ROBOT_POSE_MSGS[s.robot_pose_type],
                                                  s.robot_pose_topic, self._on_robot_pose,
@@ -266,16 +267,22 @@ class PlannerMixin:
         except InputError as e:
             self.reject(e, "robot pose", publish=False)
 
-    def _converted(self, kind: str, msg, convert, source=None):
+    def _new_sample(self, kind: str, msg, info=None) -> bool:
         """
-        Return ``convert(msg, settings)`` for a new message on ``kind``.
+        Tell a new sample on ``kind`` (True) from a copy of one already seen (False).
 
-        None for the other durability's copy of one already taken (known by a digest of its
-        bytes and the subscription, ``source``, that delivered it: the same content published
-        again is taken again), or a rejected one (logged and answered; the last good one stays).
+        Each message comes twice, once by each durability's subscription, and a middleware may
+        deliver one again; ``_sample_key`` tells the copies of one publish (dropped) from equal
+        content published again (taken: map A, B, then A again).
         """
-        if not self._recent[kind].first(_digest(msg), source):
-            return None
+        return self._recent[kind].first(_sample_key(msg, info))
+
+    def _converted(self, kind: str, msg, convert):
+        """
+        Return ``convert(msg, settings)``, or None for a rejected message.
+
+        A rejected message is logged and answered; the last good one stays.
+        """
         try:
             return convert(msg, self._settings)
         except InputError as e:
@@ -291,21 +298,21 @@ class PlannerMixin:
             return True
         return False
 
-    def _on_map(self, msg: OccupancyGrid, source=None) -> None:
+    def _on_map(self, msg: OccupancyGrid, info=None) -> None:
         """
         Take a map (map_server's: latched, rare) at once, so that a goal sent after it uses it.
 
         Nav2's costmaps, which change every cycle, go to the input thread instead.
         """
-        if self._grid_too_large("map", msg):
+        if not self._new_sample("map", msg, info) or self._grid_too_large("map", msg):
             return
-        self._take_map(msg, source)
+        self._take_map(msg)
 
-    def _take_map(self, msg: OccupancyGrid, source=None) -> None:
+    def _take_map(self, msg: OccupancyGrid) -> None:
         """Convert a map, build what plans need from it, then use it."""
         grid = self._converted("map", msg, lambda m, s: conv.map_to_grid(
             m, s.global_frame, s.map_occupied_threshold, s.map_unknown_is_occupied,
-            s.max_map_cells), source)
+            s.max_map_cells))
         if grid is None:
             return
         grid.clearance_lattice()  # once per map, not in the first plan
@@ -318,30 +325,31 @@ class PlannerMixin:
         )
         self._world_changed()
 
-    def _on_costmap(self, msg: OccupancyGrid, source=None) -> None:
-        if self._grid_too_large("costmap", msg) or self._inputs is None:
+    def _on_costmap(self, msg: OccupancyGrid, info=None) -> None:
+        if (self._inputs is None or not self._new_sample("costmap", msg, info)
+                or self._grid_too_large("costmap", msg)):
             return
-        self._inputs.submit("costmap", lambda: self._take_costmap(msg, source))
+        self._inputs.submit("costmap", lambda: self._take_costmap(msg))
 
-    def _on_costmap_update(self, msg, source=None) -> None:
-        if self._inputs is None:
+    def _on_costmap_update(self, msg, info=None) -> None:
+        if self._inputs is None or not self._new_sample("costmap_update", msg, info):
             return
         # in order, after the costmap they follow (never dropped: each changes some cells)
         self._inputs.submit(f"costmap_update {next(self._updates)}",
-                            lambda: self._take_costmap_update(msg, source))
+                            lambda: self._take_costmap_update(msg))
 
-    def _take_costmap(self, msg: OccupancyGrid, source=None) -> None:
+    def _take_costmap(self, msg: OccupancyGrid) -> None:
         """Input thread: convert a costmap, build what plans need from it, then use it."""
         costmap = self._converted("costmap", msg, lambda m, s: conv.costmap_from_msg(
             m, s.global_frame, s.cost_threshold, s.allow_unknown, s.max_map_cells,
-            previous=self.session.costmap), source)
+            previous=self.session.costmap))
         if costmap is not None:
             self._use_costmap(costmap, msg.info)
 
-    def _take_costmap_update(self, msg, source=None) -> None:
+    def _take_costmap_update(self, msg) -> None:
         """Input thread: Nav2's partial update of the last costmap."""
         costmap = self._converted("costmap_update", msg, lambda m, s: conv.costmap_with_update(
-            m, self.session.costmap, s.global_frame), source)
+            m, self.session.costmap, s.global_frame))
         if costmap is not None:
             self._use_costmap(costmap)
 
@@ -359,9 +367,11 @@ class PlannerMixin:
             )
         self._publish_markers(None)  # Nav2 replans through its behaviour tree
 
-    def _on_obstacles(self, msg: ObstacleArray, source=None) -> None:
+    def _on_obstacles(self, msg: ObstacleArray, info=None) -> None:
+        if not self._new_sample("obstacles", msg, info):
+            return
         obstacles = self._converted("obstacles", msg, lambda m, s: conv.obstacles_from_msg(
-            m, s.global_frame, s.max_obstacles), source)
+            m, s.global_frame, s.max_obstacles))
         if obstacles is None:
             return
         self.session.set_obstacles(obstacles)
@@ -664,19 +674,28 @@ class LifecyclePlannerNode(PlannerMixin, LifecycleNode):
         return super().destroy_node()
 
 
-def _limit_malloc_arenas() -> None:
+def _tune_malloc() -> None:
     """
-    At most MALLOC_ARENAS glibc malloc arenas in this process (unless MALLOC_ARENA_MAX is set).
+    Two glibc malloc arenas and a fixed mmap threshold in this process (unless set by env).
 
     Every thread that allocates (executor threads, the planning and input threads) gets an arena
     of its own by default, each grown to its high-water mark of messages and arrays: under Nav2's
-    load the node's RSS then climbed ~130 MB in its first minute and swung +-25 MB a second;
-    with two arenas it stays flat (measured by benchmarks/soak_nav2.py). Nothing elsewhere.
+    load the node's RSS then climbed ~130 MB in its first minute and swung +-25 MB a second. And
+    glibc raises its mmap threshold to the size of each mapped block freed, so that map-size
+    arrays (13 MB on a warehouse costmap) then come from the heap, which holds them: RSS crept up
+    a map-size step at a time. With MALLOC_ARENAS arenas and arrays of MALLOC_MMAP_THRESHOLD bytes
+    or more always mapped apart, RSS stays flat and ~130 MB lower (benchmarks/soak_nav2.py); the
+    price is fresh pages for each such array (+20 ms per warehouse costmap on the input thread).
+    MALLOC_ARENA_MAX / MALLOC_MMAP_THRESHOLD_ in the environment win. Nothing elsewhere.
     """
-    if os.environ.get("MALLOC_ARENA_MAX") or not sys.platform.startswith("linux"):
+    if not sys.platform.startswith("linux"):
         return
     try:
-        ctypes.CDLL("libc.so.6").mallopt(M_ARENA_MAX, MALLOC_ARENAS)
+        libc = ctypes.CDLL("libc.so.6")
+        if not os.environ.get("MALLOC_ARENA_MAX"):
+            libc.mallopt(M_ARENA_MAX, MALLOC_ARENAS)
+        if not os.environ.get("MALLOC_MMAP_THRESHOLD_"):
+            libc.mallopt(M_MMAP_THRESHOLD, MALLOC_MMAP_THRESHOLD)
     except (OSError, AttributeError):  # not glibc
         pass
 
@@ -686,9 +705,21 @@ def _rounded(bounds) -> tuple:
     return tuple(tuple(float(f"{v:.7g}") for v in pair) for pair in bounds)
 
 
-def _digest(msg) -> bytes:
-    """Return a digest of a message's bytes (equal messages, NaN fields too, have the same)."""
-    return hashlib.blake2b(serialize_message(msg), digest_size=16).digest()
+def _sample_key(msg, info=None) -> tuple:
+    """
+    Return what tells one published sample from another.
+
+    ``info``: rclpy's MessageInfo (a dict). The publisher's source timestamp (ns) and publication
+    sequence number are the same in every copy of one sample (each subscription's, a
+    middleware's re-delivery) and new at each publish, even of equal content: the key, read
+    without touching the message's data. An RMW that gives neither: a digest of the message's
+    bytes (equal content taken for a copy).
+    """
+    info = info or {}
+    stamp, number = info.get("source_timestamp"), info.get("publication_sequence_number")
+    if stamp and number is not None:
+        return "sample", stamp, number
+    return "content", hashlib.blake2b(serialize_message(msg), digest_size=16).digest()
 
 
 def _raise_interrupt(signum, frame):
@@ -701,7 +732,7 @@ def _run(make_node, args=None) -> None:
 
     Ctrl-C and SIGTERM stop the plan, let waiting callbacks answer, then close cleanly.
     """
-    _limit_malloc_arenas()  # (before any thread allocates)
+    _tune_malloc()  # (before any thread allocates)
     # Our own handlers, so the context stays valid until the callbacks have finished.
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     # a signal while the node is being made is taken once it is whole (an interrupt inside the

@@ -43,29 +43,19 @@ RECENT_MESSAGES = 4
 
 class RecentMessages:
     """
-    ``first(key, source=None)``: False for the copy of a message another source already gave.
+    ``first(key)``: False for a key equal to one of the last few, True (and remembered) else.
 
-    Keys are small (the node gives a digest of a message's bytes): a map's data is not kept.
-    ``source``: which of the node's subscriptions (one per durability) delivered it; a key among
-    the last few that came from another source is that one's copy (False), one that the same
-    source delivers again is a new publication of equal content (True: map A, B, then A again).
-    Without a source a key equal to one of the last few is a copy.
+    Keys are small (the node gives a digest of a message's bytes with the identity of the sample
+    that carried it, see planner_node._sample_key): a map's data is not kept.
     """
 
     def __init__(self, size: int = RECENT_MESSAGES):
         self._size, self._seen, self._lock = int(size), [], threading.Lock()
 
-    def first(self, key, source=None) -> bool:
+    def first(self, key) -> bool:
         with self._lock:
-            for entry in self._seen:
-                seen_key, sources = entry
-                if seen_key != key:
-                    continue
-                if source is None or source not in sources:
-                    sources.add(source)
-                    return False
-                self._seen.remove(entry)  # the same source again: a new publication
-                break
-            self._seen.append((key, {source}))
+            if key in self._seen:
+                return False
+            self._seen.append(key)
             del self._seen[: -self._size]
             return True

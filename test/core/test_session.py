@@ -110,16 +110,3 @@ def test_feedback_lengths_measure_with_the_plans_own_cost():
     assert np.isnan(lengths(x))                                                # no plan cost yet
     req.cost = PathCost(scenes.get("1a"), 4, 100)
     assert lengths(x) == pytest.approx(float(req.cost.terms(x[None, :]).length[0]))
-
-
-def test_recent_messages_tell_the_other_subscriptions_copy_from_a_new_publication():
-    from mpa_planner.throttle import RecentMessages
-
-    seen = RecentMessages(size=4)
-    assert seen.first("A", "volatile") and not seen.first("A", "latched")  # one message, 2 copies
-    assert seen.first("B", "volatile") and not seen.first("B", "latched")
-    # map A published again (A, B, A): the same subscription delivers it again: taken
-    assert seen.first("A", "volatile") and not seen.first("A", "latched")
-    # B published again, and its copy from the other subscription
-    assert seen.first("B", "volatile")
-    assert not seen.first("B", "latched")
