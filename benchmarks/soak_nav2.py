@@ -51,6 +51,9 @@ BOX_SIDE, BOX_STEP = 0.3, 0.2
 FREE_COST, MIN_SPAN = 128, 1.0
 #: s the client waits for the last answers before it stops the node
 DRAIN = 10.0
+#: s between two samples of the node's RSS (often enough that each window of the growth figure
+#: holds moments between plans, when the plan's arrays are freed)
+RSS_PERIOD = 0.1
 
 
 # ----------------------------------------------------------------------------- the world
@@ -239,7 +242,7 @@ def run(args) -> dict:
             next_goal += args.period
         if now >= next_rss:
             rss.append((now - t0, rss_mb(node_proc.pid)))
-            next_rss += 1.0
+            next_rss += RSS_PERIOD
         rclpy.spin_once(client, timeout_sec=0.005)
     t_drain = time.monotonic()
     while any(g["answered"] is None for g in goals) and time.monotonic() - t_drain < DRAIN:
@@ -299,11 +302,12 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
     for g, newer in zip(goals, goals[1:]):
         if g["status"] == "ABORTED" and g["code"] == 0 and newer["accepted"] is not None:
             late.append(1e3 * max(0.0, g["answered"] - newer["accepted"]))
-    # growth: the median of the last fifth of the samples after the warm-up minus that of the
-    # first fifth (one sample swings with the arrays a cycle allocates)
+    # growth: the median of the last quarter of the samples after the warm-up minus that of the
+    # first quarter (a sample swings +-40 MB with the arrays a plan has in use; a leak moves the
+    # median)
     warmup = min(args.warmup, args.duration / 2)
     after = [m for t, m in rss if t >= warmup]
-    k = max(1, len(after) // 5)
+    k = max(1, len(after) // 4)
     growth = float(np.median(after[-k:]) - np.median(after[:k])) if after else float("nan")
     return dict(
         duration=args.duration, period=args.period, seed=args.seed,
@@ -337,9 +341,14 @@ def report(r: dict) -> None:
         print(f"  {name:22s} " + ", ".join(f"{k} {x:.1f}" for k, x in v.items()))
     print(f"  paths entering a lethal cell of their cycle's costmap: {r['lethal_paths']}")
     pts = r["rss_mb"]
-    marks = [pts[0]] + [p for p in pts if p[0] >= 60 and int(p[0]) % 60 == 0] + [pts[-1]]
+    marks, minute = [pts[0]], 60
+    for p in pts:
+        if p[0] >= minute:
+            marks.append(p)
+            minute = 60 * (int(p[0]) // 60 + 1)
+    marks.append(pts[-1])
     print("  node RSS (s, MB): " + ", ".join(f"({t:g}, {m:g})" for t, m in marks))
-    print(f"  RSS growth after the first {r['warmup_s']:g} s (median of the last fifth of the "
+    print(f"  RSS growth after the first {r['warmup_s']:g} s (median of the last quarter of the "
           f"samples minus the first's): {r['rss_growth_after_warmup_mb']:+.1f} MB")
     print(f"  SIGINT: exited in {r['exit_s']:.2f} s, code {r['exit_code']}, "
           f"traceback {'yes' if r['traceback'] else 'no'}")

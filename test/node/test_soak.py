@@ -1,5 +1,5 @@
 """
-A short Nav2 soak over DDS (benchmarks/soak_nav2.py, about 40 s).
+A short Nav2 soak over DDS (benchmarks/soak_nav2.py, about 60 s).
 
 The node under a behaviour tree's load on a warehouse-size costmap that changes every second.
 
@@ -23,14 +23,16 @@ nav2 = pytest.importorskip("nav2_msgs.action", reason="nav2_msgs is not installe
                            "(make setup builds it from ../shared/ros-extras)")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-DURATION, WARMUP = 40.0, 20.0
+DURATION, WARMUP = 60.0, 30.0
 #: results kept this long (s), so that the node reaches its steady memory within the warm-up
 RESULT_TIMEOUT = 5.0
-#: MB the node's RSS may grow after the warm-up. Scaled to this run, #21's 20 MB in 9 minutes is
-#: under 1 MB, less than one step of the allocator's high-water mark (a longer route's arrays:
-#: measured +11 MB once, and +15 MB in a CI run warmed up for only 10 s; flat over 10 minutes);
-#: the leak this guards against grew 116 MB a minute (about 40 MB over these 20 s), so a bound of
-#: one such step tells them apart.
+#: MB the node's RSS (sampled at 10 Hz; the median of the last quarter of the samples after the
+#: warm-up minus the first quarter's) may grow after the warm-up. Scaled to this run, #21's 20 MB
+#: in 9 minutes is about 1 MB; the node's samples swing +-40 MB with the arrays a plan has in use
+#: and their medians move by a few MB (+3.5 measured). The leak this guards against grew 116 MB a
+#: minute (about 40 MB between these quarters), so the bound tells them apart. (Before the node
+#: fixed glibc's mmap threshold, RSS crept up a 13 MB step at a time in the first minutes, which
+#: failed this check now and then.)
 RSS_GROWTH = 12.0
 #: ms within which a preempted goal is answered after the newer goal's acceptance (the benchmark
 #: measures p99 49 ms, max 72 ms over 10 minutes; here a loaded CI machine is allowed twice that)
