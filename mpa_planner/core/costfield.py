@@ -43,12 +43,22 @@ def nav2_costmap_cost(values) -> np.ndarray:
     100 for lethal cells, -1 for unknown ones; this inverts it (the middle of each value's band)
     and divides by 252. Unknown cells cost 0 (whether they may be crossed is the obstacles' say).
     """
-    v = np.asarray(values).astype(float)
+    v = np.asarray(values)
+    if v.dtype.kind in "iu" and v.size and v.min() >= -1 and v.max() <= 100:
+        return _NAV2_COST_TABLE.take(v.astype(np.intp) + 1)  # (a message's int8 values)
+    return _nav2_cost(v.astype(float))
+
+
+def _nav2_cost(v: np.ndarray) -> np.ndarray:
     c = 1.0 + (v - 0.5) * 251.0 / 97.0
     f = np.clip(c, 1.0, 252.0) / 252.0
     f[v <= 0] = 0.0
     f[v >= 99] = 1.0
     return f
+
+
+#: nav2_costmap_cost of each OccupancyGrid value -1..100 (index value + 1)
+_NAV2_COST_TABLE = _nav2_cost(np.arange(-1.0, 101.0))
 
 
 class CostField:

@@ -580,21 +580,41 @@ class _Blocks:
 
     def __init__(self, comp: np.ndarray, res: float, cell_cost=None):
         h, w = comp.shape
-        f = self.f = max(2, int(np.ceil(np.sqrt(comp.sum() / COARSE_TARGET_CELLS))))
+        f = self.f = max(2, int(np.ceil(np.sqrt(np.count_nonzero(comp) / COARSE_TARGET_CELLS))))
         hb, wb = self.shape = -(-h // f), -(-w // f)
-        pad = np.zeros((hb * f, wb * f), dtype=bool)
-        pad[:h, :w] = comp
-        blocks = pad.reshape(hb, f, wb, f)
-        open_ = blocks.any(axis=(1, 3))
-        right = (blocks[:, :, :-1, -1] & blocks[:, :, 1:, 0]).any(axis=1)  # (hb, wb - 1)
-        up = (blocks[:-1, -1, :, :] & blocks[1:, 0, :, :]).any(axis=2)  # (hb - 1, wb)
+        n = _block_sums(comp, f, np.int32)  # component cells per block
+        open_ = n > 0
+        # the cells either side of each block edge: a column (row) of every f-th
+        right = np.zeros((hb, wb - 1), dtype=bool)
+        across = comp[:, f - 1:-1:f] & comp[:, f::f]  # (h, edges)
+        right[:, :across.shape[1]] = _block_sums(across, 1, bool, rows=f)
+        up = np.zeros((hb - 1, wb), dtype=bool)
+        across = comp[f - 1:-1:f, :] & comp[f::f, :]  # (edges, w)
+        up[:across.shape[0]] = _block_sums(across, f, bool, rows=1)
         block_cost = None
         if cell_cost is not None:  # a block's cost: the mean of its component cells' costs
-            c = np.zeros((hb * f, wb * f))
-            c[:h, :w] = np.where(comp, cell_cost, 0.0)
-            n = np.maximum(blocks.sum(axis=(1, 3)), 1)
-            block_cost = c.reshape(hb, f, wb, f).sum(axis=(1, 3)) / n
+            block_cost = _block_sums(np.where(comp, cell_cost, 0.0), f, float) / np.maximum(n, 1)
         self.graph = _GridGraph(open_, f * res, right=right, up=up, cell_cost=block_cost)
+
+
+def _block_sums(a: np.ndarray, f: int, dtype, rows=None) -> np.ndarray:
+    """
+    Return the sums ``(ceil(H / rows), ceil(W / f))`` of ``a`` ``(H, W)`` over rows x f blocks.
+
+    ``rows`` defaults to ``f``; the last blocks may be partial. ``dtype`` bool: whether any cell
+    of a block is set. Strided adds, one per row and column of a block.
+    """
+    rows = f if rows is None else rows
+    h, w = a.shape
+    cols = np.zeros((h, -(-w // f)), dtype=dtype)
+    for j in range(f):
+        part = a[:, j::f]
+        cols[:, :part.shape[1]] += part
+    out = np.zeros((-(-h // rows), cols.shape[1]), dtype=dtype)
+    for i in range(rows):
+        part = cols[i::rows]
+        out[:part.shape[0]] += part
+    return out
 
 
 class _GridGraph:

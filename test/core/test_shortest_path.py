@@ -167,3 +167,39 @@ def test_grid_route_bounds_the_exact_length_and_sees_enclosure(monkeypatch):
     ]
     r = route_mod.find_route(Scene((0, 0), (6, 0), ring), 0.0)
     assert r.status == "unreachable" and "no path exists at margin 0" in r.message
+
+
+@pytest.mark.parametrize("target_cells", [10_000, 60])  # blocks of 2 and of 5-6 cells a side
+def test_coarse_blocks_count_open_cells_joins_and_mean_costs_as_a_cell_by_cell_count(
+        monkeypatch, target_cells):
+    """The coarse graph's blocks, partial ones at the far edges included, against plain loops."""
+    from mpa_planner.core import route
+    from mpa_planner.core.route import _Blocks
+
+    monkeypatch.setattr(route, "COARSE_TARGET_CELLS", target_cells)
+    rng = np.random.default_rng(3)
+    for h, w in [(37, 53), (60, 41), (9, 200)]:
+        comp = rng.random((h, w)) < 0.6
+        cost = 1.0 + rng.random((h, w))
+        b = _Blocks(comp, 0.1, cost)
+        f, (hb, wb) = b.f, b.shape
+        g = b.graph
+        r0, c0 = g.offset
+        for i, j in itertools.product(range(hb), range(wb)):
+            cells = comp[i * f:(i + 1) * f, j * f:(j + 1) * f]
+            ri, cj = i - r0, j - c0
+            inside = 0 <= ri < g.allowed.shape[0] and 0 <= cj < g.allowed.shape[1]
+            assert (inside and g.allowed[ri, cj]) == bool(cells.any())
+            if cells.any():
+                mean = cost[i * f:(i + 1) * f, j * f:(j + 1) * f][cells].mean()
+                assert g.cell_cost[ri * g.allowed.shape[1] + cj] == pytest.approx(mean, rel=1e-12)
+            if inside and j + 1 < wb and cj + 1 < g.allowed.shape[1]:  # the edge to the right
+                rows, e = slice(i * f, (i + 1) * f), (j + 1) * f
+                facing = e < w and (comp[rows, e - 1] & comp[rows, e]).any()
+                both = g.allowed[ri, cj] and g.allowed[ri, cj + 1]
+                assert g.right[ri, cj] == (both and facing)
+            if inside and i + 1 < hb and ri + 1 < g.allowed.shape[0]:  # the edge above
+                cols, e = slice(j * f, (j + 1) * f), (i + 1) * f
+                facing = e < h and (comp[e - 1, cols] & comp[e, cols]).any()
+                both = g.allowed[ri, cj] and g.allowed[ri + 1, cj]
+                assert g.up[ri, cj] == (both and facing)
