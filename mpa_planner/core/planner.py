@@ -583,6 +583,7 @@ def _plan_once(
     if preset not in PRESETS:
         raise InvalidValueError("preset", preset, f"must be one of {tuple(PRESETS)}")
     p = PRESETS[preset]
+    budget_given = num_agents is not None or max_iterations is not None
     algorithm = p["algorithm"] if algorithm is None else algorithm
     if algorithm not in ALGORITHMS:
         raise InvalidValueError("algorithm", algorithm, f"must be one of {ALGORITHMS}")
@@ -707,6 +708,9 @@ def _plan_once(
         cost_weight=cost_weight,
     )
     stall = _stall(p, route, route_seed) if automatic_budget else None
+    if stall is None and route_seed and not budget_given and _straight(route, cost_weight) \
+            and p["safeguards"]:
+        stall = GRID_STALL_ITERATIONS  # the seed is the exact optimum: the runs end once stalled
     guess = (route_guess(cost, starts, rng, stall_iterations=stall, stall_tol=SEED_STALL_TOL)
              if route_seed else None)
     if route_seed and route.method == "grid" and algorithm == "mpa":
@@ -948,6 +952,11 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
         message=message if status == PlanStatus.OK else "stopped by callback",
         settings=settings, path_spacing=path_spacing)
     return _finished(out, callback)
+
+
+def _straight(route, cost_weight: float) -> bool:
+    """Whether the shortest route is the segment from start to goal (and length is the goal)."""
+    return route is not None and route.found and len(route.path) == 2 and cost_weight == 0
 
 
 def _stall(preset: dict, route, route_seed: bool) -> int | None:

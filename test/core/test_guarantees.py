@@ -314,3 +314,17 @@ def test_feasible_means_the_published_path_keeps_the_margin_over_random_plans(ob
             assert path_clearance(r.path, circles) >= margin - 1e-9, (k, r.path_clearance)
             assert r.path[0] == pytest.approx(sc.start) and r.path[-1] == pytest.approx(sc.goal)
     assert feasible >= 10, feasible
+
+
+def test_start_that_sees_the_goal_gets_the_segment_without_the_whole_budget():
+    """The segment is the exact optimum: the runs stop once stalled (#20), paper preset aside."""
+    scene = Scene(start=(0.0, 0.0), goal=(4.0, 6.0), bounds=((-1, 10), (-1, 10)),
+                  obstacles=[(8.0, 1.0, 0.5)])
+    for margin in (0.0, 0.3):
+        res = plan(scene, margin=margin, seed=0)
+        assert res.success and res.length == pytest.approx(np.hypot(4.0, 6.0), abs=1e-9)
+        budget = 2 * res.settings["num_agents"] * res.settings["max_iterations"]
+        assert res.evaluations < budget / 5, res.evaluations
+    # a budget the caller sets is run whole
+    res = plan(scene, seed=0, max_iterations=100)
+    assert res.evaluations >= 2 * res.settings["num_agents"] * 100
