@@ -398,9 +398,10 @@ def build_parser():
     scene_args(p)
     p.add_argument("--middle-points", help="'x1,y1 x2,y2 ...'")
     p.add_argument("--paper", action="store_true", help="the middle points of the paper's table")
-    p = sub.add_parser("bench", help="the paper's experiments as Markdown tables in docs/")
+    p = sub.add_parser("bench", help="the paper's experiments as Markdown tables (--out)")
     p.add_argument("--seeds", type=int, default=30)
-    p.add_argument("--out", default="docs")
+    p.add_argument("--out", default="tables",
+                   help="folder for the tables (default: tables; the repository's are in docs)")
     p.add_argument("--tables", default="1,2,3,4", help="comma list of 1 (Tables 1 and 5), 2, 3, 4")
     p.add_argument("--objectives", nargs="+", choices=OBJECTIVES, default=list(OBJECTIVES))
     p.add_argument(
