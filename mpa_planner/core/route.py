@@ -70,6 +70,8 @@ COARSE_ABOVE_CELLS = 100_000
 COARSE_TARGET_CELLS = 60_000
 #: blocks on each side of the coarse route whose cells the fine search may use
 CORRIDOR_BLOCKS = 3
+#: gallop jumps of a shortcut judged by the lattice in one batch (2, 4, 8 points; then 16, 32, 64)
+GALLOP_BATCH = 3
 
 
 @dataclass(frozen=True)
@@ -142,7 +144,12 @@ class SegmentChecker:
     def __init__(self, circles: np.ndarray, squares: np.ndarray, grid=None):
         self.circles, self.squares, self.grid = circles, squares, grid
         self._ct = cKDTree(circles[:, :2]) if len(circles) else None
-        self._st = cKDTree(squares[:, :2]) if len(squares) else None
+        if not len(squares):
+            self._st = None
+        elif grid is not None and squares is grid.exposed_squares():
+            self._st = grid.square_tree()  # (kept on the map: a query need not rebuild it)
+        else:
+            self._st = cKDTree(squares[:, :2])
         self._c_out = float(circles[:, 2].max()) if len(circles) else 0.0
         self._s_out = float(np.sqrt(2.0) * squares[:, 2].max()) if len(squares) else 0.0
 
@@ -154,6 +161,32 @@ class SegmentChecker:
         lo, hi = self.grid.clearance_bounds(p[None, :] + t[:, None] * (q - p)[None, :])
         half = 0.5 * length / max(n - 1, 1)  # every point is this near a sample
         return float(np.min(lo) - half), float(np.min(hi))
+
+    def lattice_verdicts(self, p: np.ndarray, qs: np.ndarray, within: float) -> np.ndarray | None:
+        """
+        What the map's lattice tells of segments ``p -> qs[k]`` (``qs`` ``(K, 2)``) at ``within``.
+
+        ``(K,)`` int8: 1 clear (clearance >= ``within``), 0 not, -1 open (ask :meth:`clearance`);
+        each as :meth:`clearance` would find from the same samples. None without a map or with
+        circles (then ask :meth:`clearance` for each).
+        """
+        if self.grid is None or not len(self.squares) or len(self.circles):
+            return None
+        d = qs - p[None, :]
+        lengths = np.hypot(d[:, 0], d[:, 1])
+        ns = np.ceil(lengths / (0.25 * self.grid.resolution)).astype(np.intp) + 1
+        starts = np.concatenate([[0], np.cumsum(ns)[:-1]])
+        seg = np.repeat(np.arange(len(qs)), ns)
+        step = 1.0 / np.maximum(ns - 1, 1)  # (np.linspace's t: i * (1 / (n - 1)))
+        t = (np.arange(ns.sum()) - starts[seg]) * step[seg]
+        lo, hi = self.grid.clearance_bounds(p[None, :] + t[:, None] * d[seg])
+        half = 0.5 * lengths / np.maximum(ns - 1, 1)
+        lo_s = np.minimum.reduceat(lo, starts) - half
+        hi_s = np.minimum.reduceat(hi, starts)
+        out = np.full(len(qs), -1, dtype=np.int8)
+        out[lo_s >= within] = 1
+        out[hi_s < within] = 0
+        return out
 
     def clearance(self, p: np.ndarray, q: np.ndarray, within: float) -> float:
         """
@@ -499,26 +532,36 @@ class _GridRoute:
             steps = np.hypot(*np.diff(pts, axis=0).T) * 0.5 * (g[:-1] + g[1:])
             upto = np.concatenate([[0.0], np.cumsum(steps)])
 
-        def takes(i, j):
-            if self.checker.clearance(pts[i], pts[j], m) < m:
-                return False
-            if self.cost_weight > 0:  # no dearer than the steps it replaces
+        def cheap_enough(i, j):  # no dearer than the steps it replaces
+            if self.cost_weight > 0:
                 return self._segment_cost(pts[i], pts[j]) <= (upto[j] - upto[i]) * (1 + 1e-9)
             return True
 
+        def takes(i, j, verdict=-1):
+            if verdict == 0 or (verdict < 0 and self.checker.clearance(pts[i], pts[j], m) < m):
+                return False
+            return cheap_enough(i, j)
+
         while i < n - 1:
             lo, hi = i + 1, None  # lo is always seen (a grid step)
-            k = 2  # galloping: jumps of 2, 4, 8... points until one is not taken
-            while hi is None and i + k < n - 1:
-                if takes(i, i + k):
-                    lo, k = i + k, 2 * k
-                else:
-                    hi = i + k
-            if hi is None and lo < n - 1:  # the rest of the chain
-                if takes(i, n - 1):
-                    lo = n - 1
-                else:
-                    hi = n - 1
+            # galloping: jumps of 2, 4, 8... points (and the rest of the chain) until one is not
+            # taken; the lattice judges them GALLOP_BATCH at a time, in order (the first failure
+            # counts)
+            jumps = [i + k for k in 2 ** np.arange(1, max(int(np.log2(max(n - 1 - i, 1))), 1) + 1)
+                     if i + k < n - 1]
+            if lo < n - 1:
+                jumps.append(n - 1)
+            for b0 in range(0, len(jumps), GALLOP_BATCH):
+                batch = jumps[b0:b0 + GALLOP_BATCH]
+                verdicts = self.checker.lattice_verdicts(pts[i], pts[batch], m)
+                for k, j in enumerate(batch):
+                    if takes(i, j, -1 if verdicts is None else int(verdicts[k])):
+                        lo = j
+                    else:
+                        hi = j
+                        break
+                if hi is not None:
+                    break
             while hi is not None and hi - lo > 1:  # then a binary search below the failure
                 mid = (lo + hi) // 2
                 if takes(i, mid):

@@ -85,8 +85,8 @@ def test_every_documented_command_has_a_rule():
                                  .startswith("run")], ids=_ids)
 def test_documented_command_runs(cmd, scratch):
     words = cmd.words
-    if "--plot" in words:
-        pytest.importorskip("matplotlib", reason="--plot needs matplotlib (optional)")
+    if "--plot" in words or "--convergence-plot" in words:
+        pytest.importorskip("matplotlib", reason="figures need matplotlib (optional)")
     handling = rule_of(cmd, RULES)[1]
     if handling == "run with --seeds 1":
         words[words.index("--seeds") + 1] = "1"

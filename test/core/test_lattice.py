@@ -90,3 +90,32 @@ def test_an_unchanged_map_shares_the_lattice_and_another_frame_builds_it_whole()
     moved = OccupancyMap(occ.copy(), 0.05, (0.05, 0.0), previous=before)  # another origin
     moved.clearance_lattice()
     assert moved.lattice_points_built == lat.size
+
+
+def test_the_batched_segment_verdicts_never_contradict_the_exact_clearance():
+    """Shortcut tests judged by the lattice in batches: 1 only if clear, 0 only if not (#17)."""
+    from mpa_planner.core.route import SegmentChecker
+
+    occ = _random_map(fill=0.03, seed=4)
+    res = 0.05
+    g = OccupancyMap(occ, res, (0.0, 0.0))
+    checker = SegmentChecker(np.zeros((0, 3)), g.exposed_squares(), g)
+    rng = np.random.default_rng(5)
+    seen = set()
+    for _ in range(20):
+        p = rng.uniform((0.0, 0.0), (160 * res, 120 * res))
+        qs = p + rng.normal(0.0, 1.5, (5, 2))
+        qs = np.clip(qs, 0.0, (160 * res - 1e-6, 120 * res - 1e-6))
+        for m in (0.0, 0.05, 0.12):
+            verdicts = checker.lattice_verdicts(p, qs, m)
+            for q, v in zip(qs, verdicts):
+                t = np.linspace(0.0, 1.0, 400)[:, None]
+                dense = (p + t * (q - p)) / res  # cells; 400 samples: within 1e-2 cell of exact
+                exact = _brute_force(occ, res, dense).min()
+                spacing = np.hypot(*(q - p)) / 399
+                if v == 1:
+                    assert exact >= m - 1e-9, (p, q, m, exact)
+                elif v == 0:
+                    assert exact - spacing / 2 < m, (p, q, m, exact)
+                seen.add(int(v))
+    assert seen == {-1, 0, 1}
