@@ -164,7 +164,7 @@ class SegmentChecker:
 
     def lattice_verdicts(self, p: np.ndarray, qs: np.ndarray, within: float) -> np.ndarray | None:
         """
-        What the map's lattice tells of segments ``p -> qs[k]`` (``qs`` ``(K, 2)``) at ``within``.
+        Judge segments ``p -> qs[k]`` (``qs`` ``(K, 2)``) at ``within`` by the map's lattice.
 
         ``(K,)`` int8: 1 clear (clearance >= ``within``), 0 not, -1 open (ask :meth:`clearance`);
         each as :meth:`clearance` would find from the same samples. None without a map or with
