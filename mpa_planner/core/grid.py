@@ -159,6 +159,16 @@ class OccupancyMap:
                 kept.popitem(last=False)
             return value
 
+    def free_components(self) -> np.ndarray:
+        """
+        ``(H, W)`` int32 labels of the 8-connected components of the free cells (0: occupied).
+
+        Every path through free space, at any margin, crosses cells of one component (a step
+        from a cell to the next passes an edge or a corner they share), kept.
+        """
+        return self._cached("free_components", lambda: ndimage.label(
+            ~self.occupied, structure=np.ones((3, 3), dtype=bool))[0])
+
     def exposed_squares(self) -> np.ndarray:
         """Return ``(K, 3)`` (cx, cy, half side) of the occupied cells with a free 4-neighbour."""
 

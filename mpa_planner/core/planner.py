@@ -20,7 +20,7 @@ from .objective import OBJECTIVES, PathCost
 from .optimizers import minimize_mpa, minimize_pso
 from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
-from .route import Route, find_route, prepare_routes
+from .route import Route, disconnected_on_cells, find_route, prepare_routes
 from .seeding import (
     FLANK_CELLS,
     MAX_MIDDLE_POINTS,
@@ -627,6 +627,9 @@ def _plan_once(
     # certified: plan a hair wider than asked, so that the optimum of the penalty (which sits
     # on the boundary, often a hair inside it) still keeps the margin asked for; the route is
     # found at that margin (its points are seeds) unless only the margin asked for lets it through
+    cut = disconnected_on_cells(scene)  # (before any distance field of a new map)
+    if cut is not None:
+        return _unreachable(scene, cut, margin, objective, algorithm, seed_used, t0)
     safeguards = p["safeguards"] and objective == "certified"
     slack = _planning_slack(scene, margin) if safeguards else 0.0
     route = None

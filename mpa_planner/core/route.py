@@ -229,6 +229,33 @@ class SegmentChecker:
         return best
 
 
+def disconnected_on_cells(scene) -> Route | None:
+    """
+    The unreachable Route when start and goal lie in different free components of the map.
+
+    A test before any distance field (milliseconds on a new map): at every margin no path joins
+    cells of two 8-connected components of the free cells (circles only take space away). None
+    when it cannot tell: no map, bounds beyond the map (free space around it), or an end in an
+    occupied cell (on its edge).
+    """
+    grid = scene.grid
+    if grid is None:
+        return None
+    (x0, x1), (y0, y1) = scene.bounds
+    (g0, g1), (h0, h1) = grid.bounds
+    if x0 < g0 or x1 > g1 or y0 < h0 or y1 > h1:
+        return None
+    a, b = grid.cell_of(*scene.start), grid.cell_of(*scene.goal)
+    if grid.occupied[a] or grid.occupied[b]:
+        return None
+    labels = grid.free_components()
+    if labels[a] == labels[b]:
+        return None
+    return Route(np.zeros((0, 2)), np.inf, "unreachable",
+                 "no path exists at any margin: start and goal are in parts of the map that no "
+                 "free cells join", "grid")
+
+
 def find_route(scene, margin: float, cost_weight: float = 0.0) -> Route:
     """
     Return a collision-free route at ``margin`` from start to goal, or why there is none.

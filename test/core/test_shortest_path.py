@@ -203,3 +203,21 @@ def test_coarse_blocks_count_open_cells_joins_and_mean_costs_as_a_cell_by_cell_c
                 facing = e < h and (comp[e - 1, cols] & comp[e, cols]).any()
                 both = g.allowed[ri, cj] and g.allowed[ri + 1, cj]
                 assert g.up[ri, cj] == (both and facing)
+
+
+def test_a_goal_walled_off_on_the_map_is_unreachable_before_any_distance_field():
+    """Start and goal in different free components: unreachable at once, whatever the margin."""
+    from mpa_planner.core import scene_from_grid
+    from mpa_planner.core.planner import plan
+
+    occ = np.zeros((300, 300), dtype=np.int8)
+    occ[100:141, 100:141] = 100
+    occ[110:131, 110:131] = 0  # a room with no door around the goal
+    for margin in (0.0, 0.2):
+        scene = scene_from_grid(occ, 0.05, (0.0, 0.0), start=(1.0, 1.0), goal=(6.0, 6.0))
+        res = plan(scene, margin=margin, seed=0)
+        assert res.status == "unreachable" and not res.success
+        assert "no free cells join" in res.message
+    occ[120, 100:111] = 0  # a door: the same goal is planned
+    scene = scene_from_grid(occ, 0.05, (0.0, 0.0), start=(1.0, 1.0), goal=(6.0, 6.0))
+    assert plan(scene, margin=0.0, seed=0).success
