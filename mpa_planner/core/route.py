@@ -231,7 +231,7 @@ class SegmentChecker:
 
 def disconnected_on_cells(scene) -> Route | None:
     """
-    The unreachable Route when start and goal lie in different free components of the map.
+    Return the unreachable Route when start and goal lie in different free parts of the map.
 
     A test before any distance field (milliseconds on a new map): at every margin no path joins
     cells of two 8-connected components of the free cells (circles only take space away). None
