@@ -117,6 +117,8 @@ def test_documented_benchmark_takes_its_options(cmd):
     script = os.path.join(ROOT, words[1])
     assert os.path.exists(script), f"{cmd.where}: no {words[1]}"
     run = _run(["python", script, "--help"], ROOT, timeout=60)
+    if "No module named 'rclpy'" in run.stderr:
+        pytest.skip(f"{words[1]} needs ROS 2 (rclpy)")
     assert run.returncode == 0, run.stderr
     for opt in (w.split("=")[0] for w in words[2:] if w.startswith("--")):
         assert re.search(rf"(^|\s|\[){re.escape(opt)}\b", run.stdout), \

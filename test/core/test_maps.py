@@ -137,8 +137,12 @@ def test_unreachable_is_said_at_once_with_the_reason():
     sc = scene_from_grid(g, 0.05, start=(1.0, 1.0), goal=(19.0, 19.0))
     res = plan(sc, margin=0.1, seed=0)
     assert res.status == "unreachable" and not res.success and res.iterations == 0
-    assert "no path exists at margin 0.1" in res.message and "not connected" in res.message
-    g[200, 100:104] = 0  # a door of 0.2 m
+    # (a wall with no gap: at any margin)
+    assert "no path exists at any margin" in res.message and "no free cells join" in res.message
+    g[200, 100:104] = 0  # a door of 0.2 m: too narrow at a margin of 0.15 m
+    res = plan(scene_from_grid(g, 0.05, start=(1.0, 1.0), goal=(19.0, 19.0)), margin=0.15, seed=0)
+    assert res.status == "unreachable" and res.iterations == 0
+    assert "no path exists at margin 0.15" in res.message and "not connected" in res.message
     assert plan(
         scene_from_grid(g, 0.05, start=(1.0, 1.0), goal=(19.0, 19.0)), margin=0.05, seed=0
     ).success
