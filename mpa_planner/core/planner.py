@@ -1053,13 +1053,15 @@ def prepare(grid, margin: float = 0.0, *, costs=None, cost_weight: float | None 
     """
     Build ahead what plans on the map ``grid`` at ``margin`` will need (a map just received).
 
-    Its clearance lattice, and the route structures at the margin the default preset plans at
+    Its free cells' components (the first test of a route), its clearance lattice, and the route
+    structures at the margin the default preset plans at
     (the margin and the planning slack that a start and goal with room get, for scenes of
     ``bounds``, the map's own by default), weighed by ``costs`` (a
     :class:`~mpa_planner.core.costfield.CostField`) as :func:`plan` would weigh them
     (``cost_weight`` None: DEFAULT_COST_WEIGHT with costs). Plans on that map then find them
     built; their results are the same.
     """
+    grid.free_components()
     grid.clearance_lattice()
     if cost_weight is None:
         cost_weight = DEFAULT_COST_WEIGHT if costs is not None else 0.0
