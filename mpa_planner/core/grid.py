@@ -191,6 +191,12 @@ class OccupancyMap:
 
         return self._cached("square_tree", lambda: cKDTree(self.exposed_squares()[:, :2]))
 
+    @property
+    def has_lattice(self) -> bool:
+        """Whether the clearance lattice is built (a map prepared, or planned on before)."""
+        with self._lock:
+            return "lattice" in self._cache
+
     def clearance_lattice(self) -> np.ndarray:
         """
         ``(2H + 1, 2W + 1)`` float32.

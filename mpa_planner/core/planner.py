@@ -627,7 +627,9 @@ def _plan_once(
     # certified: plan a hair wider than asked, so that the optimum of the penalty (which sits
     # on the boundary, often a hair inside it) still keeps the margin asked for; the route is
     # found at that margin (its points are seeds) unless only the margin asked for lets it through
-    cut = disconnected_on_cells(scene)  # (before any distance field of a new map)
+    # a new map: whether the free cells join start and goal at all, before its distance field
+    cut = (disconnected_on_cells(scene)
+           if scene.grid is not None and not scene.grid.has_lattice else None)
     if cut is not None:
         return _unreachable(scene, cut, margin, objective, algorithm, seed_used, t0)
     safeguards = p["safeguards"] and objective == "certified"
@@ -1053,15 +1055,13 @@ def prepare(grid, margin: float = 0.0, *, costs=None, cost_weight: float | None 
     """
     Build ahead what plans on the map ``grid`` at ``margin`` will need (a map just received).
 
-    Its free cells' components (the first test of a route), its clearance lattice, and the route
-    structures at the margin the default preset plans at
+    Its clearance lattice, and the route structures at the margin the default preset plans at
     (the margin and the planning slack that a start and goal with room get, for scenes of
     ``bounds``, the map's own by default), weighed by ``costs`` (a
     :class:`~mpa_planner.core.costfield.CostField`) as :func:`plan` would weigh them
     (``cost_weight`` None: DEFAULT_COST_WEIGHT with costs). Plans on that map then find them
     built; their results are the same.
     """
-    grid.free_components()
     grid.clearance_lattice()
     if cost_weight is None:
         cost_weight = DEFAULT_COST_WEIGHT if costs is not None else 0.0
