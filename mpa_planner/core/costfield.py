@@ -85,6 +85,7 @@ class CostField:
         self.resolution = res
         self.origin = (float(origin[0]), float(origin[1]))
         self._at_cells = {}  # grid geometry -> f at its cell centres (see at_cells)
+        self._step_costs = None  # (grid geometry, weight), 1 + weight f (see step_costs)
 
     @classmethod
     def from_occupancy_values(cls, values, resolution: float, origin=(0.0, 0.0)) -> "CostField":
@@ -171,6 +172,20 @@ class CostField:
                 self._at_cells.pop(next(iter(self._at_cells)))
             self._at_cells[key] = got
         return got
+
+    def step_costs(self, grid, weight: float) -> np.ndarray:
+        """
+        ``(H, W)`` ``1 + weight f`` at the cell centres of ``grid``: a grid route's cost per metre.
+
+        Read-only, kept for the last weight asked (a robot plans at one).
+        """
+        key = (grid.occupied.shape, grid.resolution, grid.origin, float(weight))
+        got = self._step_costs
+        if got is None or got[0] != key:
+            values = 1.0 + float(weight) * self.at_cells(grid)
+            values.setflags(write=False)
+            got = self._step_costs = (key, values)
+        return got[1]
 
     def integral(self, path: np.ndarray) -> float:
         """``integral of f ds`` (m) along the polyline ``path`` ``(K, 2)`` (trapezoids)."""

@@ -301,7 +301,7 @@ def prepare_routes(grid: OccupancyMap, margin: float, costs=None,
     big = np.flatnonzero(free.sizes > COARSE_ABOVE_CELLS)
     big = big[big > 0]
     if cost_weight > 0 and costs is not None:
-        cell_cost = 1.0 + cost_weight * costs.at_cells(grid)
+        cell_cost = costs.step_costs(grid, cost_weight)
         for label in big:
             free.cost_blocks(int(label), costs, float(cost_weight),
                              lambda label=label: _Blocks(free.labels == label, grid.resolution,
@@ -343,7 +343,7 @@ class _GridRoute:
         self.checker = SegmentChecker(self.circles, self.squares, scene.grid)
         self.cell_cost = None  # (H, W) 1 + w f at the cell centres (cost-aware routes)
         if self.cost_weight > 0:
-            self.cell_cost = 1.0 + self.cost_weight * scene.costs.at_cells(grid)
+            self.cell_cost = scene.costs.step_costs(grid, self.cost_weight)
 
     @staticmethod
     def _circle_clearance(grid, circles, margin):
