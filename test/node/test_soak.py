@@ -1,5 +1,5 @@
 """
-A short Nav2 soak over DDS (benchmarks/soak_nav2.py, about 60 s).
+A short Nav2 soak over DDS (benchmarks/soak_nav2.py, about 90 s).
 
 The node under a behaviour tree's load on a warehouse-size costmap that changes every second.
 
@@ -23,19 +23,20 @@ nav2 = pytest.importorskip("nav2_msgs.action", reason="nav2_msgs is not installe
                            "(make setup builds it from ../shared/ros-extras)")
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-DURATION, WARMUP = 60.0, 30.0
+DURATION, WARMUP = 90.0, 30.0
 #: results kept this long (s), so that the node reaches its steady memory within the warm-up
 RESULT_TIMEOUT = 5.0
 #: MB the node's RSS (sampled at 10 Hz; the median of the last quarter of the samples after the
-#: warm-up minus the first quarter's) may grow after the warm-up. Scaled to this run, #21's 20 MB
-#: in 9 minutes is about 1 MB; the node's samples swing +-40 MB with the arrays a plan has in use
-#: and their medians move by a few MB (+3.5 measured). The leak this guards against grew 116 MB a
-#: minute (about 40 MB between these quarters), so the bound tells them apart. (Before the node
-#: fixed glibc's mmap threshold, RSS crept up a 13 MB step at a time in the first minutes, which
-#: failed this check now and then.)
-RSS_GROWTH = 12.0
+#: warm-up minus the first quarter's, about 45 s apart) may grow after the warm-up. It tells a leak
+#: from the allocator's steps: the leak this guards against (#21: finished goals kept) grew 116 MB
+#: a minute, about 87 MB between these quarters; the node's RSS, flat over 10 minutes but for a
+#: step or two, steps up by 13-25 MB at moments of its own (measured: +24 MB at 6 minutes in a
+#: 10-minute run, +16 MB in a 60-s CI run). #21's 20 MB in 9 minutes is judged by the 10-minute
+#: benchmark (README), not by this short run.
+RSS_GROWTH = 40.0
 #: ms within which a preempted goal is answered after the newer goal's acceptance (the benchmark
-#: measures p99 49 ms, max 72 ms over 10 minutes; here a loaded CI machine is allowed twice that)
+#: measures p99 31 ms, max 31 ms over 10 minutes, 72 ms once before; here a loaded CI machine is
+#: allowed more)
 PREEMPTED_WITHIN = 200.0
 
 
