@@ -27,12 +27,12 @@ DURATION, WARMUP = 90.0, 30.0
 #: results kept this long (s), so that the node reaches its steady memory within the warm-up
 RESULT_TIMEOUT = 5.0
 #: MB the node's RSS (sampled at 10 Hz; the median of the last quarter of the samples after the
-#: warm-up minus the first quarter's, about 45 s apart) may grow after the warm-up. It tells a leak
-#: from the allocator's steps: the leak this guards against (#21: finished goals kept) grew 116 MB
-#: a minute, about 87 MB between these quarters; the node's RSS, flat over 10 minutes but for a
-#: step or two, steps up by 13-25 MB at moments of its own (measured: +24 MB at 6 minutes in a
-#: 10-minute run, +16 MB in a 60-s CI run). #21's 20 MB in 9 minutes is judged by the 10-minute
-#: benchmark (README), not by this short run.
+#: warm-up minus the first quarter's, about 45 s apart) may grow after the warm-up: a bound above
+#: the allocator's steps (13-25 MB at moments of their own, flat otherwise: +24 MB at 6 minutes
+#: in a 10-minute run, +16 MB in a 60-s CI run), so it catches gross leaks only (#21 measured 116
+#: MB a minute before its fixes, ~87 MB between these quarters). Finished goals kept (rclpy's 900
+#: s: +11 MB in 90 s today) are test_action_results.py's to catch, and #21's 20 MB in 9 minutes
+#: the 10-minute benchmark's (README).
 RSS_GROWTH = 40.0
 #: ms within which a preempted goal is answered after the newer goal's acceptance (the benchmark
 #: measures p99 31 ms, max 31 ms over 10 minutes, 72 ms once before; here a loaded CI machine is
