@@ -960,7 +960,7 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
 
 
 def _straight(route, cost_weight: float) -> bool:
-    """Whether the shortest route is the segment from start to goal (and length is the goal)."""
+    """Whether the route is the segment from start to goal and length alone is the objective."""
     return route is not None and route.found and len(route.path) == 2 and cost_weight == 0
 
 

@@ -153,14 +153,23 @@ class SegmentChecker:
         self._c_out = float(circles[:, 2].max()) if len(circles) else 0.0
         self._s_out = float(np.sqrt(2.0) * squares[:, 2].max()) if len(squares) else 0.0
 
-    def _lattice(self, p, q):
-        """Lower and upper bounds of the segment's clearance to the map's squares."""
-        length = float(np.hypot(*(q - p)))
-        n = int(np.ceil(length / (0.25 * self.grid.resolution))) + 1
-        t = np.linspace(0.0, 1.0, n)
-        lo, hi = self.grid.clearance_bounds(p[None, :] + t[:, None] * (q - p)[None, :])
-        half = 0.5 * length / max(n - 1, 1)  # every point is this near a sample
-        return float(np.min(lo) - half), float(np.min(hi))
+    def _lattice(self, p, qs):
+        """
+        Lower and upper bounds ``(K,)`` of the clearance of segments ``p -> qs[k]`` to the squares.
+
+        From the map's lattice bounds at samples every quarter cell along each segment (the ends
+        included), less half the sample spacing.
+        """
+        d = qs - p[None, :]
+        lengths = np.hypot(d[:, 0], d[:, 1])
+        ns = np.ceil(lengths / (0.25 * self.grid.resolution)).astype(np.intp) + 1
+        starts = np.concatenate([[0], np.cumsum(ns)[:-1]])
+        seg = np.repeat(np.arange(len(qs)), ns)
+        t = (np.arange(ns.sum()) - starts[seg]) * (1.0 / np.maximum(ns - 1, 1))[seg]
+        t[starts + ns - 1] = 1.0  # (as np.linspace: the end exactly)
+        lo, hi = self.grid.clearance_bounds(p[None, :] + t[:, None] * d[seg])
+        half = 0.5 * lengths / np.maximum(ns - 1, 1)  # every point is this near a sample
+        return np.minimum.reduceat(lo, starts) - half, np.minimum.reduceat(hi, starts)
 
     def lattice_verdicts(self, p: np.ndarray, qs: np.ndarray, within: float) -> np.ndarray | None:
         """
@@ -172,17 +181,7 @@ class SegmentChecker:
         """
         if self.grid is None or not len(self.squares) or len(self.circles):
             return None
-        d = qs - p[None, :]
-        lengths = np.hypot(d[:, 0], d[:, 1])
-        ns = np.ceil(lengths / (0.25 * self.grid.resolution)).astype(np.intp) + 1
-        starts = np.concatenate([[0], np.cumsum(ns)[:-1]])
-        seg = np.repeat(np.arange(len(qs)), ns)
-        step = 1.0 / np.maximum(ns - 1, 1)  # (np.linspace's t: i * (1 / (n - 1)))
-        t = (np.arange(ns.sum()) - starts[seg]) * step[seg]
-        lo, hi = self.grid.clearance_bounds(p[None, :] + t[:, None] * d[seg])
-        half = 0.5 * lengths / np.maximum(ns - 1, 1)
-        lo_s = np.minimum.reduceat(lo, starts) - half
-        hi_s = np.minimum.reduceat(hi, starts)
+        lo_s, hi_s = self._lattice(p, qs)
         out = np.full(len(qs), -1, dtype=np.int8)
         out[lo_s >= within] = 1
         out[hi_s < within] = 0
@@ -197,7 +196,7 @@ class SegmentChecker:
         """
         squares_done = None
         if self.grid is not None and len(self.squares):
-            lo, hi = self._lattice(p, q)
+            lo, hi = (float(v[0]) for v in self._lattice(p, q[None, :]))
             if hi < within:
                 return hi
             if lo >= within:
