@@ -266,8 +266,7 @@ def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
     s = node_settings(**args.override)
     session = PlannerSession()
     first = Costmap(values, res, origin, threshold=s.cost_threshold, allow_unknown=s.allow_unknown)
-    session.prepare_costmap(first, s)
-    session.set_costmap(first)
+    session.use_costmap(first, s)  # (prepared and taken as the node's input thread does)
     # --changing: before every plan a new costmap, a 6-cell lethal box moved by a cell in the most
     # open spot of the map (as Nav2's obstacle layer changes it every cycle), taken as the node's
     # input thread takes it (a Costmap after the last one, prepared); its time is "input"
@@ -288,8 +287,7 @@ def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
         t0 = time.perf_counter()
         cm = Costmap(v, res, origin, threshold=s.cost_threshold, allow_unknown=s.allow_unknown,
                      previous=session.costmap)
-        session.prepare_costmap(cm, s)
-        session.set_costmap(cm)
+        session.use_costmap(cm, s)
         inputs.append(time.perf_counter() - t0)
     peers = nav2_peers.Peers(cost, res, origin)
     lethal = Lethal(cost, res, origin)
