@@ -205,7 +205,10 @@ class PlannerSession:
         if start is None:
             start = self.default_start(settings)
         if start is None:
-            raise InputError(Code.NO_START, "no start pose yet: publish start_pose or initialpose")
+            where = "start_pose or initialpose"
+            if settings.use_robot_pose:
+                where += f" (or the robot's pose on {settings.robot_pose_topic})"
+            raise InputError(Code.NO_START, f"no start pose yet: publish {where}")
         stops = [start, *vias, goal]
         scenes, lead_in, lead_out = [], None, None
         try:

@@ -86,8 +86,9 @@ def _wait_status(ros, n, timeout=20):
 
 def test_path_goes_through_the_corridor_from_the_robot_pose(ros):
     ros.map.publish(grid_msg(corridor_map()))
-    ros.robot.publish(pose(2.0, 1.0))
-    ros.spin_for(0.8)
+    for _ in range(8):  # a robot streams its pose; one volatile sample can precede the match
+        ros.robot.publish(pose(2.0, 1.0))
+        ros.spin_for(0.1)
     n, npath = len(ros.statuses), len(ros.paths)
     ros.goal.publish(pose(8.0, 9.0))
     st = _wait_status(ros, n)
