@@ -16,6 +16,7 @@ within ``tol``.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -181,13 +182,14 @@ def candidate_obstacles(
     """
     Return the indices of the obstacles ``(K, 3)`` that can come within ``max(U, 0)`` of a curve.
 
-    The curve lies within ``reach`` of the points ``(S,)`` complex (each on the curve); None
-    stands for all of them.
+    Every point of the curve lies within ``reach`` of one of the points ``(S,)`` complex (each
+    on the curve); ``reach`` is a scalar or ``(S,)`` (each point's own: a piece of the curve
+    that swings wide widens only its own points' search). None stands for all obstacles.
 
     ``U`` is an upper bound of the curve's clearance from the points (nearest centre
     by a k-d tree, minus the obstacle's inner radius), so the kept obstacles hold the
     minimum and every obstacle the curve enters. An obstacle can come within ``c`` of
-    the curve only with its centre within ``c + outer_max + reach`` of a point. Below
+    the curve near a point only with its centre within ``c + outer_max + reach`` of it. Below
     ``dense_below`` obstacles all are kept. ``kind``: circles (default) or squares.
     """
     kind = kind or _Circles(np.asarray(obstacles, dtype=float).reshape(-1, 3))
@@ -198,8 +200,11 @@ def candidate_obstacles(
     tree = kind.tree()
     d, i = tree.query(xy)
     upper = float(np.min(d - kind.inner[i]))
-    lists = tree.query_ball_point(xy, max(upper, 0.0) + float(kind.outer.max()) + float(reach))
-    return np.unique(np.fromiter((j for lst in lists for j in lst), dtype=np.intp))
+    radius = max(upper, 0.0) + float(kind.outer.max()) + np.broadcast_to(reach, pts.shape)
+    lists = tree.query_ball_point(xy, radius)
+    lens = np.fromiter(map(len, lists), dtype=np.intp, count=len(lists))
+    return np.unique(np.fromiter(itertools.chain.from_iterable(lists), dtype=np.intp,
+                                 count=int(lens.sum())))
 
 
 def polyline_clearance(
@@ -240,10 +245,10 @@ def polyline_clearance(
             per_seg[rows] = np.minimum(per_seg[rows], seg_min)
             continue
         if len(rows) > 1:
-            seg = np.abs(kb - ka)
+            half = 0.5 * np.abs(kb - ka)
             near = candidate_obstacles(
-                np.concatenate([ka, kb]), 0.5 * float(seg.max()), None, kind=kind
-            )  # within half a segment of an end
+                np.concatenate([ka, kb]), np.concatenate([half, half]), None, kind=kind
+            )  # within half its segment of an end
             if near is not None:
                 kind = kind.take(near)
         step = max(1, chunk // max(len(rows), 1))
@@ -407,8 +412,9 @@ def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
         piece, a, b, za, zb, mid, reach = (v[keep] for v in (piece, a, b, za, zb, mid, reach))
     # Many obstacles: only those that can hold the minimum (the ends lie on the curve,
     # every curve point within reach of an end + half its chord).
+    within = reach + 0.5 * np.abs(zb - za)  # of either end, every point of its interval
     near = candidate_obstacles(
-        np.concatenate([za, zb]), float(np.max(reach + 0.5 * np.abs(zb - za))), None, kind=kind
+        np.concatenate([za, zb]), np.concatenate([within, within]), None, kind=kind
     )
     index = np.arange(len(kind.obs)) if near is None else near
     kind = kind.take(index)

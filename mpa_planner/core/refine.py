@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import OptimizeResult
 
+from .optimizers.common import stalled
+
 __all__ = ["refine_population", "WINDOW_POINTS"]
 
 #: above this many middle points a perturbation moves a run of this many consecutive ones
@@ -74,9 +76,7 @@ def refine_population(
         if callback is not None and callback(iteration_offset + it, float(f[b]), x[b].copy()):
             status = 1
             break
-        if (stall_iterations is not None and it >= stall_iterations
-                and history[it - stall_iterations] - history[it]
-                <= stall_tol * abs(history[it])):
+        if stalled(history, it, stall_iterations, stall_tol):
             break
     b = int(np.argmin(f))
     return OptimizeResult(

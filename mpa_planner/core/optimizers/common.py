@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["check_common", "initial_population", "make_rng"]
+__all__ = ["check_common", "initial_population", "make_rng", "stalled"]
 
 
 def make_rng(seed):
@@ -54,3 +54,15 @@ def initial_population(
     if x.shape != (n, d):
         raise ValueError(f"init: array of shape {x.shape}, expected {(n, d)}")
     return np.clip(x, lower, upper)
+
+
+def stalled(history, it: int, stall: int | None, tol: float) -> bool:
+    """
+    Tell whether the best cost ``history[it]`` improved by at most ``tol`` of itself in ``stall``.
+
+    ``stall`` None: never. While the best cost is not finite (every agent infeasible) it has not
+    stalled: there is no progress to measure yet.
+    """
+    if stall is None or it < stall or not np.isfinite(history[it]):
+        return False
+    return bool(history[it - stall] - history[it] <= tol * abs(history[it]))

@@ -38,7 +38,7 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from .common import check_common, initial_population
+from .common import check_common, initial_population, stalled
 
 __all__ = ["minimize_mpa", "levy_steps", "move_coefficients"]
 
@@ -294,9 +294,7 @@ def minimize_mpa(
             if callback is not None and callback(it, float(top_fit[best]), top_pos[best].copy()):
                 status, message, stop = 1, "stopped by callback", True
                 break
-            if stall is not None and it >= stall and history[it - stall] - history[it] <= (
-                stall_tol * abs(history[it])
-            ):
+            if stalled(history, it, stall, stall_tol):
                 message = (f"converged: the best cost improved by at most {stall_tol:g} of itself "
                            f"in {stall} iterations")
                 stop = True
