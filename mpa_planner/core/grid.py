@@ -261,12 +261,7 @@ class OccupancyMap:
         v = (pts[:, 1] - self.origin[1]) / step
         j = np.clip(np.rint(u), 0, lat.shape[1] - 1).astype(np.intp)
         i = np.clip(np.rint(v), 0, lat.shape[0] - 1).astype(np.intp)
-        D = lat[i, j].astype(np.float64)
-        r = step * np.hypot(u - j, v - i)
-        # the lattice holds float32: its rounding (< 2^-24 relative) kept out of the bounds
-        hi = D * (1.0 + LATTICE_ROUNDING) + r
-        hi[D >= self.lattice_cap * (1.0 - LATTICE_ROUNDING)] = np.inf  # "at least the cap"
-        return D * (1.0 - LATTICE_ROUNDING) - r, hi
+        return lattice_node_bounds(lat[i, j], step * np.hypot(u - j, v - i), self.lattice_cap)
 
     def centre_clearance(self) -> np.ndarray:
         """
@@ -275,6 +270,25 @@ class OccupancyMap:
         Exact distance (m) from each cell centre to the occupied squares, capped as the lattice.
         """
         return self.clearance_lattice()[1::2, 1::2]
+
+
+def lattice_node_bounds(D: np.ndarray, r: np.ndarray, cap: float):
+    """
+    Return bounds ``(lo, hi)`` (m) of the distance to the squares from points near lattice nodes.
+
+    ``D`` ``(P,)`` the nodes' float32 lattice clearance, ``r`` ``(P,)`` each point's distance
+    (m) to its node: 1-Lipschitz, ``D -+ r``, with the float32 rounding (LATTICE_ROUNDING) kept
+    out, and no upper bound (inf) at a capped node ("at least the cap"). The one bound of the
+    lattice: the objective's V == 0 and the map's :meth:`OccupancyMap.clearance_bounds` rest
+    on it.
+    """
+    D = np.asarray(D, dtype=np.float64)
+    lo = D * (1.0 - LATTICE_ROUNDING)
+    lo -= r
+    hi = D * (1.0 + LATTICE_ROUNDING)
+    hi += r
+    hi[D >= cap * (1.0 - LATTICE_ROUNDING)] = np.inf
+    return lo, hi
 
 
 def _lattice(occ: np.ndarray, resolution: float, cap: float) -> np.ndarray:

@@ -52,6 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .grid import lattice_node_bounds
 from .scene import InvalidValueError, Scene
 from .spatial import ObstacleGrid
 from .spline import spline_basis
@@ -215,6 +216,7 @@ class PathCost:
                 grid = scene.grid
                 self._lat = grid.clearance_lattice()
                 self._lat_step = 0.5 * grid.resolution
+                self._lat_cap = grid.lattice_cap
                 self._lat_x0 = grid.origin[0] - self._centre[0]
                 self._lat_y0 = grid.origin[1] - self._centre[1]
                 self._sq_inv_s2 = 1.0 / (0.5 * grid.resolution + self._sq_m) ** 2
@@ -629,8 +631,8 @@ class PathCost:
         """
         Return lower and upper bounds ``(P,)`` of the distance from points ``z`` to the squares.
 
-        ``z`` centred, complex; 1-Lipschitz from the exact lattice clearance: from the
-        nearest lattice point, and for the points whose bounds straddle ``need`` from the 4
+        ``z`` centred, complex; :func:`~mpa_planner.core.grid.lattice_node_bounds` of the
+        nearest lattice point, and for the points whose bounds straddle ``need`` of the 4
         around them.
         """
         lat, step = self._lat, self._lat_step
@@ -642,11 +644,9 @@ class PathCost:
         j = np.clip(np.rint(u), 0, w - 1).astype(np.intp)
         i = np.clip(np.rint(v), 0, lat.shape[0] - 1).astype(np.intp)
         flat = lat.ravel()
-        D = flat.take(i * w + j)
         r = np.hypot(u - j, v - i)
         r *= step
-        lo = D - r
-        hi = D + r
+        lo, hi = lattice_node_bounds(flat.take(i * w + j), r, self._lat_cap)
         # a point off the map: the curve leaves the bounds, which the bounds term charges already;
         # counted as a violation here too rather than looked up
         off = r > step
@@ -660,10 +660,10 @@ class PathCost:
             base = ia * w + ja
             la, ha = lo.take(amb), hi.take(amb)
             for di, dj in ((0, 0), (0, 1), (1, 0), (1, 1)):
-                Dk = flat.take(base + (di * w + dj))
-                rk = step * np.hypot(fu - dj, fv - di)
-                np.maximum(la, Dk - rk, out=la)
-                np.minimum(ha, Dk + rk, out=ha)
+                lk, hk = lattice_node_bounds(flat.take(base + (di * w + dj)),
+                                             step * np.hypot(fu - dj, fv - di), self._lat_cap)
+                np.maximum(la, lk, out=la)
+                np.minimum(ha, hk, out=ha)
             lo[amb], hi[amb] = la, ha
         return lo, hi
 

@@ -8,7 +8,11 @@ built whole from the new cells.
 import numpy as np
 import pytest
 
-from mpa_planner.core.grid import OccupancyMap
+from mpa_planner.core.grid import OccupancyMap, lattice_node_bounds
+
+
+#: float64 noise of the brute-force distances (m)
+EPS = 1e-12
 
 
 def _random_map(shape=(120, 160), fill=0.02, seed=0):
@@ -119,3 +123,33 @@ def test_the_batched_segment_verdicts_never_contradict_the_exact_clearance():
                     assert exact - spacing / 2 < m, (p, q, m, exact)
                 seen.add(int(v))
     assert seen == {-1, 0, 1}
+
+
+def test_lattice_bounds_bracket_the_exact_distance_to_float64_rounding():
+    # guarantees "V == 0 proves clear": the objective's and the map's bounds (one function) hold
+    # the exact distance at lattice points and anywhere, float32 rounding included (a resolution
+    # that no float32 holds exactly); EPS is float64 noise, far below the float32 lattice's
+    occ = _random_map(shape=(70, 90), fill=0.03, seed=3)
+    res = 0.07
+    g = OccupancyMap(occ, res, (0.0, 0.0))
+    lat, step = g.clearance_lattice(), 0.5 * res
+    rng = np.random.default_rng(1)
+    a, b = np.mgrid[0:lat.shape[0], 0:lat.shape[1]]
+    nodes = np.column_stack([b.ravel() / 2.0, a.ravel() / 2.0])
+    anywhere = rng.uniform((0.0, 0.0), (90.0, 70.0), (4000, 2))
+    for pts in (nodes, anywhere):
+        truth = _brute_force(occ, res, pts)
+        lo, hi = g.clearance_bounds(pts * res)
+        assert np.all(lo <= truth + EPS) and np.all(truth <= hi + EPS)
+        # from each of the 4 nodes around a point, as the objective bounds a straddling sample
+        u, v = pts[:, 0] * 2.0, pts[:, 1] * 2.0
+        j0 = np.clip(np.floor(u), 0, lat.shape[1] - 2).astype(int)
+        i0 = np.clip(np.floor(v), 0, lat.shape[0] - 2).astype(int)
+        for di in (0, 1):
+            for dj in (0, 1):
+                r = step * np.hypot(u - (j0 + dj), v - (i0 + di))
+                lo, hi = lattice_node_bounds(lat[i0 + di, j0 + dj], r, g.lattice_cap)
+                assert np.all(lo <= truth + EPS) and np.all(truth <= hi + EPS)
+    # the float32 lattice alone, without its allowance, overstates the distance at some nodes
+    truth = _brute_force(occ, res, nodes)
+    assert np.any(lat[a.ravel(), b.ravel()].astype(np.float64) > truth + 100 * EPS)
