@@ -39,11 +39,8 @@ __all__ = [
 
 
 def yaw_from_quaternion(q: Quaternion) -> float | None:
-    """Yaw (rad) of a quaternion; None for the all-zero quaternion (no orientation given)."""
-    x, y, z, w = q.x, q.y, q.z, q.w
-    if x == y == z == w == 0.0:
-        return None
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    """Yaw (rad) of a quaternion message; None for the all-zero one (see frames.yaw_of)."""
+    return yaw_of((q.x, q.y, q.z, q.w))
 
 
 def _check_frame(field: str, frame: str, frame_id: str) -> None:

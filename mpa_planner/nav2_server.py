@@ -122,9 +122,7 @@ class Nav2Server:
             handle.abort()
             return result
         node.submit_navigation(req, ticket)
-        while not req.done.wait(POLL):
-            if handle.is_cancel_requested or not node.context.ok():
-                node.cancel_navigation(req)
+        node.wait_for_plan(req, POLL, lambda: handle.is_cancel_requested, node.cancel_navigation)
         path, _status = node.answer(req)
         if req.code == Code.NONE:
             result.path = path

@@ -535,6 +535,19 @@ class PlannerMixin:
         self.reject(err, "request")
         return self._empty_path(), self._status(err.code, str(err))
 
+    def wait_for_plan(self, req, poll: float, cancelled, cancel, tick=None) -> None:
+        """
+        Wait for ``req`` (a service's or an action's plan) to finish, every ``poll`` s.
+
+        ``cancel(req)`` once ``cancelled()`` (the client asked) or the context ends (the node
+        stops); ``tick()`` after each poll (an action's feedback). The one wait of the callbacks.
+        """
+        while not req.done.wait(poll):
+            if cancelled() or not self.context.ok():
+                cancel(req)
+            if tick is not None:
+                tick()
+
     def _on_plan_path(self, request, response):
         try:
             req = self._request_from(request, "service")
@@ -542,9 +555,8 @@ class PlannerMixin:
             response.path, response.status = self._refused(e)
             return response
         self._queries.submit(req)
-        while not req.done.wait(SERVICE_POLL):
-            if not rclpy.ok(context=self.context) and self._queries is not None:
-                self._queries.cancel(req)
+        queries = self._queries
+        self.wait_for_plan(req, SERVICE_POLL, lambda: False, queries.cancel)
         response.path, response.status = self.answer(req)
         return response
 
@@ -571,10 +583,8 @@ class PlannerMixin:
                 )
 
         self.submit_navigation(req, ticket)
-        while not req.done.wait(ACTION_POLL):
-            if goal_handle.is_cancel_requested or not rclpy.ok(context=self.context):
-                self.cancel_navigation(req)
-            publish_updates()
+        self.wait_for_plan(req, ACTION_POLL, lambda: goal_handle.is_cancel_requested,
+                           self.cancel_navigation, publish_updates)
         publish_updates()  # the last ones before the result
         result.path, result.status = self.answer(req)
         if req.code == Code.NONE:

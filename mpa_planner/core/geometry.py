@@ -29,7 +29,9 @@ __all__ = [
     "Clearance",
     "spline_clearance",
     "piece_coefficients",
+    "cubic_at",
     "segment_box_distances",
+    "box_signed",
 ]
 
 
@@ -113,14 +115,19 @@ class _Squares(_Circles):
         return _Squares(self.obs[index])
 
     def point(self, z, k):
-        return _box_signed(z - self.centres[k], self.obs[k, 2])
+        return box_signed(z - self.centres[k], self.obs[k, 2])
 
     def segment(self, a, b, k):
         return segment_box_distances(a - self.centres[k], b - self.centres[k], self.obs[k, 2])
 
 
-def _box_signed(w, h):
-    """Return the signed distance of points ``w`` (from a square's centre) to squares ``h``."""
+def box_signed(w, h):
+    """
+    Return the signed distance (negative inside) of points ``w`` to axis-aligned squares.
+
+    ``w`` complex, relative to the square's centre; half side ``h`` (broadcast). The one box
+    distance (``scene.box_distance`` takes squares ``(K, 3)``).
+    """
     dx = np.abs(w.real) - h
     dy = np.abs(w.imag) - h
     out = np.hypot(np.maximum(dx, 0.0), np.maximum(dy, 0.0))
@@ -138,7 +145,7 @@ def segment_box_distances(a, b, h):
         np.asarray(a, complex), np.asarray(b, complex), np.asarray(h, float)
     )
     e = b - a
-    da, db = _box_signed(a, h), _box_signed(b, h)
+    da, db = box_signed(a, h), box_signed(b, h)
     best = np.minimum(da, db)
     for corner in (1 + 1j, 1 - 1j, -1 + 1j, -1 - 1j):
         d, _ = segment_distances(a, b, corner * h)
@@ -279,7 +286,7 @@ def spline_extent(coef: np.ndarray, breaks: np.ndarray):
                 ok = np.isfinite(r) & (r > 0) & (r < widths)
                 cand.append(np.where(ok, r, 0.0))
         u = np.stack(cand)  # (5, P)
-        v = ((c3 * u + c2) * u + c1) * u + c0
+        v = cubic_at(comp(coef), slice(None), u)
         out.append((float(v.min()), float(v.max())))
     return tuple(out)
 
@@ -304,10 +311,20 @@ class Clearance:
     obstacle: int
 
 
+def cubic_at(coef: np.ndarray, piece, u: np.ndarray) -> np.ndarray:
+    """
+    Return cubic pieces at local parameters ``u`` (Horner's rule), the one evaluation of a path.
+
+    ``coef`` ``(4, P)`` power-basis coefficients (highest first, real or complex), ``piece`` the
+    pieces' indices (or a slice) broadcast with ``u``.
+    """
+    c3, c2, c1, c0 = coef[:, piece]
+    return ((c3 * u + c2) * u + c1) * u + c0
+
+
 def _eval(coef, piece, u):
-    c3, c2, c1, c0 = coef[0, piece], coef[1, piece], coef[2, piece], coef[3, piece]
-    z = ((c3 * u + c2) * u + c1) * u + c0
-    acc = np.abs(6.0 * c3 * u + 2.0 * c2)
+    z = cubic_at(coef, piece, u)
+    acc = np.abs(6.0 * coef[0, piece] * u + 2.0 * coef[1, piece])
     return z, acc
 
 

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .costfield import NAV2_INFLATION, CostField
-from .geometry import piece_coefficients, polyline_clearance, spline_clearance, spline_extent
+from .geometry import (cubic_at, piece_coefficients, polyline_clearance, spline_clearance,
+                       spline_extent)
 from .objective import OBJECTIVES, PathCost
 from .optimizers import minimize_mpa, minimize_pso
 from .optimizers.common import initial_population, make_rng
@@ -311,9 +312,7 @@ def _curve_result(
 def _evaluate(coef: np.ndarray, knots_t: np.ndarray, t: np.ndarray) -> np.ndarray:
     """Return the spline (piece coefficients ``(4, P)``, knots ``(P + 1,)``) at ``t`` (complex)."""
     piece = np.clip(np.searchsorted(knots_t, t, side="right") - 1, 0, len(knots_t) - 2)
-    u = t - knots_t[piece]
-    c3, c2, c1, c0 = coef[:, piece]  # the pieces, by Horner's rule
-    return ((c3 * u + c2) * u + c1) * u + c0
+    return cubic_at(coef, piece, t - knots_t[piece])
 
 
 def _spaced_path(coef, knots_t, spacing: float, obs, squares, margin: float, grid=None):

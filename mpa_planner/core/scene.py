@@ -17,6 +17,8 @@ from typing import Sequence
 
 import numpy as np
 
+from .geometry import box_signed
+
 __all__ = [
     "SceneError",
     "InvalidValueError",
@@ -58,12 +60,9 @@ def box_distance(z, squares: np.ndarray) -> np.ndarray:
 
     Returns shape ``z.shape + (K,)``; squares are (cx, cy, half side), axis-aligned.
     """
-    z = np.asarray(z)[..., None]
-    dx = np.abs(z.real - squares[:, 0]) - squares[:, 2]
-    dy = np.abs(z.imag - squares[:, 1]) - squares[:, 2]
-    out = np.hypot(np.maximum(dx, 0.0), np.maximum(dy, 0.0))
-    inside = (dx < 0) & (dy < 0)
-    return np.where(inside, np.maximum(dx, dy), out)
+    squares = np.asarray(squares, dtype=float).reshape(-1, 3)
+    w = np.asarray(z)[..., None] - (squares[:, 0] + 1j * squares[:, 1])
+    return box_signed(w, squares[:, 2])
 
 
 def _finite_float(field: str, value) -> float:
