@@ -404,6 +404,15 @@ def _finished(out: PlanResult, callback) -> PlanResult:
     return out
 
 
+def _seeded(seed):
+    """Return :func:`make_rng` of ``seed``; a bad one is an InvalidValueError naming ``seed``."""
+    try:
+        return make_rng(seed)
+    except ValueError:
+        raise InvalidValueError(
+            "seed", seed, "must be a non-negative integer, a numpy Generator or None") from None
+
+
 def _check_int(name, value, low):
     if (
         isinstance(value, (bool, np.bool_))
@@ -619,7 +628,7 @@ def _plan_once(
         opts = {k: v for k, v in opts.items() if k == "init"}
     opts.update(options)
     scene.check_clear(margin)
-    rng, seed_used = make_rng(seed)
+    rng, seed_used = _seeded(seed)
     if np.array_equal(scene.start, scene.goal):
         return _at_goal(scene, margin, objective, algorithm, seed_used, t0)
     route_seed = bool(p["route_seed"] if route_seed is None else route_seed)
@@ -779,7 +788,7 @@ def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
     if isinstance(seed, np.random.Generator):
         seed = int(seed.integers(0, 2**62))
     else:
-        seed = make_rng(seed)[1]  # (validated) the same seed for every attempt
+        seed = _seeded(seed)[1]  # (validated) the same seed for every attempt
     full = PRESETS[kw["preset"]]
     done, evaluations, history = 0, 0, []
     base = callback.offset if isinstance(callback, _Clock) else 0  # (a leg's, in plan_through)

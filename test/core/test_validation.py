@@ -99,6 +99,9 @@ def test_start_or_goal_inside_inflated_obstacle():
         (dict(preset="fast"), "preset"),
         (dict(fadz=0.3), "options"),
         (dict(num_agents=2.5), "num_agents"),
+        (dict(seed=-5), "seed"),
+        (dict(seed=1.5), "seed"),
+        (dict(seed=True), "seed"),
     ],
 )
 def test_plan_argument_validation(kwargs, field):
