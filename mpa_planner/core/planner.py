@@ -18,7 +18,7 @@ from .costfield import NAV2_INFLATION, CostField
 from .geometry import (cubic_at, piece_coefficients, polyline_clearance, spline_clearance,
                        spline_extent)
 from .objective import OBJECTIVES, PathCost
-from .optimizers import minimize_mpa, minimize_pso
+from .optimizers import OPTIMIZERS
 from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
 from .route import Route, disconnected_on_cells, find_route, prepare_routes
@@ -40,7 +40,7 @@ from .windows import WINDOWED_ABOVE, Pinned, Sweep, WholeCurve, whole_spline, wi
 __all__ = ["plan", "plan_through", "evaluate", "prepare", "PlanResult", "PlanStatus", "PRESETS",
            "ALGORITHMS"]
 
-ALGORITHMS = ("mpa", "pso")
+ALGORITHMS = tuple(OPTIMIZERS)
 
 #: Named settings. ``"paper"`` is exactly the paper's MPA configuration
 #: (simulation 1: 25 agents x 500 iterations, N = 4, M = 100, rho = 100) with
@@ -149,9 +149,6 @@ SEED_NOISE = 0.01
 #: passages only survives small moves; there the one population is the seeded one (agents spread
 #: over a whole map are never feasible and cost evaluations in every wall they cross)
 GRID_SEED_NOISE = 0.001
-
-_MPA_OPTIONS = {"fads", "p", "levy_beta", "levy_scale", "variant", "num_populations", "init"}
-_PSO_OPTIONS = {"inertia", "inertia_damping", "c1", "c2", "alpha", "init"}
 
 
 class PlanStatus(str, enum.Enum):
@@ -617,7 +614,7 @@ def _plan_once(
     refine_given = refine
     refine = _check_int("refine", p["refine"] if refine is None else refine, 0)
     penalty = p["penalty"] if penalty is None else penalty
-    allowed = _MPA_OPTIONS if algorithm == "mpa" else _PSO_OPTIONS
+    allowed = OPTIMIZERS[algorithm].options
     unknown = set(options) - allowed
     if unknown:
         raise InvalidValueError(
@@ -687,7 +684,7 @@ def _plan_once(
         refine = max(refine, GRID_REFINE_PER_TURN * (len(route.corners) - 2)) if refine else 0
     knots_t, starts = None, None
     if windowed:
-        if algorithm == "mpa" and "num_populations" not in options:
+        if OPTIMIZERS[algorithm].populations and "num_populations" not in options:
             opts["num_populations"] = 1  # see GRID_SEED_NOISE
         return _plan_windows(
             scene, grid_points, n_int, route, penalty=penalty, plan_margin=plan_margin,
@@ -726,7 +723,7 @@ def _plan_once(
         stall = GRID_STALL_ITERATIONS  # the seed is the exact optimum: the runs end once stalled
     guess = (route_guess(cost, starts, rng, stall_iterations=stall, stall_tol=SEED_STALL_TOL)
              if route_seed else None)
-    if route_seed and route.method == "grid" and algorithm == "mpa":
+    if route_seed and route.method == "grid" and OPTIMIZERS[algorithm].populations:
         if "num_populations" not in options:
             opts["num_populations"] = 1  # see GRID_SEED_NOISE
     if callback is not None and callable(getattr(callback, "on_cost", None)):
@@ -990,7 +987,7 @@ def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refi
     opts = dict(opts)
     if guess is not None:
         on_grid = route.method == "grid"
-        pops = opts.get("num_populations", 1) if algorithm == "mpa" else 1
+        pops = opts.get("num_populations", 1) if OPTIMIZERS[algorithm].populations else 1
         init = initial_population(
             opts.get("init", "uniform"), pops * agents, cost.lower, cost.upper, rng
         )
@@ -1000,8 +997,8 @@ def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refi
         init[1:agents] = np.clip(guess + noise, cost.lower, cost.upper)
         opts["init"] = init
 
-    minimize = minimize_mpa if algorithm == "mpa" else minimize_pso
-    if algorithm == "mpa" and stall is not None:
+    minimize = OPTIMIZERS[algorithm].minimize
+    if OPTIMIZERS[algorithm].stalls and stall is not None:
         opts.update(stall_iterations=stall, stall_tol=GRID_STALL_TOL)
     res = minimize(cost, cost.lower, cost.upper, num_agents=agents, max_iterations=iterations,
                    seed=rng, callback=callback, **opts)

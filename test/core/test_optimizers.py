@@ -292,3 +292,18 @@ def test_a_stalled_run_ends_early_as_converged_and_an_unstalled_one_runs_its_bud
     assert ref.nit == 6
     with pytest.raises(ValueError, match="stall_iterations"):
         minimize_mpa(flat, lo, hi, num_agents=6, max_iterations=20, seed=0, stall_iterations=0)
+
+
+def test_the_registry_names_options_that_its_optimisers_take():
+    # the planner checks a plan's options against the registry: each must be a real argument
+    import inspect
+
+    from mpa_planner.core import ALGORITHMS
+    from mpa_planner.core.optimizers import OPTIMIZERS
+
+    assert ALGORITHMS == tuple(OPTIMIZERS)
+    for name, opt in OPTIMIZERS.items():
+        params = inspect.signature(opt.minimize).parameters
+        assert opt.options <= set(params), (name, opt.options - set(params))
+        assert ("num_populations" in params) == opt.populations, name
+        assert ("stall_iterations" in params and "stall_tol" in params) == opt.stalls, name
