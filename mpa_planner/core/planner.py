@@ -650,7 +650,7 @@ def _plan_once(
     plan_margin = margin + slack
     grid_points = None
     if n_mid is None:
-        on_grid = route is not None and route.method == "grid" and route_seed
+        on_grid = route is not None and route.on_grid and route_seed
         if on_grid and cost_weight > 0:
             grid_points = cost_route_points(route, flank_cells / FLANK_CELLS,
                                             max_points=MAX_WINDOWED_POINTS)
@@ -696,7 +696,7 @@ def _plan_once(
             settings=dict(preset=preset, attempts=1, num_agents=num_agents,
                           max_iterations=max_iterations, num_middle_points=n_mid,
                           num_interpolation_points=n_int, penalty=float(penalty),
-                          route_seed=route_seed, route=route.method, flank_cells=flank_cells,
+                          route_seed=route_seed, route=route.method.value, flank_cells=flank_cells,
                           cost_weight=cost_weight))
     if route_seed:
         starts = (
@@ -704,7 +704,7 @@ def _plan_once(
             if grid_points is not None
             else seed_points(scene, route, n_mid, plan_margin)
         )
-        if route.method == "grid":  # legs and turns: chord-length knots
+        if route.on_grid:  # legs and turns: chord-length knots
             knots_t = chord_parameters(scene, starts[-1])
     cost = PathCost(
         scene,
@@ -723,7 +723,7 @@ def _plan_once(
         stall = GRID_STALL_ITERATIONS  # the seed is the exact optimum: the runs end once stalled
     guess = (route_guess(cost, starts, rng, stall_iterations=stall, stall_tol=SEED_STALL_TOL)
              if route_seed else None)
-    if route_seed and route.method == "grid" and OPTIMIZERS[algorithm].populations:
+    if route_seed and route.on_grid and OPTIMIZERS[algorithm].populations:
         if "num_populations" not in options:
             opts["num_populations"] = 1  # see GRID_SEED_NOISE
     if callback is not None and callable(getattr(callback, "on_cost", None)):
@@ -750,7 +750,7 @@ def _plan_once(
         penalty=float(penalty),
         refine=refine,
         route_seed=route_seed,
-        route=route.method if route else "none",
+        route=route.method.value if route else "none",
         flank_cells=flank_cells,
         cost_weight=cost_weight,
         **_scalar_options(used),
@@ -971,7 +971,7 @@ def _straight(route, cost_weight: float) -> bool:
 
 def _stall(preset: dict, route, route_seed: bool) -> int | None:
     """GRID_STALL_ITERATIONS for a plan seeded by a grid route with the safeguards, else None."""
-    on_grid = route is not None and route.method == "grid" and route_seed
+    on_grid = route is not None and route.on_grid and route_seed
     return GRID_STALL_ITERATIONS if on_grid and preset["safeguards"] else None
 
 
@@ -986,7 +986,7 @@ def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refi
     """
     opts = dict(opts)
     if guess is not None:
-        on_grid = route.method == "grid"
+        on_grid = route.on_grid
         pops = opts.get("num_populations", 1) if OPTIMIZERS[algorithm].populations else 1
         init = initial_population(
             opts.get("init", "uniform"), pops * agents, cost.lower, cost.upper, rng
@@ -1091,7 +1091,7 @@ def _unreachable(scene, route: Route, margin, objective, algorithm, seed, t0) ->
         margin, objective, algorithm, seed, t0, length=np.inf, cost=np.inf, violation=np.inf,
         feasible=False, min_clearance=-np.inf, path=np.zeros((0, 2)), path_clearance=-np.inf,
         inside_bounds=False, status=PlanStatus.UNREACHABLE, message=route.message,
-        settings=dict(route=route.method))
+        settings=dict(route=route.method.value))
 
 
 def _at_goal(scene, margin, objective, algorithm, seed, t0) -> PlanResult:

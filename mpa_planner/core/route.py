@@ -24,6 +24,7 @@ keep the margin from every square of the lattice keeps it all along.
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -40,6 +41,8 @@ from .spatial import disc_box_cells
 
 __all__ = [
     "Route",
+    "RouteStatus",
+    "RouteMethod",
     "find_route",
     "prepare_routes",
     "simplify",
@@ -74,14 +77,27 @@ CORRIDOR_BLOCKS = 3
 GALLOP_BATCH = 3
 
 
+class RouteStatus(str, enum.Enum):
+    """Whether a route was found (a ``str``: ``status == "ok"`` also works)."""
+
+    OK = "ok"
+    UNREACHABLE = "unreachable"
+
+
+class RouteMethod(str, enum.Enum):
+    """How a route was found: the exact tangent graph among circles, or a search of the cells."""
+
+    TANGENT_GRAPH = "tangent-graph"
+    GRID = "grid"
+
+
 @dataclass(frozen=True)
 class Route:
     """
     A route from start to goal, or why there is none.
 
     ``path`` ``(K, 2)`` start..goal (empty when none), ``length`` m (inf when none),
-    ``status`` ``"ok"`` or ``"unreachable"``, ``message``, ``method`` (``tangent-graph``,
-    ``grid``),
+    ``status`` a :class:`RouteStatus`, ``message``, ``method`` a :class:`RouteMethod`,
     ``tolerance`` m: how far a simplification of the path may stray to count its turns (the
     tangent graph's arcs are finely sampled; a grid route is taut already); ``resolution`` m:
     the grid's cell (0 for the tangent graph).
@@ -89,15 +105,20 @@ class Route:
 
     path: np.ndarray
     length: float
-    status: str
+    status: RouteStatus
     message: str
-    method: str
+    method: RouteMethod
     tolerance: float = 0.0
     resolution: float = 0.0
 
     @property
     def found(self) -> bool:
-        return self.status == "ok"
+        return self.status == RouteStatus.OK
+
+    @property
+    def on_grid(self) -> bool:
+        """Whether the route is a search of the cells (a map, or many circles)."""
+        return self.method == RouteMethod.GRID
 
     @cached_property
     def corners(self) -> np.ndarray:
@@ -250,9 +271,9 @@ def disconnected_on_cells(scene) -> Route | None:
     labels = grid.free_components()
     if labels[a] == labels[b]:
         return None
-    return Route(np.zeros((0, 2)), np.inf, "unreachable",
+    return Route(np.zeros((0, 2)), np.inf, RouteStatus.UNREACHABLE,
                  "no path exists at any margin: start and goal are in parts of the map that no "
-                 "free cells join", "grid")
+                 "free cells join", RouteMethod.GRID)
 
 
 def find_route(scene, margin: float, cost_weight: float = 0.0) -> Route:
@@ -270,15 +291,16 @@ def find_route(scene, margin: float, cost_weight: float = 0.0) -> Route:
         sp = shortest_path(scene, margin=margin)
         if sp.reachable:
             return Route(
-                sp.path, sp.length, "ok", "", "tangent-graph", TANGENT_TURN_TOLERANCE * sp.length
+                sp.path, sp.length, RouteStatus.OK, "", RouteMethod.TANGENT_GRAPH,
+                TANGENT_TURN_TOLERANCE * sp.length
             )
         return Route(
             np.zeros((0, 2)),
             np.inf,
-            "unreachable",
+            RouteStatus.UNREACHABLE,
             f"no path exists at margin {margin:g}: start and goal are not connected in the free "
             "space among the obstacles inflated by it",
-            "tangent-graph",
+            RouteMethod.TANGENT_GRAPH,
         )
     return _GridRoute(scene, margin).solve()
 
@@ -393,9 +415,9 @@ class _GridRoute:
         return Route(
             np.zeros((0, 2)),
             np.inf,
-            "unreachable",
+            RouteStatus.UNREACHABLE,
             f"no path exists at margin {self.asked:g}: {why}",
-            "grid",
+            RouteMethod.GRID,
         )
 
     def solve(self) -> Route:
@@ -407,9 +429,9 @@ class _GridRoute:
             return Route(
                 path,
                 float(np.hypot(*(goal - start))),
-                "ok",
+                RouteStatus.OK,
                 "",
-                "grid",
+                RouteMethod.GRID,
                 GRID_TURN_TOLERANCE * g.resolution,
                 g.resolution,
             )
@@ -441,7 +463,8 @@ class _GridRoute:
         path = self._shortcut(pts)
         length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
         turns = COST_TURN_TOLERANCE if self.cost_weight > 0 else GRID_TURN_TOLERANCE
-        return Route(path, length, "ok", "", "grid", turns * g.resolution, g.resolution)
+        return Route(path, length, RouteStatus.OK, "", RouteMethod.GRID, turns * g.resolution,
+                     g.resolution)
 
     def _corridor(self, label: int, s_idx, g_idx):
         """

@@ -287,7 +287,7 @@ def seed_points(scene, route, num_middle_points: int, margin: float) -> list[np.
     clear of the obstacles where there is room. The last one is the preferred one (its chord
     lengths give :func:`chord_parameters`).
     """
-    if route.method == "grid":
+    if route.on_grid:
         x = grid_route_points(scene, route, margin)
         if len(x) == 2 * num_middle_points:
             return [x]
