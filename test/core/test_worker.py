@@ -11,6 +11,7 @@ import time
 from mpa_planner.core import scenes
 from mpa_planner.status import Code
 from mpa_planner.worker import PlannerWorker, PlanRequest
+import mpa_planner.worker as worker_module
 
 
 def _collect():
@@ -95,14 +96,25 @@ def _wait_running(its, timeout=5.0):
     assert its, "the plan never started"
 
 
-def test_a_plan_that_raises_is_answered_and_the_thread_goes_on():
+def test_a_plan_that_raises_is_answered_and_the_thread_goes_on(monkeypatch):
     errors = []
     w = PlannerWorker(lambda req: None, on_error=errors.append)
-    bad = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=-5))  # plan() raises on it
+    real_plan = worker_module.plan
+
+    def failing_plan(scene, **kw):  # a fault inside the planner, not a bad argument
+        if kw.get("seed") == 13:
+            raise RuntimeError("a fault inside plan()")
+        return real_plan(scene, **kw)
+    monkeypatch.setattr(worker_module, "plan", failing_plan)
+    bad = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=13))
     broken = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=0, no_such_option=1))
     w.submit(bad)
     assert bad.done.wait(5) and bad.code == Code.UNKNOWN
-    assert "seed" in bad.message and "Traceback" in bad.traceback and bad.error is not None
+    assert "fault" in bad.message and "Traceback" in bad.traceback and bad.error is not None
+    negative = PlanRequest(scene=scenes.get("1a"), plan_kwargs=dict(seed=-5))
+    w.submit(negative)  # a bad seed is a bad argument: INVALID_INPUT, naming it
+    assert negative.done.wait(5) and negative.code == Code.INVALID_INPUT
+    assert "seed" in negative.message
     w.submit(broken)
     assert (
         broken.done.wait(5)
