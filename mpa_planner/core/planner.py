@@ -138,6 +138,12 @@ DEFAULT_COST_WEIGHT = 1.2
 MAX_WINDOWED_POINTS = 20_000
 #: refinement iterations a window at least
 WINDOW_REFINE = 40
+#: a time-limited plan starts another attempt (GRID_ATTEMPTS) only with this fraction of its
+#: limit left (its route is kept, but its seed, windows and certificate take time)
+ATTEMPT_TIME_LEFT = 0.1
+#: a time-limited sweep gives each window a share of the time left (see _WindowShares), this
+#: fraction of it to the optimiser and the rest to the refinement (which mends most)
+WINDOW_MPA_SHARE = 0.25
 #: time_limit: the optimiser stops this long (s), and this much a sample of M, before the limit,
 #: for the certificate and the published path
 CERTIFY_SECONDS = 0.02
@@ -360,6 +366,10 @@ class _Clock:
         self.reserve = min(0.5 * self.limit,
                            CERTIFY_SECONDS + CERTIFY_SECONDS_PER_SAMPLE * num_samples)
 
+    def left(self) -> float:
+        """Return the time (s) left before the optimiser must stop (negative: past it)."""
+        return self.limit - self.reserve - (time.perf_counter() - self.start)
+
     def expired(self) -> bool:
         if time.perf_counter() - self.start > self.limit - self.reserve:
             self.timed_out = True
@@ -576,13 +586,15 @@ def _plan_once(
     cost_weight: float = 0.0,
     callback=None,
     automatic_budget: bool = False,
+    routes: dict | None = None,
     **options,
 ) -> PlanResult:
     """
     One plan of :func:`plan` with its settings (``scene`` checked, ``cost_weight`` resolved).
 
     ``automatic_budget``: the agents and iterations are the planner's own (not the caller's), so
-    on a grid route the runs end once they stall (GRID_STALL_ITERATIONS).
+    on a grid route the runs end once they stall (GRID_STALL_ITERATIONS). ``routes``: routes
+    found by earlier attempts on this scene, by (margin, cost weight), kept and reused.
     """
     t0 = time.perf_counter()
     if preset not in PRESETS:
@@ -640,11 +652,20 @@ def _plan_once(
     safeguards = p["safeguards"] and objective == "certified"
     slack = _planning_slack(scene, margin) if safeguards else 0.0
     route = None
+
+    def route_at(m):
+        key = (m, cost_weight)
+        if routes is not None and key in routes:
+            return routes[key]
+        found = find_route(scene, m, cost_weight)
+        if routes is not None:
+            routes[key] = found
+        return found
     if route_seed or n_mid is None or scene.grid is not None:
-        route = find_route(scene, margin + slack, cost_weight)
+        route = route_at(margin + slack)
         if not route.found and slack > 0:
             slack = 0.0
-            route = find_route(scene, margin, cost_weight)
+            route = route_at(margin)
     if route is not None and not route.found:
         return _unreachable(scene, route, margin, objective, algorithm, seed_used, t0)
     plan_margin = margin + slack
@@ -787,7 +808,7 @@ def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
     else:
         seed = _seeded(seed)[1]  # (validated) the same seed for every attempt
     full = PRESETS[kw["preset"]]
-    done, evaluations, history = 0, 0, []
+    done, evaluations, history, routes = 0, 0, [], {}
     base = callback.offset if isinstance(callback, _Clock) else 0  # (a leg's, in plan_through)
     for k, (agents, iterations, flank) in enumerate(GRID_ATTEMPTS):
 
@@ -803,11 +824,15 @@ def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
             num_agents=full["num_agents"] if agents is None else agents,
             max_iterations=full["max_iterations"] if iterations is None else iterations,
             flank_cells=flank, callback=None if callback is None else later,
-            automatic_budget=True, **kw)
+            automatic_budget=True, routes=routes, **kw)
         evaluations += out.evaluations
         history.append(out.history)
         done += out.iterations
         if out.success or out.status != PlanStatus.OK:
+            break
+        if isinstance(callback, _Clock) and callback.left() < ATTEMPT_TIME_LEFT * callback.limit:
+            callback.timed_out = True  # no time for another attempt:
+            out = _finished(out, callback)  # TIMEOUT, nothing certified by then
             break
     out.evaluations = evaluations
     out.history = np.concatenate(history)
@@ -913,7 +938,8 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
         callback.reserve_for(n_int)
     if callback is not None and callable(getattr(callback, "on_cost", None)):
         callback.on_cost(WholeCurve(scene, sweep.knots_t, n_int))  # what best_x means
-    for w in wins:
+    shares = _WindowShares(callback, len(wins)) if isinstance(callback, _Clock) else None
+    for k, w in enumerate(wins):
         if isinstance(callback, _Clock) and callback.expired():  # the rest keep their seed
             status = PlanStatus.STOPPED
             break
@@ -927,9 +953,19 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
             whole = sweep.x.copy()  # the caller sees the whole curve's middle points
             whole[2 * w.lo:2 * (w.hi - 1)] = sub.full(best_x)
             return callback(done + it, best_cost, whole)
-        xf, h, nf, status, msg, used = _optimise(
-            sub, algorithm, opts, agents, iterations, rng, sub.free(xw), route, refine_w,
-            None if callback is None else wcb, stall=stall)
+        if shares is None:
+            xf, h, nf, status, msg, used = _optimise(
+                sub, algorithm, opts, agents, iterations, rng, sub.free(xw), route, refine_w,
+                None if callback is None else wcb, stall=stall)
+        else:
+            mpa_cb, refine_cb = shares.begin(k, wcb)
+            xf, h, nf, status, msg, used = _optimise(
+                sub, algorithm, opts, agents, iterations, rng, sub.free(xw), route, refine_w,
+                mpa_cb, stall=stall, refine_callback=refine_cb)
+            status = PlanStatus.STOPPED if shares.stopped else PlanStatus.OK
+            if shares.cut:
+                msg = (f"time-limited: each of {len(wins)} windows had its share of the time "
+                       f"left ({shares.cut} runs ended by it)")
         x = sub.full(xf)
         t = cost.terms(x[None, :])
         if safeguards and cost.best_feasible is not None and not (
@@ -964,6 +1000,39 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
     return _finished(out, callback)
 
 
+class _WindowShares:
+    """
+    A time-limited sweep's shares of the time left, one a window, so that every window runs.
+
+    Window ``k`` of ``count`` may use ``(deadline - now) / (count - k)`` s: WINDOW_MPA_SHARE of
+    it for the optimiser, the rest for its refinement; a window that ends early leaves its time
+    to the next. A window whose share is used is done (its best points kept) and the sweep goes
+    on; only the plan's own clock or the caller's callback stop the sweep (:attr:`stopped`).
+    """
+
+    def __init__(self, clock: _Clock, count: int):
+        self.clock, self.count, self.stopped = clock, count, False
+        self.cut = 0  # windows whose share ended their optimiser or refinement
+
+    def begin(self, k: int, callback):
+        """Return window ``k``'s ``(optimiser, refinement)`` callbacks, each over ``callback``."""
+        now = time.perf_counter()
+        share = max(self.clock.left(), 0.0) / (self.count - k)
+        mpa_end, end = now + WINDOW_MPA_SHARE * share, now + share
+
+        def stop_at(t_end):
+            def cb(it, best_cost, best_x):
+                if callback(it, best_cost, best_x):
+                    self.stopped = True
+                    return True
+                if time.perf_counter() > t_end:
+                    self.cut += 1
+                    return True
+                return False
+            return cb
+        return stop_at(mpa_end), stop_at(end)
+
+
 def _straight(route, cost_weight: float) -> bool:
     """Whether the route is the segment from start to goal and length alone is the objective."""
     return route is not None and route.found and len(route.path) == 2 and cost_weight == 0
@@ -976,12 +1045,15 @@ def _stall(preset: dict, route, route_seed: bool) -> int | None:
 
 
 def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refine, callback,
-              stall=None):
+              stall=None, refine_callback=None):
     """
     One run of the optimiser and the final refinement on ``cost``.
 
     The first population is seeded around ``guess`` (when given). ``stall``: iterations without
     progress (GRID_STALL_TOL) that end MPA and the refinement (None: they run their budget).
+    ``refine_callback``: the refinement's own callback, which also runs after the optimiser's
+    ``callback`` stopped it (a window's time share, see :class:`_WindowShares`); None: the
+    refinement takes ``callback`` and runs only after a whole run.
     Returns ``(x, history, nfev, status, message, opts)``.
     """
     opts = dict(opts)
@@ -1004,13 +1076,13 @@ def _optimise(cost, algorithm, opts, agents, iterations, rng, guess, route, refi
                    seed=rng, callback=callback, **opts)
     x, history, nfev = res.x, res.history, res.nfev
     status = PlanStatus.STOPPED if res.status == 1 else PlanStatus.OK
-    if refine and status == PlanStatus.OK:
+    if refine and (status == PlanStatus.OK or refine_callback is not None):
         ref = refine_population(
             cost,
             res.get("population_best", res.x[None, :]),
             rng,
             iterations=refine,
-            callback=callback,
+            callback=callback if refine_callback is None else refine_callback,
             iteration_offset=res.nit,
             sigma0=REFINE_SIGMA,
             stall_iterations=stall,
