@@ -371,7 +371,7 @@ class _Clock:
         return self.limit - self.reserve - (time.perf_counter() - self.start)
 
     def expired(self) -> bool:
-        if time.perf_counter() - self.start > self.limit - self.reserve:
+        if self.left() < 0:
             self.timed_out = True
         return self.timed_out
 
@@ -862,7 +862,7 @@ def plan_through(legs, callback=None, **kwargs) -> PlanResult:
                 f"legs[{i}].start", tuple(legs[i].start), "must be where the leg before ends"
             )
     t0 = time.perf_counter()
-    rng, seed_used = make_rng(kwargs.pop("seed", None))
+    rng, seed_used = _seeded(kwargs.pop("seed", None))
     limit = kwargs.pop("time_limit", None)
     if limit is not None:  # one clock for all legs
         callback = _Clock(_check_positive("time_limit", limit, "s"), callback)
@@ -953,15 +953,13 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
             whole = sweep.x.copy()  # the caller sees the whole curve's middle points
             whole[2 * w.lo:2 * (w.hi - 1)] = sub.full(best_x)
             return callback(done + it, best_cost, whole)
-        if shares is None:
-            xf, h, nf, status, msg, used = _optimise(
-                sub, algorithm, opts, agents, iterations, rng, sub.free(xw), route, refine_w,
-                None if callback is None else wcb, stall=stall)
-        else:
+        mpa_cb, refine_cb = (None if callback is None else wcb), None
+        if shares is not None:
             mpa_cb, refine_cb = shares.begin(k, wcb)
-            xf, h, nf, status, msg, used = _optimise(
-                sub, algorithm, opts, agents, iterations, rng, sub.free(xw), route, refine_w,
-                mpa_cb, stall=stall, refine_callback=refine_cb)
+        xf, h, nf, status, msg, used = _optimise(
+            sub, algorithm, opts, agents, iterations, rng, sub.free(xw), route, refine_w,
+            mpa_cb, stall=stall, refine_callback=refine_cb)
+        if shares is not None:
             status = PlanStatus.STOPPED if shares.stopped else PlanStatus.OK
             if shares.cut:
                 msg = (f"time-limited: each of {len(wins)} windows had its share of the time "

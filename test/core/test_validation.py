@@ -110,6 +110,14 @@ def test_plan_argument_validation(kwargs, field):
     assert e.value.field == field and field in str(e.value)
 
 
+def test_plan_through_names_a_bad_seed():
+    from mpa_planner.core import plan_through
+
+    with pytest.raises(InvalidValueError) as e:
+        plan_through([scenes.get("1a")], seed=-1)
+    assert e.value.field == "seed"
+
+
 def test_evaluate_validation_and_unknown_scene():
     with pytest.raises(InvalidValueError, match="middle_points"):
         evaluate(scenes.get("1a"), [[1, 2, 3]])
