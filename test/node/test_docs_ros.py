@@ -25,6 +25,9 @@ require_ros()
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from docs_commands import ROOT, commands_and_blocks, rule_of, unique  # noqa: E402
 
+from mpa_planner.core import scenes  # noqa: E402
+from mpa_planner.core.shortest_path import shortest_path  # noqa: E402
+
 ROS2 = shutil.which("ros2")
 pytestmark = pytest.mark.skipif(
     ROS2 is None, reason="the ros2 command is not installed (make setup builds it from "
@@ -160,7 +163,11 @@ def test_readme_ros_sequence_in_a_workspace_of_its_own(tmp_path):
         finally:
             _, _, printed = echo.stop()
         assert re.search(r"success: true", printed), printed
-        assert re.search(r"length: 7\.5", printed), printed
+        # scene 1a's path: at least the exact shortest path (tangent graph), within 1 % of it
+        # (the node draws a fresh seed each plan, so the digits vary: 7.4985 to 7.51 seen)
+        length = float(re.search(r"length: (\S+)", printed).group(1))
+        best = shortest_path(scenes.get("1a"), margin=0.0).length
+        assert best - 1e-6 <= length <= 1.01 * best, (length, best, printed)
         out = _until(source + _doc_command(r"ros2 param set /planner_node penalty 50"),
                      r"Set parameter successful", env)
         assert "Set parameter successful" in out
