@@ -190,7 +190,12 @@ def run(args) -> dict:
         rclpy.spin_once(client, timeout_sec=0.05)
     if not (action.server_is_ready() and latest):
         raise SystemExit("soak: the node's action or the costmap never came up")
-    time.sleep(2.0)  # the node takes its first costmap
+    # the node takes its first costmap (its log says so; preparing it takes seconds on a loaded
+    # machine, and a goal sent before would wait for it: Nav2's costmap_update_timeout)
+    while "it replaces the map" not in open(log.name, encoding="utf-8").read():
+        if time.monotonic() - t_ready > 60:
+            raise SystemExit("soak: the node never took the costmap")
+        rclpy.spin_once(client, timeout_sec=0.05)
     rng = np.random.default_rng(args.seed)
     goals, rss = [], []
     t0 = time.monotonic()
@@ -204,7 +209,9 @@ def run(args) -> dict:
             if np.hypot(*(a - b)) * res >= MIN_SPAN:
                 break
         g = dict(id=len(goals), sent=time.monotonic(), accepted=None, answered=None,
-                 status=None, code=None, poses=0, lethal_hits=None, values=v, res=res)
+                 status=None, code=None, message="", poses=0, lethal_hits=None, values=v,
+                 res=res, ends=[[float((c[1] + 0.5) * res), float((c[0] + 0.5) * res)]
+                                for c in (a, b)])
         req = ComputePathToPose.Goal()
         for pose, cell in ((req.start, a), (req.goal, b)):
             pose.header.frame_id = "map"
@@ -230,6 +237,7 @@ def run(args) -> dict:
         r = f.result()
         g["status"] = {4: "SUCCEEDED", 5: "CANCELED", 6: "ABORTED"}.get(r.status, str(r.status))
         g["code"] = int(r.result.error_code)
+        g["message"] = str(getattr(r.result, "error_msg", ""))
         pts = np.array([(p.pose.position.x, p.pose.position.y) for p in r.result.path.poses])
         g["poses"] = len(pts)
         if len(pts):
@@ -328,6 +336,9 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
         rss_growth_after_warmup_mb=growth, warmup_s=warmup,
         exit_s=exit_s, exit_code=rc, traceback="Traceback" in output,
         node_log_tail=output.splitlines()[-5:],
+        failures=[dict(id=g["id"], code=g["code"], message=g["message"], start=g["ends"][0],
+                       goal=g["ends"][1]) for g in answered
+                  if g["status"] == "ABORTED" and g["code"] != 0],
     )
 
 
@@ -339,6 +350,10 @@ def report(r: dict) -> None:
     for name in ("latency_ms", "succeeded_latency_ms", "acceptance_ms", "preempted_answer_ms"):
         v = r[name]
         print(f"  {name:22s} " + ", ".join(f"{k} {x:.1f}" for k, x in v.items()))
+    for f in r["failures"]:
+        print(f"  goal {f['id']} failed, code {f['code']}: {f['message']} (start "
+              f"{f['start'][0]:.3f}, {f['start'][1]:.3f}; goal {f['goal'][0]:.3f}, "
+              f"{f['goal'][1]:.3f})")
     print(f"  paths entering a lethal cell of their cycle's costmap: {r['lethal_paths']}")
     pts = r["rss_mb"]
     marks, minute = [pts[0]], 60

@@ -111,6 +111,8 @@ class Nav2Server:
         through = action is ComputePathThroughPoses
         ticket = node.begin_navigation()  # as Nav2's planner server: a newer goal preempts now
         try:
+            node.wait_for_costmap(
+                lambda: handle.is_cancel_requested or not node.is_current(ticket))
             req = self._request(handle.request, through)
         except (Nav2Refusal, InputError) as e:
             name = e.name if isinstance(e, Nav2Refusal) else nav2_error_name(e.code)

@@ -188,6 +188,10 @@ PARAMETERS: dict[str, Spec] = {
         0.0, float, "s, a plan still running after this is stopped and answered TIMEOUT; "
         "0: no limit", 0.0, 1e6
     ),
+    "costmap_update_timeout": Spec(
+        1.0, float, "s a plan request waits for the first costmap received while it is being "
+        "prepared (Nav2's planner_server parameter); then TIMEOUT", 0.0, 1e6
+    ),
     "scene": Spec(
         "",
         str,
@@ -328,6 +332,7 @@ class Settings:
     nav2_is_path_valid_service: str
     path_spacing: float
     max_planning_time: float
+    costmap_update_timeout: float
     scene: str
     replan_on_obstacles: bool
     publish_markers: bool

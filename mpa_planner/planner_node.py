@@ -21,6 +21,7 @@ import queue
 import signal
 import sys
 import threading
+import time
 
 import numpy as np
 import rclpy
@@ -106,6 +107,10 @@ class PlannerMixin:
         self._interfaces = []
         self._tf = self._nav2 = self._nav = self._queries = self._inputs = None
         self._costmap_said = False
+        # a first costmap received and still being prepared: plans wait for it (Nav2's
+        # costmap_update_timeout), instead of planning without it
+        self._costmap_cv = threading.Condition()
+        self._first_costmap_pending = False
         self._nav_order = threading.Lock()  # navigation goals: planned in the order they began
         self._nav_ticket = 0
 
@@ -162,6 +167,7 @@ class PlannerMixin:
             [self._plan_pub, self._status_pub, self._marker_pub], subs, services
         )
         self._costmap_said = False  # the first costmap's line, again after cleanup -> configure
+        self._first_costmap_pending = False
         self._inputs = BackgroundJobs(on_error=log.error)  # maps and costmaps, off the executor
         self._nav = PlannerWorker(self._on_plan_done, mode="latest", on_error=log.error,
                                   name="mpa_planner_navigation")
@@ -329,6 +335,9 @@ class PlannerMixin:
         if (self._inputs is None or not self._new_sample("costmap", msg, info)
                 or self._grid_too_large("costmap", msg)):
             return
+        if self.session.costmap is None:
+            with self._costmap_cv:
+                self._first_costmap_pending = True
         self._inputs.submit("costmap", lambda: self._take_costmap(msg))
 
     def _on_costmap_update(self, msg, info=None) -> None:
@@ -340,11 +349,41 @@ class PlannerMixin:
 
     def _take_costmap(self, msg: OccupancyGrid) -> None:
         """Input thread: convert a costmap, build what plans need from it, then use it."""
-        costmap = self._converted("costmap", msg, lambda m, s: conv.costmap_from_msg(
-            m, s.global_frame, s.cost_threshold, s.allow_unknown, s.max_map_cells,
-            previous=self.session.costmap))
-        if costmap is not None:
-            self._use_costmap(costmap, msg.info)
+        try:
+            costmap = self._converted("costmap", msg, lambda m, s: conv.costmap_from_msg(
+                m, s.global_frame, s.cost_threshold, s.allow_unknown, s.max_map_cells,
+                previous=self.session.costmap))
+            if costmap is not None:
+                self._use_costmap(costmap, msg.info)
+        finally:  # (a refused first costmap ends the wait too: plans go on without it)
+            with self._costmap_cv:
+                self._first_costmap_pending = False
+                self._costmap_cv.notify_all()
+
+    def wait_for_costmap(self, stop=lambda: False) -> None:
+        """
+        Wait while the first costmap received is still being prepared (the input thread).
+
+        As Nav2's planner server waits for a current costmap: at most ``costmap_update_timeout``
+        s, then InputError TIMEOUT; at once when ``stop()`` (the goal was canceled or preempted)
+        or once a costmap is in use.
+        """
+        limit = self._settings.costmap_update_timeout
+        end = time.monotonic() + limit
+        with self._costmap_cv:
+            while self._first_costmap_pending and not stop():
+                left = end - time.monotonic()
+                if left <= 0.0:
+                    raise InputError(
+                        Code.TIMEOUT,
+                        f"costmap: the first costmap received on {self._settings.costmap_topic} "
+                        f"is still being prepared after costmap_update_timeout={limit:g} s")
+                self._costmap_cv.wait(min(left, SERVICE_POLL))
+
+    def costmap_pending(self) -> bool:
+        """Whether the first costmap received is still being prepared."""
+        with self._costmap_cv:
+            return self._first_costmap_pending
 
     def _take_costmap_update(self, msg) -> None:
         """Input thread: Nav2's partial update of the last costmap."""
@@ -392,18 +431,28 @@ class PlannerMixin:
             self._nav.submit(req)
 
     def _on_goal(self, msg: PoseStamped) -> None:
-        s = self._settings
         if not self.active:
             self.reject(InputError(Code.UNKNOWN, "goal_pose: the node is not active"), "goal")
             return
         ticket = self.begin_navigation()
+        if self.costmap_pending():  # taken once the first costmap is in use (callbacks never wait)
+            self._inputs.submit("goal", lambda: self._take_goal(msg, ticket))
+            return
+        self._take_goal(msg, ticket)
+
+    def _take_goal(self, msg: PoseStamped, ticket: int) -> None:
         try:
-            req = self.session.request(self.pose("goal", msg), s, start=self._known_start(),
-                                       source="topic")
+            req = self.session.request(self.pose("goal", msg), self._settings,
+                                       start=self._known_start(), source="topic")
         except InputError as e:
             self.reject(e, "goal_pose")
             return
         self.submit_navigation(req, ticket)
+
+    def is_current(self, ticket: int) -> bool:
+        """Whether no navigation goal began after the one of ``ticket`` (begin_navigation)."""
+        with self._nav_order:
+            return ticket == self._nav_ticket
 
     def begin_navigation(self) -> int:
         """
@@ -523,9 +572,10 @@ class PlannerMixin:
         self.reject(InputError(Code.UNKNOWN, f"{what}: the node is not active"), what,
                     publish=False)
 
-    def _request_from(self, request, source: str, **kw) -> PlanRequest:
+    def _request_from(self, request, source: str, stop=lambda: False, **kw) -> PlanRequest:
         if not self.active:
             raise InputError(Code.UNKNOWN, "the node is not active")
+        self.wait_for_costmap(stop)
         s = self._settings
         goal = self.pose("goal", request.goal)
         start = self.pose("start", request.start) if request.use_start else self._known_start()
@@ -564,7 +614,9 @@ class PlannerMixin:
         result = ComputePath.Result()
         ticket = self.begin_navigation()
         try:
-            req = self._request_from(goal_handle.request, "action")
+            req = self._request_from(
+                goal_handle.request, "action",
+                stop=lambda: goal_handle.is_cancel_requested or not self.is_current(ticket))
         except InputError as e:
             result.path, result.status = self._refused(e)
             goal_handle.abort()

@@ -9,6 +9,7 @@ through-poses, cancel, preemption, IsPathValid, and the lifecycle node's transit
 with the reason, where nav2_msgs or tf2_ros are not built (``../shared/ros-extras``).
 """
 
+import array
 import math
 import time
 
@@ -462,3 +463,81 @@ def test_nav2_partial_costmap_updates_are_applied(ros):
     status, r = run(c, c.to_pose, bt_goal(5.0, 4.5))
     assert status == GoalStatus.STATUS_SUCCEEDED, r.error_msg
     c.node.destroy_publisher(updates)
+
+
+def test_a_goal_sent_while_the_first_costmap_is_prepared_waits_for_it():
+    """
+    As Nav2's planner server waits for a current costmap (``costmap_update_timeout``).
+
+    A warehouse-size costmap (1006 x 1674 cells, seconds to prepare) is published and a goal
+    follows at once, beyond the default bounds (10 m): planned on the costmap once it is in
+    use, not refused as outside the (default) bounds; with no wait allowed, the goal is answered
+    TIMEOUT naming the costmap, not START_OUTSIDE_MAP.
+    """
+    from scipy import ndimage
+
+    from mpa_planner.core import maps
+
+    occ, res = maps.warehouse(seed=0)
+    lethal = occ >= 50
+    d = ndimage.distance_transform_edt(~lethal) * res
+    values = np.where(d <= 0.15, 99, np.clip(np.round(60 * (0.6 - d) / 0.45), 0, 60))
+    values = values.astype(np.int8)
+    values[lethal] = 100
+    msg = OccupancyGrid()
+    msg.header.frame_id = "map"
+    msg.info.resolution = res
+    msg.info.height, msg.info.width = values.shape
+    msg.info.origin.orientation.w = 1.0
+    msg.data = array.array("b", values.tobytes())
+    free = np.argwhere(values == 0)
+    far = free[np.argmin(np.hypot(free[:, 1] * res - 1.0, free[:, 0] * res - 12.0))]
+    start, goal = (1.0, 1.0), ((far[1] + 0.5) * res, (far[0] + 0.5) * res)  # goal: y ~ 12 m
+    assert values[int(start[1] / res), int(start[0] / res)] == 0 and goal[1] > 11.0
+
+    def goal_after_a_new_costmap(timeout, topic=False):
+        node = NodeProcess({"scene": "", "seed": 3, "robot_radius": INSCRIBED,
+                            "costmap_update_timeout": timeout}, namespace="/fresh")
+        c = Client("mpa_fresh_costmap_client")
+        try:
+            from geometry_msgs.msg import PoseStamped
+            from mpa_planner_msgs.msg import PlannerStatus
+
+            statuses = []
+            c.node.create_subscription(PlannerStatus, "/fresh/plan_status", statuses.append, 10)
+            goal_pub = c.node.create_publisher(PoseStamped, "/fresh/goal_pose", 10)
+            start_pub = c.node.create_publisher(PoseStamped, "/fresh/start_pose", 10)
+            pub = c.node.create_publisher(OccupancyGrid, "/fresh/global_costmap/costmap",
+                                          latched_qos())
+            to_pose = ActionClient(c.node, ComputePathToPose, "/fresh/compute_path_to_pose")
+            assert c.spin_until(lambda: pub.get_subscription_count() > 0
+                                and goal_pub.get_subscription_count() > 0
+                                and start_pub.get_subscription_count() > 0, 20), node.output
+            assert to_pose.wait_for_server(timeout_sec=10)
+            if topic:  # (inside the default bounds: taken before the costmap)
+                for _ in range(5):
+                    start_pub.publish(pose(*start))
+                    c.spin_for(0.1)
+            pub.publish(msg)
+            c.spin_for(1.0)  # delivered (1.7 MB); its preparation takes longer (2-4 s here)
+            if topic:
+                goal_pub.publish(pose(*goal))
+                assert c.spin_until(lambda: statuses, 60), node.output
+                return statuses[0]
+            g = ComputePathToPose.Goal()
+            g.start, g.goal, g.use_start = pose(*start), pose(*goal), True
+            return run(c, to_pose, g, timeout=60.0)
+        finally:
+            c.close()
+            node.stop()
+
+    status, r = goal_after_a_new_costmap(30.0)
+    assert status == GoalStatus.STATUS_SUCCEEDED and r.error_code == TO.NONE, r.error_msg
+    end = r.path.poses[-1].pose.position
+    assert math.hypot(end.x - goal[0], end.y - goal[1]) < 1e-6
+    st = goal_after_a_new_costmap(0.0, topic=True)  # goal_pose: planned after the costmap
+    assert st.success, st.error_msg
+    status, r = goal_after_a_new_costmap(0.0)
+    if status == GoalStatus.STATUS_SUCCEEDED:  # (a machine that prepared it within 1 s)
+        return
+    assert r.error_code == TO.TIMEOUT and "costmap_update_timeout=0 s" in r.error_msg, r.error_msg
