@@ -709,6 +709,31 @@ def _block_sums(a: np.ndarray, f: int, dtype, rows=None) -> np.ndarray:
     return out
 
 
+def _both_ways(rows, cols, wts, n: int, ends=None) -> csr_matrix:
+    """
+    Return the ``(n, n)`` directed graph of the steps ``rows[k] -> cols[k]`` both ways.
+
+    ``rows``, ``cols``, ``wts``: lists of arrays (each step once); ``ends``: ``(rows, cols,
+    weights)`` of steps taken one way only (a source's joins, a target's). Searched with
+    ``directed=True``, which spares scipy the transpose that ``directed=False`` makes each call
+    (the search holds the interpreter's lock throughout: the node's callbacks wait for it).
+    """
+    r, c, w = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
+    r, c, w = [r, c], [c, r], [w, w]
+    if ends is not None:
+        r.append(ends[0])
+        c.append(ends[1])
+        w.append(ends[2])
+    return csr_matrix((np.concatenate(w), (np.concatenate(r), np.concatenate(c))), shape=(n, n))
+
+
+#: a search over the cells' graph is first bounded to LIMIT_FIRST times the straight distance
+#: between its ends (at least LIMIT_CELLS cells), then LIMIT_GROWTH times more each time no target
+#: is reached: routes in buildings are 1.1-1.4 times the straight distance; the work of the bounded
+#: searches together is at most ~4 times that of the last one's area
+LIMIT_FIRST, LIMIT_GROWTH, LIMIT_CELLS = 1.4, 1.5, 16
+
+
 class _GridGraph:
     """
     The 8-connected graph of the ``allowed`` cells ``(H, W)`` of side ``res``.
@@ -738,6 +763,9 @@ class _GridGraph:
         if cell_cost is not None:
             o0, o1 = self.offset
             self.cell_cost = cell_cost[o0:o0 + allowed.shape[0], o1:o1 + allowed.shape[1]].ravel()
+        #: the largest step weight per metre (a chain weighs at most nodes x longest step x it)
+        self.cost_scale = (float(self.cell_cost.max()) if self.cell_cost is not None
+                           and self.cell_cost.size else 1.0)
         self.right = allowed[:, :-1] & allowed[:, 1:]
         if right is not None:
             self.right &= right[r0:r1, c0:c1 - 1]
@@ -809,29 +837,39 @@ class _GridGraph:
             if self._cells_csr is None:
                 rows, cols, wts = self._edges()
                 n = len(nodes)
-                self._cells_csr = csr_matrix(
-                    (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
-                    shape=(n, n),
-                )
-            dist, pred, _ = dijkstra(self._cells_csr, directed=False, indices=sources,
-                                     return_predecessors=True, min_only=True)
-            k = int(targets[np.argmin(dist[targets])])
-            if not np.isfinite(dist[k]):
-                return None
+                self._cells_csr = _both_ways(rows, cols, wts, n)
+            # searched within a distance first (LIMIT_FIRST times the ends' straight distance,
+            # then LIMIT_GROWTH times more until a target is reached): scipy's search has no
+            # early exit, and its time is one stretch under the interpreter's lock; within
+            # ``limit`` its distances are exact
+            w = self.allowed.shape[1]
+            ps, pt = (np.column_stack(np.divmod(nodes[v], w)) * self.res
+                      for v in (sources, targets))
+            spread = np.ptp(ps, axis=0).sum() + np.ptp(pt, axis=0).sum()
+            gap = np.hypot(*(ps.mean(axis=0) - pt.mean(axis=0))) - spread
+            limit = max(LIMIT_FIRST * gap, LIMIT_CELLS * self.res)
+            while True:
+                bounded = limit < self.res * len(nodes) * np.sqrt(5.0) * self.cost_scale
+                dist, pred, _ = dijkstra(self._cells_csr, directed=True, indices=sources,
+                                         return_predecessors=True, min_only=True,
+                                         limit=limit if bounded else np.inf)
+                k = int(targets[np.argmin(dist[targets])])
+                if np.isfinite(dist[k]):
+                    break
+                if not bounded:
+                    return None
+                limit *= LIMIT_GROWTH
             chain = [k]
             while pred[chain[-1]] >= 0:
                 chain.append(pred[chain[-1]])
         else:
             src, dst = len(nodes), len(nodes) + 1
             rows, cols, wts = self._edges()
-            rows += [np.full(len(sources), src), targets]
-            cols += [sources, np.full(len(targets), dst)]
-            wts += [np.maximum(s_d, 1e-12), np.maximum(g_d, 1e-12)]
-            graph = csr_matrix(
-                (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
-                shape=(len(nodes) + 2, len(nodes) + 2),
-            )
-            _, pred = dijkstra(graph, directed=False, indices=src, return_predecessors=True)
+            graph = _both_ways(rows, cols, wts, len(nodes) + 2, ends=(
+                np.r_[np.full(len(sources), src), targets],
+                np.r_[sources, np.full(len(targets), dst)],
+                np.r_[np.maximum(s_d, 1e-12), np.maximum(g_d, 1e-12)]))
+            _, pred = dijkstra(graph, directed=True, indices=src, return_predecessors=True)
             if pred[dst] < 0:
                 return None
             chain = []

@@ -221,3 +221,48 @@ def test_a_goal_walled_off_on_the_map_is_unreachable_before_any_distance_field()
     occ[120, 100:111] = 0  # a door: the same goal is planned
     scene = scene_from_grid(occ, 0.05, (0.0, 0.0), start=(1.0, 1.0), goal=(6.0, 6.0))
     assert plan(scene, margin=0.0, seed=0).success
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_cells_search_bounded_by_distance_finds_the_shortest_chain(seed):
+    """
+    The cells' graph search is bounded (a few times the ends' straight distance, grown until a
+    target is reached): its chain weighs what an unbounded search of the same graph finds, on
+    a serpentine whose route is ~10 times the straight distance and on random maps.
+    """
+    from mpa_planner.core.route import _GridGraph
+
+    rng = np.random.default_rng(seed)
+    n = 60
+    if seed == 0:  # a serpentine: walls with a gap at alternating ends
+        allowed = np.ones((n, n), bool)
+        for r in range(4, n - 4, 6):
+            allowed[r, :] = False
+            allowed[r, (1 if (r // 6) % 2 else n - 3):][:2] = True
+        src_cell, dst_cell = (1, n // 2), (n - 2, n // 2)
+    else:
+        allowed = rng.random((n, n)) > 0.3
+        src_cell, dst_cell = tuple(rng.integers(n, size=2)), tuple(rng.integers(n, size=2))
+        allowed[src_cell] = allowed[dst_cell] = True
+    cost = 1.0 + rng.random((n, n)) if seed == 3 else None
+    graph = _GridGraph(allowed, 0.05, cell_cost=cost)
+    s, g = np.ravel_multi_index(src_cell, (n, n)), np.ravel_multi_index(dst_cell, (n, n))
+    chain = graph.shortest(np.array([s]), np.zeros(1), np.array([g]), np.zeros(1))
+    rows, cols, wts = graph._edges()
+    from scipy.sparse import csr_matrix
+
+    m = len(graph.nodes)
+    full = csr_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(m, m))
+    dist = dijkstra(full, directed=False, indices=graph.local[s])
+    best = dist[graph.local[g]]
+    if not np.isfinite(best):
+        assert chain is None
+        return
+    assert chain is not None and chain[0] == s and chain[-1] == g
+    local = graph.local[chain]
+    steps = full.maximum(full.T).tocsr()
+    weight = sum(steps[a, b] for a, b in zip(local[:-1], local[1:]))
+    assert weight == pytest.approx(best, rel=1e-12)
+    if seed == 0:
+        assert best > 8 * 0.05 * np.hypot(*np.subtract(src_cell, dst_cell))
