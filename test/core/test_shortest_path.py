@@ -226,9 +226,11 @@ def test_a_goal_walled_off_on_the_map_is_unreachable_before_any_distance_field()
 @pytest.mark.parametrize("seed", range(4))
 def test_the_cells_search_bounded_by_distance_finds_the_shortest_chain(seed):
     """
-    The cells' graph search is bounded (a few times the ends' straight distance, grown until a
-    target is reached): its chain weighs what an unbounded search of the same graph finds, on
-    a serpentine whose route is ~10 times the straight distance and on random maps.
+    A bounded search of the cells' graph finds what an unbounded one finds.
+
+    The search is bounded (a few times the ends' straight distance, grown until a target is
+    reached): its chain weighs what an unbounded search of the same graph finds, on a serpentine
+    whose route is ~10 times the straight distance and on random maps.
     """
     from mpa_planner.core.route import _GridGraph
 
