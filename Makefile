@@ -13,8 +13,8 @@ demo: setup       ## run planner_node on the built-in scene, send a goal, print 
 test: setup       ## every test (core without ROS, node over DDS)
 	$(ENV) MPA_REQUIRE_ROS=1 python -m pytest -q test
 
-test-core:        ## the core's tests only; needs just numpy, scipy and pytest
-	python3 -m pytest -q test/core
+test-core:        ## the tests without ROS (core, application layer); numpy, scipy and pytest
+	python3 -m pytest -q test/core test/app
 
 bench: setup      ## benchmark figures (core, maps, node); installs the optional mealpy
 	# mealpy pins numpy<=1.26, which would slow everything down; its MPA runs on numpy 2 as it is

@@ -159,6 +159,16 @@ class OccupancyMap:
                 kept.popitem(last=False)
             return value
 
+    def built(self) -> frozenset:
+        """Return the names of the derived data built so far (``"lattice"``, ``"squares"``...)."""
+        with self._lock:
+            return frozenset(self._cache)
+
+    def kept_margins(self) -> dict:
+        """Return ``{margin: what per_margin built}`` for the margins kept, oldest first."""
+        with self._lock:
+            return dict(self._cache.get("per_margin", {}))
+
     def free_components(self) -> np.ndarray:
         """
         ``(H, W)`` int32 labels of the 8-connected components of the free cells (0: occupied).

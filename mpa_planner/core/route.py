@@ -649,6 +649,11 @@ class _FreeCells:
             got = self._blocks[label] = _Blocks(self.labels == label, self.res)
         return got
 
+    @property
+    def cost_blocks_kept(self) -> int:
+        """How many blocks weighed by costs are kept (see :meth:`cost_blocks`)."""
+        return len(self._cost_blocks)
+
     def cost_blocks(self, label: int, costs, weight: float, build) -> "_Blocks":
         """Return the blocks of ``label`` weighed by ``costs`` at ``weight`` (kept, a few)."""
         key = (label, weight)

@@ -81,8 +81,9 @@ def test_every_documented_command_has_a_rule():
     assert not missing, "commands in the docs that no test handles:\n" + "\n".join(missing)
 
 
-@pytest.mark.parametrize("cmd", [c for c in CMDS if (rule_of(c, RULES) or ("", ""))[1]
-                                 .startswith("run")], ids=_ids)
+@pytest.mark.parametrize("cmd", [
+    pytest.param(c, marks=pytest.mark.slow) if " bench" in c.text else c
+    for c in CMDS if (rule_of(c, RULES) or ("", ""))[1].startswith("run")], ids=_ids)
 def test_documented_command_runs(cmd, scratch):
     words = cmd.words
     if "--plot" in words or "--convergence-plot" in words:

@@ -22,7 +22,7 @@ from mpa_planner.core.route import find_route
 from mpa_planner.core.seeding import middle_points_for, route_guess, seed_points
 from mpa_planner.core.shortest_path import shortest_path
 from mpa_planner.core.spline import spline_basis
-from test_optimizers import _RecordingGenerator  # the same recorder as MPA's reference test
+from recording import RecordingGenerator  # the recorder of MPA's reference test too
 
 DENSE = 4001
 
@@ -260,7 +260,7 @@ def test_pso_equals_the_reference_loop_on_the_same_draws():
 
     def fun(X):
         return np.sum((X - [1.0, 2.5, 0.3]) ** 2, axis=1) + np.sin(3 * X[:, 0])
-    rng = _RecordingGenerator(5)
+    rng = RecordingGenerator(5)
     res = minimize_pso(fun, lb, ub, num_agents=9, max_iterations=40, seed=rng)
     fit, pos, hist = _reference_pso(fun, lb, ub, 9, 40, list(rng.log))
     np.testing.assert_allclose(res.history, hist, rtol=1e-12, atol=1e-12)

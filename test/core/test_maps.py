@@ -182,6 +182,7 @@ def test_plans_on_rooms_keep_the_margin_against_the_cells():
         assert r.success, r.message
 
 
+@pytest.mark.slow
 def test_certified_terms_are_sound_on_squares():
     """V == 0 => the whole curve keeps the margin, for many random curves near walls."""
     g = _door_map(door=3, thickness=2)
@@ -395,9 +396,9 @@ def test_a_map_keeps_its_route_structures_for_the_last_margins_only():
         again = [find_route(sc, m) for m in (0.25, 0.3)]
         for a, b in zip(fresh, again):
             assert a.found and np.array_equal(a.path, b.path)
-    kept = sc.grid._cache["per_margin"]
-    assert list(kept) == [0.25, 0.3]
+    assert list(sc.grid.kept_margins()) == [0.25, 0.3]
     find_route(sc, 0.35)
+    kept = sc.grid.kept_margins()
     assert len(kept) == grid_mod.PER_MARGIN_KEPT and 0.25 not in kept
     for m in (0.6, 0.35):  # evicted or not, the answers of a fresh map
         fresh = find_route(scene_from_grid(data, 1.0, start=(3.5, 3.5), goal=(500.5, 500.5)), m)

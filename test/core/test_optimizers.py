@@ -7,6 +7,7 @@ import pytest
 
 from mpa_planner.core import minimize_mpa, minimize_pso, plan, scenes
 from mpa_planner.core.optimizers import levy_steps
+from recording import RecordingGenerator  # test/core's helper
 
 
 def sphere(X):
@@ -149,24 +150,6 @@ def test_move_coefficients_match_the_reference_steps():
         np.testing.assert_allclose(a * elite + b * prey, ref[phase], rtol=1e-12, atol=1e-12)
 
 
-class _RecordingGenerator(np.random.Generator):
-    """A Generator that keeps a copy of every array it hands out, in order."""
-
-    def __init__(self, seed):
-        super().__init__(np.random.PCG64(seed))
-        self.log = []
-
-    def random(self, *args, **kwargs):
-        out = super().random(*args, **kwargs)
-        self.log.append(np.array(out, copy=True))
-        return out
-
-    def standard_normal(self, *args, **kwargs):
-        out = super().standard_normal(*args, **kwargs)
-        self.log.append(np.array(out, copy=True))
-        return out
-
-
 def _reference_mpa(fun, lb, ub, n, T, draws):
     """
     Run the authors' MPA.m transcribed loop by loop (agent by agent, dimension by dimension).
@@ -261,7 +244,7 @@ def test_mpa_equals_the_reference_loop_on_the_same_draws(n):
     lb, ub = np.array([-4.0, -1.0, 0.0]), np.array([5.0, 3.0, 2.0])
     fun = lambda X: np.sum((X - [1.0, 2.5, 0.3]) ** 2, axis=1) + np.sin(3 * X[:, 0])  # noqa: E731
     T = 12  # T/3 and 2T/3 whole: phase 3 there
-    rng = _RecordingGenerator(11)
+    rng = RecordingGenerator(11)
     res = minimize_mpa(fun, lb, ub, num_agents=n, max_iterations=T, seed=rng)
     fit, pos, hist = _reference_mpa(fun, lb, ub, n, T, list(rng.log))
     np.testing.assert_allclose(res.history, hist, rtol=1e-12, atol=1e-12)

@@ -1,17 +1,20 @@
 """
 Helpers for the node tests: an isolated DDS domain, the installed node as a process, a client node.
 
-Imported by test_node_*.py only. ``require_ros()`` skips those tests when
-rclpy is missing, unless ``MPA_REQUIRE_ROS=1`` (set by ``make test``), where a
-missing ROS install is a failure.
+Imported by the node tests only (test/node); ``Background`` and ``run_until`` for the ones
+that drive commands (``ros2``, the docs' shell lines) as a user's terminal would.
+``require_ros()`` skips those tests when rclpy is missing, unless ``MPA_REQUIRE_ROS=1`` (set by
+``make test``), where a missing ROS install is a failure.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 import signal
 import subprocess
+import threading
 import time
 
 import pytest
@@ -273,3 +276,104 @@ def running_action(c, goal, min_feedback=1):
     gh = c.wait_future(c.action.send_goal_async(goal, feedback_callback=feedback.append))
     assert gh.accepted and c.spin_until(lambda: len(feedback) >= min_feedback, 10)
     return gh, feedback
+
+
+class Background:
+    """
+    A long-running command (``argv``) in its own process group, its output read as it comes.
+
+    ``env``: the tests' DDS domain (:func:`ros_env`) unless given. ``stop()`` is a terminal's
+    Ctrl-C; ``interrupt()`` the same timed by the planner_node process under it.
+    """
+
+    def __init__(self, argv, env=None, cwd=None):
+        self.proc = subprocess.Popen(
+            list(argv), cwd=cwd, text=True,
+            env=dict(ros_env() if env is None else env, PYTHONUNBUFFERED="1"),
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+        self.lines = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self):
+        for line in self.proc.stdout:
+            self.lines.append(line)
+
+    @property
+    def output(self) -> str:
+        return "".join(self.lines)
+
+    def wait_for(self, words: str, timeout: float) -> bool:
+        """Wait until the output holds ``words`` (a regular expression)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if re.search(words, self.output):
+                return True
+            time.sleep(0.1)
+        return False
+
+    def node_pid(self, timeout=20.0) -> int:
+        """Return the PID of the planner_node process in the group (``ros2`` starts a child)."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            cmd = ["pgrep", "-g", str(self.proc.pid), "-f",
+                   "lib/mpa_planner/(lifecycle_)?planner_node"]
+            out = subprocess.run(cmd, capture_output=True, text=True).stdout.split()
+            if out:
+                return int(out[0])
+            time.sleep(0.05)
+        raise AssertionError("planner_node never started:\n" + self.output)
+
+    def _end(self):
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+            self.proc.wait()
+        self._reader.join(timeout=5)
+
+    def stop(self) -> tuple[float, int, str]:
+        """SIGINT to the group (Ctrl-C); return (s until the command ended, exit code, output)."""
+        t0 = time.monotonic()
+        os.killpg(self.proc.pid, signal.SIGINT)
+        self._end()
+        return time.monotonic() - t0, self.proc.returncode, self.output
+
+    def interrupt(self) -> float:
+        """SIGINT to the group; return the seconds the planner_node process under it took."""
+        pid = self.node_pid()
+        t0 = time.monotonic()
+        os.killpg(self.proc.pid, signal.SIGINT)
+        while _alive(pid) and time.monotonic() - t0 < 10:
+            time.sleep(0.01)
+        took = time.monotonic() - t0
+        self._end()
+        return took
+
+
+def _alive(pid) -> bool:
+    """Whether process ``pid`` exists and is not a zombie."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def run_until(argv, words: str, env=None, tries=10, timeout=30.0, cwd=None) -> str:
+    """
+    Run ``argv`` until its output holds ``words`` (a regular expression); return that output.
+
+    Discovery takes a moment: a fresh ``--no-daemon`` command may not see the planner yet ("Node
+    not found"; on a loaded machine more than five tries half a second apart). Raises
+    AssertionError with the last output after ``tries``.
+    """
+    out = ""
+    for k in range(tries):
+        p = subprocess.run(list(argv), env=ros_env() if env is None else env, cwd=cwd,
+                           capture_output=True, text=True, timeout=timeout)
+        out = p.stdout + p.stderr
+        if re.search(words, out):
+            return out
+        time.sleep(0.5 + 0.25 * k)
+    raise AssertionError(f"{' '.join(argv)!r} never printed {words!r}:\n{out}")

@@ -11,14 +11,11 @@ of the docs matches a rule below; rosdep (no ROS apt repository here) and Nav2's
 import os
 import re
 import shutil
-import signal
 import subprocess
 import sys
-import threading
-import time
 
 import pytest
-from ros_harness import require_ros, ros_env
+from ros_harness import Background, require_ros, ros_env, run_until
 
 require_ros()
 
@@ -64,59 +61,14 @@ def _bash(script: str, env, timeout=300, cwd=None):
                           text=True, timeout=timeout)
 
 
-class _Background:
-    """A documented long-running command in bash, in its own process group; its output read."""
-
-    def __init__(self, script: str, env, cwd=None):
-        self.proc = subprocess.Popen(["bash", "-c", script], cwd=cwd, text=True,
-                                     env=dict(env, PYTHONUNBUFFERED="1"),
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                     start_new_session=True)
-        self.lines = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self):
-        for line in self.proc.stdout:
-            self.lines.append(line)
-
-    @property
-    def output(self) -> str:
-        return "".join(self.lines)
-
-    def wait_for(self, words: str, timeout: float) -> bool:
-        """Wait until the output holds ``words`` (a regular expression)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if re.search(words, self.output):
-                return True
-            time.sleep(0.1)
-        return False
-
-    def stop(self) -> tuple[float, int, str]:
-        """SIGINT to the group (Ctrl-C); return (s until it ended, exit code, output)."""
-        t0 = time.monotonic()
-        os.killpg(self.proc.pid, signal.SIGINT)
-        try:
-            self.proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-            self.proc.wait()
-        took = time.monotonic() - t0
-        self._reader.join(timeout=5)
-        return took, self.proc.returncode, self.output
+def _background(script: str, env, cwd=None) -> Background:
+    """Start a documented long-running command in bash (its own process group)."""
+    return Background(["bash", "-c", script], env=env, cwd=cwd)
 
 
 def _until(script: str, words, env, tries=20):
-    """Run ``script`` until its output holds ``words`` (discovery takes a moment)."""
-    out = ""
-    for k in range(tries):
-        run = _bash(script, env, timeout=30)
-        out = run.stdout + run.stderr
-        if re.search(words, out):
-            return out
-        time.sleep(0.5)
-    raise AssertionError(f"{script!r} never printed {words!r}:\n{out}")
+    """Run ``script`` in bash until its output holds ``words`` (a regular expression)."""
+    return run_until(["bash", "-c", script], words, env=env, tries=tries)
 
 
 def test_every_documented_ros_command_has_a_rule():
@@ -138,6 +90,7 @@ def test_make_demo_prints_what_readme_shows():
                                                f"{run.stdout[-3000:]}"
 
 
+@pytest.mark.slow
 def test_readme_ros_sequence_in_a_workspace_of_its_own(tmp_path):
     if shutil.which("colcon", path=ros_env().get("PATH")) is None:
         pytest.skip("colcon is not installed")
@@ -151,9 +104,9 @@ def test_readme_ros_sequence_in_a_workspace_of_its_own(tmp_path):
     source = f"cd ~/ws && {_doc_command(r'source install/setup.bash')} && "
     where = _bash(source + "ros2 pkg prefix mpa_planner", env).stdout.strip()
     assert where == str(tmp_path / "ws" / "install" / "mpa_planner"), where
-    node = _Background(source + "exec " + _doc_command(r"ros2 run mpa_planner planner_node"), env)
+    node = _background(source + "exec " + _doc_command(r"ros2 run mpa_planner planner_node"), env)
     try:
-        echo = _Background(source + "exec " + _doc_command(r"ros2 topic echo /plan_status "), env)
+        echo = _background(source + "exec " + _doc_command(r"ros2 topic echo /plan_status "), env)
         try:
             _until(source + "ros2 topic info /plan_status --no-daemon",
                    r"Subscription count: [1-9]", env)  # the echo listens
@@ -210,7 +163,7 @@ def test_nav2_launches_as_docs_nav2_says(tmp_path):
     have_manager = _bash("ros2 pkg prefix nav2_lifecycle_manager", env).returncode == 0
     for pattern in (r"ros2 launch mpa_planner nav2_planner\.launch\.py$",
                     r"ros2 launch mpa_planner nav2_planner\.launch\.py params_file:="):
-        launch = _Background("exec " + _doc_command(pattern), env, cwd=tmp_path)
+        launch = _background("exec " + _doc_command(pattern), env, cwd=tmp_path)
         try:
             state = _until("ros2 lifecycle get /mpa/planner_server --no-daemon",
                            r"unconfigured|active|inactive", env)

@@ -7,13 +7,12 @@ setup`` builds it into ``.ros-extras/``); without it these tests skip and say so
 import os
 import re
 import shutil
-import signal
 import subprocess
 import tempfile
 import time
 
 import pytest
-from ros_harness import Client, latched_qos, require_ros, ros_env
+from ros_harness import Background, Client, latched_qos, require_ros, ros_env, run_until
 
 require_ros()
 
@@ -40,64 +39,13 @@ def ros2(*args, timeout=30.0):
 
 
 def ros2_until(words, *args, tries=10):
-    """
-    Run ``ros2 ARGS`` until its output holds ``words``; return the last output.
-
-    A fresh ``--no-daemon`` node may not have discovered the planner yet ("Node not found"; on a
-    loaded machine that took more than five tries half a second apart).
-    """
-    out = ""
-    for k in range(tries):
-        _, out = ros2(*args)
-        if words in out:
-            break
-        time.sleep(0.5 + 0.25 * k)
-    return out
+    """Run ``ros2 ARGS`` until its output holds ``words`` (literally); return that output."""
+    return run_until([ROS2, *args], re.escape(words), tries=tries)
 
 
-class Started:
-    """A long-running ``ros2 run`` / ``ros2 launch`` in its own process group."""
-
-    def __init__(self, *args):
-        self.proc = subprocess.Popen([ROS2, *args], env=ros_env(), stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True, start_new_session=True)
-        self.output = ""
-
-    def node_pid(self, timeout=20.0) -> int:
-        """Return the PID of the planner_node process under it (``ros2`` starts it as a child)."""
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            cmd = ["pgrep", "-g", str(self.proc.pid), "-f",
-                   "lib/mpa_planner/(lifecycle_)?planner_node"]
-            out = subprocess.run(cmd, capture_output=True, text=True).stdout.split()
-            if out:
-                return int(out[0])
-            time.sleep(0.05)
-        raise AssertionError("planner_node never started")
-
-    def interrupt(self) -> float:
-        """Send SIGINT to the group (Ctrl-C in a terminal); return the seconds the node took."""
-        pid = self.node_pid()
-        t0 = time.monotonic()
-        os.killpg(self.proc.pid, signal.SIGINT)
-        while os.path.exists(f"/proc/{pid}") and _alive(pid) and time.monotonic() - t0 < 10:
-            time.sleep(0.01)
-        took = time.monotonic() - t0
-        try:
-            out, _ = self.proc.communicate(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-            out, _ = self.proc.communicate()
-        self.output += out or ""
-        return took
-
-
-def _alive(pid) -> bool:
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split()[2] != "Z"
-    except OSError:
-        return False
+def started(*args) -> Background:
+    """Start a long-running ``ros2 run`` / ``ros2 launch`` in its own process group."""
+    return Background([ROS2, *args])
 
 
 @pytest.fixture(scope="module")
@@ -112,7 +60,7 @@ def client():
 
 
 def test_ros2_run_topic_service_action_param_and_ctrl_c(client):
-    node = Started("run", "mpa_planner", "planner_node", "--ros-args", "-p", "scene:=1a")
+    node = started("run", "mpa_planner", "planner_node", "--ros-args", "-p", "scene:=1a")
     try:
         node.node_pid()
         rc, out = ros2(*PUB_ONCE, "/goal_pose", POSE, GOAL)
@@ -162,7 +110,7 @@ def test_ros2_launch_with_a_params_file_and_ctrl_c(client):
         f.write("planner_node:\n  ros__parameters:\n"
                 "    scene: '1b'\n    penalty: 20\n    num_agents: 12\n")
     try:
-        node = Started("launch", "mpa_planner", "planner.launch.py", f"params_file:={f.name}")
+        node = started("launch", "mpa_planner", "planner.launch.py", f"params_file:={f.name}")
         try:
             node.node_pid()
             out = ros2_until("value is", "param", "get", "--no-daemon", "/planner_node",
@@ -185,7 +133,7 @@ def test_ros2_launch_with_a_params_file_and_ctrl_c(client):
 
 def test_ros2_launch_takes_a_scene_and_refuses_a_missing_params_file(client):
     """Run the README's ``ros2 launch ... scene:=1a``: a goal_pose plans from 1a's start."""
-    node = Started("launch", "mpa_planner", "planner.launch.py", "scene:=1a")
+    node = started("launch", "mpa_planner", "planner.launch.py", "scene:=1a")
     try:
         node.node_pid()
         out = ros2_until("value is", "param", "get", "--no-daemon", "/planner_node", "scene")
@@ -215,7 +163,7 @@ def test_ros2_launch_beside_nav2_lifecycle_set_and_a_nav2_goal(client):
     t.header.stamp = client.node.get_clock().now().to_msg()
     t.transform.translation.x, t.transform.rotation.w = 1.0, 1.0
     tf.sendTransform(t)
-    node = Started("launch", "mpa_planner", "nav2_planner.launch.py")
+    node = started("launch", "mpa_planner", "nav2_planner.launch.py")
     try:
         node.node_pid()
         out = ros2_until("unconfigured", "lifecycle", "get", "--no-daemon", "/mpa/planner_server",

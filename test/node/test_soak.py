@@ -19,6 +19,7 @@ import pytest
 from ros_harness import require_ros, ros_env
 
 require_ros()
+pytestmark = pytest.mark.slow
 nav2 = pytest.importorskip("nav2_msgs.action", reason="nav2_msgs is not installed "
                            "(make setup builds it from ../shared/ros-extras)")
 

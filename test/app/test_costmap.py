@@ -276,14 +276,14 @@ def test_a_prepared_costmap_plans_the_same_paths_with_its_route_structures_built
         session = PlannerSession()
         if ahead:
             session.prepare_costmap(cm, s)
-            kept = dict(cm.grid._cache["per_margin"])
-            assert len(kept) == 1 and next(iter(kept.values()))._cost_blocks
+            kept = cm.grid.kept_margins()
+            assert len(kept) == 1 and next(iter(kept.values())).cost_blocks_kept
         session.set_costmap(cm)
         req = session.request((18.5, 17.0, None), s, start=(1.5, 1.5, None))
         res = plan(req.scene, **req.plan_kwargs)
         assert res.success
         if ahead:  # the plan used what was built ahead
-            assert dict(cm.grid._cache["per_margin"]).keys() == kept.keys()
+            assert cm.grid.kept_margins().keys() == kept.keys()
         out.append(res)
     np.testing.assert_array_equal(out[0].path, out[1].path)
 
@@ -293,7 +293,7 @@ def test_use_costmap_prepares_a_new_costmap_and_skips_one_with_the_same_obstacle
     session = PlannerSession()
     first = Costmap(room_costmap(), RES, (0.0, 0.0), threshold=100, allow_unknown=True)
     assert session.use_costmap(first, s) and session.costmap is first
-    assert "lattice" in first.grid._cache and first.grid._cache["per_margin"]  # built ahead
+    assert "lattice" in first.grid.built() and first.grid.kept_margins()  # built ahead
     same = Costmap(room_costmap(), RES, (0.0, 0.0), threshold=100, allow_unknown=True)
     assert not session.use_costmap(same, s) and session.costmap is first
-    assert "lattice" not in same.grid._cache  # nothing built for it
+    assert "lattice" not in same.grid.built()  # nothing built for it
