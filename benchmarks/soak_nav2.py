@@ -13,9 +13,9 @@ behaviour tree replans; a goal still planning is then preempted by the next.
 
 It prints goals sent / answered / succeeded / preempted / failed by code, goal-to-result and
 goal-acceptance percentiles, how late preempted goals were answered (from the newer goal's
-acceptance), paths entering a lethal cell of the costmap of their cycle, the node's RSS over
-time, and how the node exits on SIGINT (seconds, exit code, traceback). ``--json FILE`` writes the
-figures (the CI test reads them). Asserts nothing.
+acceptance), paths entering a lethal cell of the costmap of their cycle, the node's RSS (with its
+planning processes') over time, and how the node exits on SIGINT (seconds, exit code,
+traceback). ``--json FILE`` writes the figures (the CI test reads them). Asserts nothing.
 
     python benchmarks/soak_nav2.py [--duration 600] [--period 1.0] [--seed 0] [--json FILE]
         [--warmup 60] [--node-param NAME:=VALUE ...]
@@ -135,7 +135,7 @@ def publish(period: float, seed: int) -> None:
 
 
 # ------------------------------------------------------------------------------ the run
-def rss_mb(pid: int) -> float:
+def _own_rss_mb(pid: int) -> float:
     try:
         with open(f"/proc/{pid}/status", encoding="ascii") as f:
             for line in f:
@@ -144,6 +144,24 @@ def rss_mb(pid: int) -> float:
     except OSError:
         pass
     return float("nan")
+
+
+def _children(pid: int) -> list:
+    try:
+        with open(f"/proc/{pid}/task/{pid}/children", encoding="ascii") as f:
+            return [int(c) for c in f.read().split()]
+    except OSError:
+        return []
+
+
+def rss_mb(pid: int) -> float:
+    """RSS (MB) of the node and its planning processes (its children)."""
+    total = _own_rss_mb(pid)
+    for child in _children(pid):
+        child_mb = _own_rss_mb(child)
+        if child_mb == child_mb:  # (not nan: it may have ended)
+            total += child_mb
+    return total
 
 
 def pct(values, q):
@@ -362,7 +380,8 @@ def report(r: dict) -> None:
             marks.append(p)
             minute = 60 * (int(p[0]) // 60 + 1)
     marks.append(pts[-1])
-    print("  node RSS (s, MB): " + ", ".join(f"({t:g}, {m:g})" for t, m in marks))
+    print("  node RSS with its planning processes (s, MB): "
+          + ", ".join(f"({t:g}, {m:g})" for t, m in marks))
     print(f"  RSS growth after the first {r['warmup_s']:g} s (median of the last quarter of the "
           f"samples minus the first's): {r['rss_growth_after_warmup_mb']:+.1f} MB")
     print(f"  SIGINT: exited in {r['exit_s']:.2f} s, code {r['exit_code']}, "

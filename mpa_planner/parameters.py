@@ -214,6 +214,11 @@ PARAMETERS: dict[str, Spec] = {
         1000,
         read_only=True,
     ),
+    "planning_process": Spec(
+        True, bool, "plan in a child process of the node, so that its callbacks (goal acceptance, "
+        "cancels, costmaps) never wait for a plan's computations; false: in threads of the node "
+        "(read at start-up)", read_only=True
+    ),
     "action_result_timeout": Spec(
         30.0, float, "s a finished action goal's result is kept for a late get_result "
         "(rclpy's default is 900 s; Nav2's clients ask at once) (read at start-up)", 0.1, 86400.0,
@@ -338,6 +343,7 @@ class Settings:
     publish_markers: bool
     feedback_every: int
     max_queued_queries: int
+    planning_process: bool
     action_result_timeout: float
 
     @classmethod

@@ -44,6 +44,7 @@ from . import conversions as conv
 from . import node_parameters
 from .background import BackgroundJobs
 from .nav2_server import HAVE_NAV2, Nav2Server
+from .plan_process import PlanProcess
 from .session import FeedbackLengths, PlannerSession
 from .status import Code, InputError
 from .tf_poses import HAVE_TF, TfPoses
@@ -106,6 +107,7 @@ class PlannerMixin:
         self.active = False
         self._interfaces = []
         self._tf = self._nav2 = self._nav = self._queries = self._inputs = None
+        self._runners = []
         self._costmap_said = False
         # a first costmap received and still being prepared: plans wait for it (Nav2's
         # costmap_update_timeout), instead of planning without it
@@ -169,11 +171,16 @@ class PlannerMixin:
         self._costmap_said = False  # the first costmap's line, again after cleanup -> configure
         self._first_costmap_pending = False
         self._inputs = BackgroundJobs(on_error=log.error)  # maps and costmaps, off the executor
+        # each worker's plans in a process of its own (the navigation one started now: it
+        # imports the core meanwhile), or on the worker's thread
+        self._runners = [PlanProcess(), PlanProcess()] if s.planning_process else [None, None]
+        if self._runners[0] is not None:
+            self._runners[0].start()
         self._nav = PlannerWorker(self._on_plan_done, mode="latest", on_error=log.error,
-                                  name="mpa_planner_navigation")
+                                  name="mpa_planner_navigation", runner=self._runners[0])
         self._queries = PlannerWorker(self._on_plan_done, mode="queue",
                                       max_pending=s.max_queued_queries, on_error=log.error,
-                                      name="mpa_planner_queries")
+                                      name="mpa_planner_queries", runner=self._runners[1])
         self._tf = TfPoses(self, lambda: self._settings) if HAVE_TF else None
         self._nav2 = Nav2Server(self, slow) if HAVE_NAV2 else None
         off = [what for what, have in (
@@ -679,6 +686,10 @@ class PlannerMixin:
             if worker is not None:
                 worker.stop(timeout=WORKER_JOIN)
         self._nav = self._queries = self._inputs = None
+        for runner in self._runners:
+            if runner is not None:
+                runner.close()
+        self._runners = []
 
 
 class PlannerNode(PlannerMixin, Node):

@@ -122,9 +122,15 @@ class PlannerSession:
             self.map = grid
 
     def prepare_costmap(self, costmap, settings: Settings) -> None:
-        """Build what plans on ``costmap`` with ``settings`` need, before it is used (prepare)."""
+        """
+        Build what plans on ``costmap`` with ``settings`` need, before it is used (prepare).
+
+        With ``planning_process`` the plans run in another process, which builds its route
+        structures itself: here only what checking starts, goals and paths needs.
+        """
         prepare(costmap.grid, settings.margin, costs=costmap.costs,
-                cost_weight=settings.cost_weight, bounds=_bounds(costmap.grid, settings))
+                cost_weight=settings.cost_weight, bounds=_bounds(costmap.grid, settings),
+                routes=not settings.planning_process)
 
     def use_costmap(self, costmap, settings: Settings) -> bool:
         """

@@ -96,12 +96,34 @@ class PlanRequest:
     path: object = None  # set by the node: nav_msgs/Path (empty unless success)
 
 
+class _FeedbackLengths:
+    """``length_of(x)`` of the middle points a plan elsewhere reported (the last few)."""
+
+    def __init__(self, keep: int = 64):
+        self._lengths: collections.OrderedDict = collections.OrderedDict()
+        self._keep = keep
+        self._lock = threading.Lock()
+
+    def record(self, x, length: float) -> None:
+        with self._lock:
+            self._lengths[np.asarray(x, float).tobytes()] = float(length)
+            while len(self._lengths) > self._keep:
+                self._lengths.popitem(last=False)
+
+    def length_of(self, x) -> float:
+        """Length (m) reported with middle points ``x``; nan for others."""
+        with self._lock:
+            return self._lengths.get(np.asarray(x, float).tobytes(), float("nan"))
+
+
 class PlannerWorker:
     """
     Runs :func:`mpa_planner.core.plan` for :class:`PlanRequest` objects on its own thread.
 
     ``mode``: one of :data:`MODES`; ``max_pending``: queued requests a ``queue`` worker holds.
     ``on_error(text)``: where a failure of ``on_done`` itself is reported (default: logging).
+    ``runner``: a :class:`~mpa_planner.plan_process.PlanProcess` that plans in a process of its
+    own (this thread then only waits for it); None: the plans run on this thread.
     """
 
     def __init__(
@@ -112,6 +134,7 @@ class PlannerWorker:
         max_pending: int = DEFAULT_MAX_PENDING,
         on_error: Callable[[str], None] | None = None,
         name: str = "mpa_planner_worker",
+        runner=None,
     ):
         if mode not in MODES:
             raise ValueError(f"mode={mode!r}: must be one of {MODES}")
@@ -119,6 +142,7 @@ class PlannerWorker:
             raise ValueError(f"max_pending={max_pending!r}: must be >= 0")
         self._on_done = on_done
         self._on_error = on_error or _log.error
+        self._runner = runner
         self.mode, self.max_pending = mode, int(max_pending)
         self._cv = threading.Condition()
         self._pending: collections.deque[PlanRequest] = collections.deque()
@@ -141,6 +165,7 @@ class PlannerWorker:
             if self.mode == "latest":
                 if self._running is not None:  # answered now; its plan stops at its next check
                     self._running.preempted.set()
+                    self._interrupt()
                     dropped.append(self._running)
                 dropped += list(self._pending)
                 self._pending.clear()
@@ -173,6 +198,8 @@ class PlannerWorker:
             self._cv.notify()
         for old in dropped:
             getattr(old, flag).set()
+        self._interrupt()
+        for old in dropped:
             self._finish(old, code, message)
 
     def preempt_all(self) -> None:
@@ -192,6 +219,8 @@ class PlannerWorker:
             if queued:
                 self._pending.remove(req)
             running = req is self._running
+            if running:
+                self._interrupt()
         if running and not queued:
             req.done.wait(grace)
         self._finish(req, Code.CANCELED, CANCELED_MESSAGE)
@@ -254,7 +283,9 @@ class PlannerWorker:
         if req.time_limit > 0:  # the core keeps it, certificate included
             kw["time_limit"] = req.time_limit
         try:
-            if req.legs:
+            if self._runner is not None:  # in the planning process: this thread only waits
+                res = self._run_elsewhere(req, kw, every, deadline)
+            elif req.legs:
                 res = plan_through((req.scene, *req.legs), callback=callback, **kw)
             else:
                 res = plan(req.scene, callback=callback, **kw)
@@ -284,6 +315,31 @@ class PlannerWorker:
             )
         else:  # no route at the margin, or none certified
             self._finish(req, Code.NO_VALID_PATH, res.message)
+
+    def _interrupt(self) -> None:
+        """Tell the runner's process to stop the running plan now (its flag is set)."""
+        if self._runner is not None:
+            self._runner.interrupt()
+
+    def _run_elsewhere(self, req: PlanRequest, kw: dict, every: int, deadline: float):
+        """Plan ``req`` in the runner's process; feedback and lengths as a plan here gives."""
+        lengths = _FeedbackLengths()
+        req.cost = lengths
+
+        def stop():
+            return (req.cancel.is_set() or req.preempted.is_set() or self._stopping
+                    or time.monotonic() > deadline)
+
+        def feedback(it, best_cost, best_x, length):
+            lengths.record(best_x, length)
+            if req.feedback is not None:
+                try:
+                    req.feedback(it, best_cost, best_x)
+                except Exception:  # feedback must never kill the plan
+                    pass
+
+        return self._runner.plan(req.scene, req.legs, kw, stop=stop, feedback=feedback,
+                                 every=every, deadline=deadline)
 
     def _finish(self, req: PlanRequest, code: Code, message: str) -> None:
         """

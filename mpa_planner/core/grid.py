@@ -28,6 +28,7 @@ recomputes the lattice only within the cap of the changed cells and copies the r
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import threading
@@ -56,6 +57,9 @@ LATTICE_CAP_CELLS = 8
 #: a map made from a previous one recomputes its lattice locally when the changed cells' box,
 #: grown by twice the cap, covers at most this fraction of the map (else it builds it whole)
 LOCAL_UPDATE_FRACTION = 0.3
+
+
+_SERIALS = itertools.count()
 
 
 class OccupancyMap:
@@ -88,6 +92,10 @@ class OccupancyMap:
         self.lattice_cap = max(LATTICE_CAP_M, LATTICE_CAP_CELLS * self.resolution)
         #: what the lattice was updated from, if anything (kept until the lattice is built)
         self._previous = previous if self._same_frame(previous) else None
+        #: this map's number in the process, and that of the map it follows (None: none), which
+        #: a copy elsewhere updates its lattice from (see mpa_planner.plan_process)
+        self.serial = next(_SERIALS)
+        self.follows = self._previous.serial if self._previous is not None else None
         #: lattice points recomputed by the last build (tests, benchmarks)
         self.lattice_points_built = 0
 

@@ -1126,11 +1126,12 @@ def _planning_slack(scene, margin: float) -> float:
 
 
 def prepare(grid, margin: float = 0.0, *, costs=None, cost_weight: float | None = None,
-            bounds=None) -> None:
+            bounds=None, routes: bool = True) -> None:
     """
     Build ahead what plans on the map ``grid`` at ``margin`` will need (a map just received).
 
-    Its clearance lattice, and the route structures at the margin the default preset plans at
+    Its clearance lattice and exposed squares (what checking a start, a goal or a path needs),
+    and with ``routes`` the route structures at the margin the default preset plans at
     (the margin and the planning slack that a start and goal with room get, for scenes of
     ``bounds``, the map's own by default), weighed by ``costs`` (a
     :class:`~mpa_planner.core.costfield.CostField`) as :func:`plan` would weigh them
@@ -1138,6 +1139,9 @@ def prepare(grid, margin: float = 0.0, *, costs=None, cost_weight: float | None 
     built; their results are the same.
     """
     grid.clearance_lattice()
+    grid.square_tree()
+    if not routes:  # (the plans run elsewhere: a planning process builds its own)
+        return
     if cost_weight is None:
         cost_weight = DEFAULT_COST_WEIGHT if costs is not None else 0.0
     (x0, x1), (y0, y1) = grid.bounds if bounds is None else bounds

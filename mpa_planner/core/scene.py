@@ -41,6 +41,10 @@ class SceneError(ValueError):
         self.reason = reason
         super().__init__(f"{field}={value!r}: {reason}")
 
+    def __reduce__(self):
+        """Pickle as the same error (a plan in another process raises it here)."""
+        return type(self), (self.field, self.value, self.reason)
+
 
 class InvalidValueError(SceneError):
     """A number is not finite, a radius is not positive, bounds are empty, ..."""

@@ -269,7 +269,7 @@ def test_a_prepared_costmap_plans_the_same_paths_with_its_route_structures_built
     d = ndimage.distance_transform_edt(~lethal)
     values = np.where(d <= 3, 99, np.clip(np.round(60 * (8 - d) / 5), 0, 60)).astype(np.int8)
     values[lethal] = 100
-    s = settings(robot_radius=0.12, seed=4)
+    s = settings(robot_radius=0.12, seed=4, planning_process=False)  # (plans in this process)
     out = []
     for ahead in (False, True):
         cm = Costmap(values, RES, (0.0, 0.0), threshold=100, allow_unknown=True)
@@ -288,12 +288,16 @@ def test_a_prepared_costmap_plans_the_same_paths_with_its_route_structures_built
     np.testing.assert_array_equal(out[0].path, out[1].path)
 
 
-def test_use_costmap_prepares_a_new_costmap_and_skips_one_with_the_same_obstacles():
-    s = settings(robot_radius=0.12)
+@pytest.mark.parametrize("elsewhere", [False, True])
+def test_use_costmap_prepares_a_new_costmap_and_skips_one_with_the_same_obstacles(elsewhere):
+    # the plans in a planning process: only what checking starts, goals and paths needs here
+    s = settings(robot_radius=0.12, planning_process=elsewhere)
     session = PlannerSession()
     first = Costmap(room_costmap(), RES, (0.0, 0.0), threshold=100, allow_unknown=True)
     assert session.use_costmap(first, s) and session.costmap is first
-    assert "lattice" in first.grid.built() and first.grid.kept_margins()  # built ahead
+    built = first.grid.built()
+    assert {"lattice", "squares", "square_tree"} <= built  # built ahead
+    assert bool(first.grid.kept_margins()) is not elsewhere  # the routes where plans run
     same = Costmap(room_costmap(), RES, (0.0, 0.0), threshold=100, allow_unknown=True)
     assert not session.use_costmap(same, s) and session.costmap is first
     assert "lattice" not in same.grid.built()  # nothing built for it
