@@ -35,7 +35,9 @@ RULES = [
     # the written runs take minutes (30 seeds of every table): one seed, the same code and files
     (r"(mpa-planner|python -m mpa_planner\.core) bench --seeds 30\b", "run with --seeds 1"),
     (r"python benchmarks/\w+\.py", "options"),  # minutes each: their options checked
-    (r"(python3 -m pytest test/core|make test-core)$", "make target test-core"),
+    (r"(python3 -m pytest test/core( test/app)?|make test-core)$", "make target test-core"),
+    # the node starts it (its stdin and stdout are a protocol, not a terminal)
+    (r"python -m mpa_planner\.plan_process$", "prose"),
     (r"make (setup|demo|test|bench)$", "make target"),
     (r"(ros2|colcon|rosdep|mkdir|source|cd|git) ", "ros"),  # test/node/test_docs_ros.py
 ]
