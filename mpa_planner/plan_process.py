@@ -25,6 +25,7 @@ built in the child when its plans need it.
 
 from __future__ import annotations
 
+import io
 import itertools
 import math
 import os
@@ -39,6 +40,9 @@ import time
 import traceback
 import weakref
 from collections import OrderedDict
+
+from .core.costfield import CostField
+from .core.grid import OccupancyMap
 
 __all__ = ["PlanProcess", "PlanProcessError", "KEPT"]
 
@@ -91,8 +95,6 @@ def _readable(fd: int, timeout: float) -> bool:
 # ---------------------------------------------------------------- maps sent once each
 def _recipe(obj, token_of_held):
     """Return what ``obj`` (an OccupancyMap or CostField) is made from, to send it."""
-    from .core.costfield import CostField
-
     if isinstance(obj, CostField):
         return ("costs", obj.values, obj.resolution, obj.origin)
     return ("grid", obj.occupied, obj.resolution, obj.origin, obj.lattice_cap,
@@ -101,9 +103,6 @@ def _recipe(obj, token_of_held):
 
 def _build(recipe, held):
     """Return the object of a recipe (in the child); ``held(token)``: a kept one, or None."""
-    from .core.costfield import CostField
-    from .core.grid import OccupancyMap
-
     if recipe[0] == "costs":
         _, values, res, origin = recipe
         return CostField(values, res, origin)
@@ -121,17 +120,26 @@ class _Kept:
     def __init__(self):
         self.order = {"grid": OrderedDict(), "costs": OrderedDict()}
 
-    def use(self, kind: str, token: str, value=None):
-        """Mark ``token`` used (added with ``value`` when new); return what was evicted."""
+    def use(self, kind: str, token: str, value=None) -> None:
+        """Mark ``token`` used (added with ``value`` when new); the oldest beyond KEPT go."""
         kept = self.order[kind]
         if token in kept:
             kept.move_to_end(token)
         else:
             kept[token] = value
-        evicted = []
         while len(kept) > KEPT:
-            evicted.append(kept.popitem(last=False)[0])
-        return evicted
+            kept.popitem(last=False)
+
+
+class _RefPickler(pickle.Pickler):
+    """A pickler that hands maps and cost fields to ``ref(obj)`` (their persistent ids)."""
+
+    def __init__(self, file, ref):
+        super().__init__(file, protocol=5)
+        self._ref = ref
+
+    def persistent_id(self, obj):
+        return self._ref(obj) if isinstance(obj, (OccupancyMap, CostField)) else None
 
 
 # ------------------------------------------------------------------------------ parent
@@ -265,26 +273,11 @@ class PlanProcess:
             self._running = False
 
     def _dumps(self, obj) -> bytes:
-        import io
-
-        from .core.costfield import CostField
-        from .core.grid import OccupancyMap
-
         buf = io.BytesIO()
-        outer = self
-
-        class _Pickler(pickle.Pickler):
-            def persistent_id(self, o):
-                if isinstance(o, (OccupancyMap, CostField)):
-                    return outer._ref(o)
-                return None
-
-        _Pickler(buf, protocol=5).dump(obj)
+        _RefPickler(buf, self._ref).dump(obj)
         return buf.getvalue()
 
     def _token(self, obj) -> str:
-        from .core.grid import OccupancyMap
-
         if isinstance(obj, OccupancyMap):  # (the map a new one follows is named by its serial)
             return f"grid {obj.serial}"
         token = self._tokens.get(obj)
@@ -294,8 +287,6 @@ class PlanProcess:
 
     def _ref(self, obj):
         """``("have", kind, token)`` when the child holds ``obj``; else its recipe, marked held."""
-        from .core.costfield import CostField
-
         kind = "costs" if isinstance(obj, CostField) else "grid"
         token = self._token(obj)
         held = token in self._kept.order[kind]
@@ -319,27 +310,20 @@ def _serve(in_fd: int, out_fd: int) -> None:
 
     kept = _Kept()
 
-    def held(token):
-        for kind in ("grid", "costs"):
-            if token in kept.order[kind]:
-                return kept.order[kind][token]
-        return None
-
-    class _Unpickler(pickle.Unpickler):
-        def persistent_load(self, pid):
-            if pid[0] == "have":
-                _, kind, token = pid
-                kept.use(kind, token)
-                return kept.order[kind][token]
-            _, kind, token, recipe = pid
-            obj = _build(recipe, held)
-            kept.use(kind, token, obj)
-            return obj
+    def load(pid):
+        if pid[0] == "have":
+            _, kind, token = pid
+            kept.use(kind, token)
+            return kept.order[kind][token]
+        _, kind, token, recipe = pid
+        obj = _build(recipe, kept.order["grid"].get)
+        kept.use(kind, token, obj)
+        return obj
 
     def loads(data):
-        import io
-
-        return _Unpickler(io.BytesIO(data)).load()
+        unpickler = pickle.Unpickler(io.BytesIO(data))
+        unpickler.persistent_load = load
+        return unpickler.load()
 
     while True:
         try:

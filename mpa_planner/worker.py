@@ -96,6 +96,15 @@ class PlanRequest:
     path: object = None  # set by the node: nav_msgs/Path (empty unless success)
 
 
+def _feedback(req: PlanRequest, it: int, best_cost: float, best_x) -> None:
+    """Give ``req`` its feedback (if it wants any); a failing feedback never kills the plan."""
+    if req.feedback is not None:
+        try:
+            req.feedback(it, best_cost, best_x)
+        except Exception:
+            pass
+
+
 class _FeedbackLengths:
     """``length_of(x)`` of the middle points a plan elsewhere reported (the last few)."""
 
@@ -264,19 +273,15 @@ class PlannerWorker:
         every = max(1, int(req.feedback_every))
         deadline = time.monotonic() + req.time_limit if req.time_limit > 0 else math.inf
 
+        def stop():
+            return (req.cancel.is_set() or req.preempted.is_set() or self._stopping
+                    or time.monotonic() > deadline)
+
         def callback(it, best_cost, best_x):
             time.sleep(0)  # hand the interpreter to the node's callbacks (goals wait for it)
-            if req.feedback is not None and it % every == 0:
-                try:
-                    req.feedback(it, best_cost, best_x)
-                except Exception:  # feedback must never kill the plan
-                    pass
-            return (
-                req.cancel.is_set()
-                or req.preempted.is_set()
-                or self._stopping
-                or time.monotonic() > deadline
-            )
+            if it % every == 0:
+                _feedback(req, it, best_cost, best_x)
+            return stop()
 
         callback.on_cost = lambda cost: setattr(req, "cost", cost)  # what best_x is measured by
         kw = dict(req.plan_kwargs)
@@ -284,7 +289,7 @@ class PlannerWorker:
             kw["time_limit"] = req.time_limit
         try:
             if self._runner is not None:  # in the planning process: this thread only waits
-                res = self._run_elsewhere(req, kw, every, deadline)
+                res = self._run_elsewhere(req, kw, every, stop, deadline)
             elif req.legs:
                 res = plan_through((req.scene, *req.legs), callback=callback, **kw)
             else:
@@ -321,22 +326,14 @@ class PlannerWorker:
         if self._runner is not None:
             self._runner.interrupt()
 
-    def _run_elsewhere(self, req: PlanRequest, kw: dict, every: int, deadline: float):
+    def _run_elsewhere(self, req: PlanRequest, kw: dict, every: int, stop, deadline: float):
         """Plan ``req`` in the runner's process; feedback and lengths as a plan here gives."""
         lengths = _FeedbackLengths()
         req.cost = lengths
 
-        def stop():
-            return (req.cancel.is_set() or req.preempted.is_set() or self._stopping
-                    or time.monotonic() > deadline)
-
         def feedback(it, best_cost, best_x, length):
             lengths.record(best_x, length)
-            if req.feedback is not None:
-                try:
-                    req.feedback(it, best_cost, best_x)
-                except Exception:  # feedback must never kill the plan
-                    pass
+            _feedback(req, it, best_cost, best_x)
 
         return self._runner.plan(req.scene, req.legs, kw, stop=stop, feedback=feedback,
                                  every=every, deadline=deadline)
