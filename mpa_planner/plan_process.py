@@ -40,9 +40,7 @@ import time
 import traceback
 import weakref
 from collections import OrderedDict
-
-from .core.costfield import CostField
-from .core.grid import OccupancyMap
+from functools import lru_cache
 
 __all__ = ["PlanProcess", "PlanProcessError", "KEPT"]
 
@@ -93,8 +91,18 @@ def _readable(fd: int, timeout: float) -> bool:
 
 
 # ---------------------------------------------------------------- maps sent once each
+@lru_cache(maxsize=None)
+def _kinds():
+    """Return ``(OccupancyMap, CostField)``, imported on first use (the child's imports)."""
+    from .core.costfield import CostField
+    from .core.grid import OccupancyMap
+
+    return OccupancyMap, CostField
+
+
 def _recipe(obj, token_of_held):
     """Return what ``obj`` (an OccupancyMap or CostField) is made from, to send it."""
+    OccupancyMap, CostField = _kinds()
     if isinstance(obj, CostField):
         return ("costs", obj.values, obj.resolution, obj.origin)
     return ("grid", obj.occupied, obj.resolution, obj.origin, obj.lattice_cap,
@@ -103,6 +111,7 @@ def _recipe(obj, token_of_held):
 
 def _build(recipe, held):
     """Return the object of a recipe (in the child); ``held(token)``: a kept one, or None."""
+    OccupancyMap, CostField = _kinds()
     if recipe[0] == "costs":
         _, values, res, origin = recipe
         return CostField(values, res, origin)
@@ -139,7 +148,7 @@ class _RefPickler(pickle.Pickler):
         self._ref = ref
 
     def persistent_id(self, obj):
-        return self._ref(obj) if isinstance(obj, (OccupancyMap, CostField)) else None
+        return self._ref(obj) if isinstance(obj, _kinds()) else None
 
 
 # ------------------------------------------------------------------------------ parent
@@ -169,10 +178,12 @@ class PlanProcess:
     def _ensure(self) -> None:
         if self._proc is not None and self._proc.poll() is None:
             return
+        # a session of its own: a Ctrl-C or SIGTERM to the node's process group is the node's,
+        # which then ends this one (as does the end of its stdin, should the node die)
         self._proc = subprocess.Popen(
             [sys.executable, "-m", "mpa_planner.plan_process"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=dict(os.environ),
-            close_fds=True)
+            close_fds=True, start_new_session=True)
         self._kept = _Kept()  # a new child holds nothing
 
     def close(self) -> None:
@@ -278,7 +289,7 @@ class PlanProcess:
         return buf.getvalue()
 
     def _token(self, obj) -> str:
-        if isinstance(obj, OccupancyMap):  # (the map a new one follows is named by its serial)
+        if isinstance(obj, _kinds()[0]):  # (the map a new one follows is named by its serial)
             return f"grid {obj.serial}"
         token = self._tokens.get(obj)
         if token is None:
@@ -287,7 +298,7 @@ class PlanProcess:
 
     def _ref(self, obj):
         """``("have", kind, token)`` when the child holds ``obj``; else its recipe, marked held."""
-        kind = "costs" if isinstance(obj, CostField) else "grid"
+        kind = "costs" if isinstance(obj, _kinds()[1]) else "grid"
         token = self._token(obj)
         held = token in self._kept.order[kind]
         if held:
