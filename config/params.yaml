@@ -39,7 +39,7 @@ planner_node:
     path_spacing: 0.05             # m, between consecutive poses of a path (a costmap cell); 0: the planner's samples
     max_planning_time: 0.0         # s; a longer plan is stopped and answered TIMEOUT; 0: no limit
     costmap_update_timeout: 1.0    # s a request waits for the first costmap while it is prepared
-    planning_process: true         # read-only; plans in a child process (callbacks never wait)
+    planning_process: false        # read-only; true: plans in a child process (callbacks never wait)
     scene: ""                      # a built-in paper scene for the initial start/obstacles (e.g. "1a"); "" for none
     replan_on_obstacles: true
     publish_markers: true

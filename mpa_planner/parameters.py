@@ -215,9 +215,10 @@ PARAMETERS: dict[str, Spec] = {
         read_only=True,
     ),
     "planning_process": Spec(
-        True, bool, "plan in a child process of the node, so that its callbacks (goal acceptance, "
-        "cancels, costmaps) never wait for a plan's computations; false: in threads of the node "
-        "(read at start-up)", read_only=True
+        False, bool, "plan in a child process of the node, so that its callbacks (goal "
+        "acceptance, cancels, costmaps) never wait for a plan's computations (more memory: its "
+        "own copy of the costmaps); false: in threads of the node (read at start-up)",
+        read_only=True
     ),
     "action_result_timeout": Spec(
         30.0, float, "s a finished action goal's result is kept for a late get_result "

@@ -50,8 +50,9 @@ KEPT = 2
 #: s between two looks at the stop condition while the child plans (a backstop: whoever stops a
 #: plan says so with :meth:`PlanProcess.interrupt`, and the core keeps a time limit itself)
 POLL = 0.25
-#: s the child has to end after ``exit`` before it is killed
-EXIT_WAIT = 0.2
+#: s the child has to end after ``exit`` before it is killed (it holds nothing to save; the node
+#: must end within a second of Ctrl-C)
+EXIT_WAIT = 0.05
 _HEADER = struct.Struct("<Q")
 
 
