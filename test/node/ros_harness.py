@@ -335,7 +335,8 @@ class Background:
     def stop(self) -> tuple[float, int, str]:
         """SIGINT to the group (Ctrl-C); return (s until the command ended, exit code, output)."""
         t0 = time.monotonic()
-        os.killpg(self.proc.pid, signal.SIGINT)
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGINT)
         self._end()
         return time.monotonic() - t0, self.proc.returncode, self.output
 

@@ -13,6 +13,7 @@ import time
 
 import pytest
 from ros_harness import (
+    Background,
     Client,
     NodeProcess,
     node_executable,
@@ -20,7 +21,6 @@ from ros_harness import (
     get_parameter,
     pose,
     require_ros,
-    ros_env,
     running_action,
     set_parameters,
 )
@@ -206,40 +206,42 @@ def test_a_flood_of_bad_goals_is_logged_a_few_times_with_a_count(ros):
     assert "more like it since the last line" in lines[1], lines
 
 
-def _run_with_params(text, seconds=3.0):
+def _run_with_params(text, ends_itself):
+    """
+    Run the node on a parameter file holding ``text``; return (exit code, output).
+
+    A bad file ends the node by itself (waited for up to 60 s: imports alone take seconds on a
+    loaded machine); a good one runs until "ready", then gets a Ctrl-C.
+    """
     with tempfile.NamedTemporaryFile("w", suffix=".yaml", delete=False) as f:
         f.write(
             "planner_node:\n  ros__parameters:\n"
             + "".join(f"    {ln}\n" for ln in text.splitlines())
         )
     try:
-        p = subprocess.Popen(
-            [node_executable(), "--ros-args", "--params-file", f.name],
-            env=ros_env(),
-            stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT,
-            text=True,
-            start_new_session=True,
-        )
-        try:
-            out, _ = p.communicate(timeout=seconds)
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, 2)
-            out, _ = p.communicate(timeout=5)
-        return p.returncode, out
+        node = Background([node_executable(), "--ros-args", "--params-file", f.name])
+        if ends_itself:
+            try:
+                node.proc.wait(timeout=60)
+            except subprocess.TimeoutExpired:
+                pass
+        else:
+            node.wait_for("ready", 60)
+        _, code, out = node.stop()
+        return code, out
     finally:
         os.unlink(f.name)
 
 
 def test_parameter_file_slips():
-    code, out = _run_with_params("penalty: 50\nbounds: [-5, 5, -5, 5]\nrobot_radius: 1")
+    code, out = _run_with_params("penalty: 50\nbounds: [-5, 5, -5, 5]\nrobot_radius: 1", False)
     assert "ready" in out and "Traceback" not in out, out  # ints for doubles: accepted
     for text, words in (
         ("num_agents: -3", "num_agents=-3: must be in [0, 10000]"),
         ("penalty: fifty", "penalty='fifty': must be a number"),
         ("algorithm: ga", "algorithm='ga'"),
     ):
-        code, out = _run_with_params(text)
+        code, out = _run_with_params(text, True)
         assert code == 1 and "Traceback" not in out, out
         lines = [ln for ln in out.splitlines() if ln.strip()]
         assert len(lines) == 1 and words in lines[0], out
