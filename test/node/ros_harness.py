@@ -341,7 +341,12 @@ class Background:
         return time.monotonic() - t0, self.proc.returncode, self.output
 
     def interrupt(self) -> float:
-        """SIGINT to the group; return the seconds the planner_node process under it took."""
+        """
+        SIGINT to the group; return the seconds the planner_node process under it took.
+
+        ``command_took`` is then the seconds until the command itself (``ros2 run``, ``ros2
+        launch``) ended.
+        """
         pid = self.node_pid()
         t0 = time.monotonic()
         os.killpg(self.proc.pid, signal.SIGINT)
@@ -349,6 +354,7 @@ class Background:
             time.sleep(0.01)
         took = time.monotonic() - t0
         self._end()
+        self.command_took = time.monotonic() - t0
         return took
 
 

@@ -96,6 +96,7 @@ def test_ros2_run_topic_service_action_param_and_ctrl_c(client):
     finally:
         took = node.interrupt()
     assert took < EXIT_WITHIN, f"planner_node took {took:.2f} s to exit after SIGINT"
+    assert node.command_took < 2 * EXIT_WITHIN, f"the command took {node.command_took:.2f} s"
     assert "Traceback" not in node.output, node.output
 
 
@@ -128,6 +129,7 @@ def test_ros2_launch_with_a_params_file_and_ctrl_c(client):
     finally:
         os.unlink(f.name)
     assert took < EXIT_WITHIN, f"planner_node took {took:.2f} s to exit after SIGINT"
+    assert node.command_took < 2 * EXIT_WITHIN, f"the command took {node.command_took:.2f} s"
     assert "Traceback" not in node.output, node.output
 
 
