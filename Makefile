@@ -8,7 +8,7 @@ setup:            ## venv with the pinned ROS 2 Jazzy wheels, colcon build into 
 	bash .ci/setup.sh
 
 demo: setup       ## run planner_node on the built-in scene, send a goal, print the Path
-	$(ENV) python -m mpa_planner.demo
+	$(ENV) python -m mpa_planner.ros.demo
 
 test: setup       ## every test (core without ROS, node over DDS)
 	$(ENV) MPA_REQUIRE_ROS=1 python -m pytest -q test

@@ -33,7 +33,7 @@ from scipy import ndimage  # noqa: E402
 
 from mpa_planner.core import load_map_file  # noqa: E402
 from mpa_planner.core.maps import rooms  # noqa: E402
-from mpa_planner.demo import start_node  # noqa: E402
+from mpa_planner.ros.demo import start_node  # noqa: E402
 
 try:
     from nav2_msgs.action import ComputePathToPose

@@ -209,7 +209,7 @@ def node_settings(**override):
     """Return the node's defaults with config/nav2_params.yaml's planner_server values."""
     import yaml
 
-    from mpa_planner.parameters import PARAMETERS, Settings
+    from mpa_planner.app.parameters import PARAMETERS, Settings
 
     with open(os.path.join(ROOT, "config", "nav2_params.yaml"), encoding="utf-8") as f:
         conf = yaml.safe_load(f)["/**/planner_server"]["ros__parameters"]
@@ -221,8 +221,8 @@ def node_settings(**override):
 
 def plan_as_node(session, settings, start, goal):
     """Plan through the node's session and worker; return ``(path or None, seconds, message)``."""
-    from mpa_planner.status import Code, InputError
-    from mpa_planner.worker import PlannerWorker
+    from mpa_planner.app.status import Code, InputError
+    from mpa_planner.app.worker import PlannerWorker
 
     t0 = time.perf_counter()
     try:
@@ -257,8 +257,8 @@ def pick_pairs(cost, res, origin, n, rng):
 
 
 def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
-    from mpa_planner.costmap import Costmap
-    from mpa_planner.session import PlannerSession
+    from mpa_planner.app.costmap import Costmap
+    from mpa_planner.app.session import PlannerSession
 
     cost = costmaps.nav2_costmap(occ, res, **costmaps.JAZZY_BRINGUP)
     values = costmaps.occupancy_grid_values(cost)

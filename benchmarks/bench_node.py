@@ -27,7 +27,7 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from mpa_planner.core import plan, scenes  # noqa: E402
-from mpa_planner.demo import start_node  # noqa: E402
+from mpa_planner.ros.demo import start_node  # noqa: E402
 
 GOALS = [(4.0, 6.0), (5.0, 5.0), (3.0, 7.0), (6.0, 4.0), (4.5, 6.5)]
 

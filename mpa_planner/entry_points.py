@@ -27,7 +27,7 @@ def _need_ros(name: str) -> None:
 def planner_node() -> None:
     """``planner_node``: the plain node."""
     _need_ros("planner_node")
-    from .planner_node import main
+    from .ros.planner_node import main
 
     main()
 
@@ -35,7 +35,7 @@ def planner_node() -> None:
 def lifecycle_planner_node() -> None:
     """``lifecycle_planner_node``: the managed node."""
     _need_ros("lifecycle_planner_node")
-    from .planner_node import lifecycle_main
+    from .ros.planner_node import lifecycle_main
 
     lifecycle_main()
 
@@ -43,6 +43,6 @@ def lifecycle_planner_node() -> None:
 def demo() -> None:
     """``mpa_planner_demo``: the node on scene 1a and one goal (``make demo``)."""
     _need_ros("mpa_planner_demo")
-    from .demo import main
+    from .ros.demo import main
 
     sys.exit(main())

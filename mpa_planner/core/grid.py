@@ -93,7 +93,7 @@ class OccupancyMap:
         #: what the lattice was updated from, if anything (kept until the lattice is built)
         self._previous = previous if self._same_frame(previous) else None
         #: this map's number in the process, and that of the map it follows (None: none), which
-        #: a copy elsewhere updates its lattice from (see mpa_planner.plan_process)
+        #: a copy elsewhere updates its lattice from (see mpa_planner.app.plan_process)
         self.serial = next(_SERIALS)
         self.follows = self._previous.serial if self._previous is not None else None
         #: lattice points recomputed by the last build (tests, benchmarks)

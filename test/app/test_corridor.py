@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from mpa_planner.costmap import Costmap
-from mpa_planner.parameters import PARAMETERS, Settings
-from mpa_planner.session import PlannerSession
-from mpa_planner.status import Code
-from mpa_planner.worker import PlannerWorker
+from mpa_planner.app.costmap import Costmap
+from mpa_planner.app.parameters import PARAMETERS, Settings
+from mpa_planner.app.session import PlannerSession
+from mpa_planner.app.status import Code
+from mpa_planner.app.worker import PlannerWorker
 
 RES = 0.05
 WALL = 4  # cells of wall on each side

@@ -10,11 +10,11 @@ import pytest
 
 from mpa_planner.core import plan
 from mpa_planner.core.scene import OccupiedError
-from mpa_planner.costmap import Costmap
-from mpa_planner.parameters import PARAMETERS, Settings
-from mpa_planner.session import PlannerSession
-from mpa_planner.status import Code, InputError
-from mpa_planner.worker import PlannerWorker
+from mpa_planner.app.costmap import Costmap
+from mpa_planner.app.parameters import PARAMETERS, Settings
+from mpa_planner.app.session import PlannerSession
+from mpa_planner.app.status import Code, InputError
+from mpa_planner.app.worker import PlannerWorker
 
 RES = 0.05
 

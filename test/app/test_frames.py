@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from mpa_planner.frames import quaternion_multiply, rotate, transform_pose, yaw_of
+from mpa_planner.app.frames import quaternion_multiply, rotate, transform_pose, yaw_of
 
 
 def quat(yaw, axis=(0.0, 0.0, 1.0)):

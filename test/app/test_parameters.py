@@ -2,7 +2,7 @@
 
 import pytest
 
-from mpa_planner.parameters import PARAMETERS, Settings, check_all, coerce
+from mpa_planner.app.parameters import PARAMETERS, Settings, check_all, coerce
 
 
 def defaults():
@@ -64,7 +64,7 @@ def test_every_parameter_has_a_description_and_a_valid_default():
 
 
 def test_the_two_is_path_valid_services_may_not_share_a_name():
-    from mpa_planner.parameters import check_all
+    from mpa_planner.app.parameters import check_all
 
     with pytest.raises(ValueError, match="nav2_is_path_valid_service='is_path_valid'"):
         check_all({"is_path_valid_service": "is_path_valid",
@@ -73,7 +73,7 @@ def test_the_two_is_path_valid_services_may_not_share_a_name():
 
 
 def test_planner_ids_are_strings():
-    from mpa_planner.parameters import coerce
+    from mpa_planner.app.parameters import coerce
 
     assert coerce("planner_ids", ["GridBased", "MPA"]) == ("GridBased", "MPA")
     for bad in ("GridBased", [1, 2]):
@@ -82,7 +82,7 @@ def test_planner_ids_are_strings():
 
 
 def test_every_code_has_a_nav2_error():
-    from mpa_planner.status import NAV2_ERRORS, Code
+    from mpa_planner.app.status import NAV2_ERRORS, Code
 
     assert set(NAV2_ERRORS) == set(Code)
     assert NAV2_ERRORS[Code.START_OUTSIDE_BOUNDS] == "START_OUTSIDE_MAP"

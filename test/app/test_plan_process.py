@@ -1,5 +1,5 @@
 """
-Plans in a child process (mpa_planner.plan_process): the same answers as in this process.
+Plans in a child process (mpa_planner.app.plan_process): the same answers as in this process.
 
 Checked against the core run here with the same seed (bitwise the same path), for circles, a map,
 a costmap that follows another (sent as the cells it is made of) and via points; a stop from
@@ -19,9 +19,9 @@ from scipy import ndimage
 from mpa_planner.core import Scene, SceneError, plan, plan_through, scenes
 from mpa_planner.core.costfield import CostField
 from mpa_planner.core.grid import OccupancyMap
-from mpa_planner.parameters import PARAMETERS, Settings
-from mpa_planner.plan_process import PlanProcess, PlanProcessError
-from mpa_planner.worker import PlannerWorker, PlanRequest
+from mpa_planner.app.parameters import PARAMETERS, Settings
+from mpa_planner.app.plan_process import PlanProcess, PlanProcessError
+from mpa_planner.app.worker import PlannerWorker, PlanRequest
 
 
 @pytest.fixture(scope="module")

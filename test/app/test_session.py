@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 
 from mpa_planner.core import CircleObstacle, map_from_grid
-from mpa_planner.parameters import PARAMETERS, Settings
-from mpa_planner.session import PlannerSession
-from mpa_planner.status import Code, InputError
-from mpa_planner.throttle import RepeatThrottle
+from mpa_planner.app.parameters import PARAMETERS, Settings
+from mpa_planner.app.session import PlannerSession
+from mpa_planner.app.status import Code, InputError
+from mpa_planner.app.throttle import RepeatThrottle
 
 
 def settings(**kw):
@@ -92,7 +92,7 @@ def test_throttle_lets_the_first_through_then_one_per_period_with_the_count():
 
 
 def test_recent_messages_drop_a_second_delivery_only():
-    from mpa_planner.throttle import RecentMessages
+    from mpa_planner.app.throttle import RecentMessages
     seen = RecentMessages(size=2)
     assert seen.first("a") and not seen.first("a") and seen.first("b")
     assert not seen.first("a")  # still among the last 2
@@ -101,7 +101,7 @@ def test_recent_messages_drop_a_second_delivery_only():
 
 def test_feedback_lengths_measure_with_the_plans_own_cost():
     from mpa_planner.core import PathCost, scenes
-    from mpa_planner.session import FeedbackLengths
+    from mpa_planner.app.session import FeedbackLengths
     s, ses = settings(scene="1a"), PlannerSession()
     ses.apply_scene("1a")
     req = ses.request((4.0, 6.0, None), s)

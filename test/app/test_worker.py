@@ -9,9 +9,9 @@ import threading
 import time
 
 from mpa_planner.core import scenes
-from mpa_planner.status import Code
-from mpa_planner.worker import PlannerWorker, PlanRequest
-import mpa_planner.worker as worker_module
+from mpa_planner.app.status import Code
+from mpa_planner.app.worker import PlannerWorker, PlanRequest
+import mpa_planner.app.worker as worker_module
 
 
 def _collect():

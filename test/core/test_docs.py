@@ -37,7 +37,7 @@ RULES = [
     (r"python benchmarks/\w+\.py", "options"),  # minutes each: their options checked
     (r"(python3 -m pytest test/core( test/app)?|make test-core)$", "make target test-core"),
     # the node starts it (its stdin and stdout are a protocol, not a terminal)
-    (r"python -m mpa_planner\.plan_process$", "prose"),
+    (r"python -m mpa_planner\.app\.plan_process$", "prose"),
     (r"make (setup|demo|test|bench)$", "make target"),
     (r"(ros2|colcon|rosdep|mkdir|source|cd|git) ", "ros"),  # test/node/test_docs_ros.py
 ]

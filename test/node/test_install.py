@@ -42,7 +42,7 @@ def test_share_holds_manifest_params_and_launch():
 
 
 def test_params_yaml_matches_declared_parameters():
-    from mpa_planner.parameters import PARAMETERS
+    from mpa_planner.app.parameters import PARAMETERS
 
     text = open(
         os.path.join(get_package_share_directory("mpa_planner"), "config", "params.yaml")
@@ -57,7 +57,7 @@ def test_conversions_accept_every_robot_pose_type_and_reject_bad_frames():
     from geometry_msgs.msg import PoseStamped, PoseWithCovarianceStamped
     from nav_msgs.msg import Odometry
 
-    from mpa_planner import conversions as conv
+    from mpa_planner.ros import conversions as conv
 
     for cls in (Odometry, PoseStamped, PoseWithCovarianceStamped):
         m = cls()

@@ -162,9 +162,9 @@ def test_bad_maps_keep_the_last_good_one(ros):
 def test_a_partial_costmap_update_that_does_not_fit_is_refused_naming_the_field():
     msgs = pytest.importorskip("map_msgs.msg", reason="map_msgs is not installed "
                                "(make setup builds it from ../shared/ros-extras)")
-    from mpa_planner import conversions as conv
-    from mpa_planner.costmap import Costmap
-    from mpa_planner.status import Code, InputError
+    from mpa_planner.ros import conversions as conv
+    from mpa_planner.app.costmap import Costmap
+    from mpa_planner.app.status import Code, InputError
 
     base = Costmap(np.zeros((10, 20), np.int8), 0.1, (0.0, 0.0), threshold=100,
                    allow_unknown=True)

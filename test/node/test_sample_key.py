@@ -10,8 +10,8 @@ require_ros()
 
 from std_msgs.msg import String  # noqa: E402
 
-from mpa_planner.planner_node import _sample_key  # noqa: E402
-from mpa_planner.throttle import RecentMessages  # noqa: E402
+from mpa_planner.ros.planner_node import _sample_key  # noqa: E402
+from mpa_planner.app.throttle import RecentMessages  # noqa: E402
 
 
 def test_a_sample_key_tells_copies_of_one_publish_from_equal_content_published_again():

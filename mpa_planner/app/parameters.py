@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
-from .core import ALGORITHMS, scenes
+from ..core import ALGORITHMS, scenes
 
 #: old names still read at start-up (a parameter file or ``-p``): old -> new
 RENAMED = {"frame_id": "global_frame"}

@@ -4,7 +4,7 @@ Nav2's planner interfaces on the planner node (nav2_msgs, optional): a drop-in p
 ``ComputePathToPose`` and ``ComputePathThroughPoses`` (action names from parameters), answered
 as Nav2's planner server answers them: ``planner_id`` '' or one of ``planner_ids`` (else
 INVALID_PLANNER), the start from TF when ``use_start`` is false, poses in other frames
-transformed by TF, Nav2's error codes (:data:`~mpa_planner.status.NAV2_ERRORS`), a newer goal
+transformed by TF, Nav2's error codes (:data:`~mpa_planner.app.status.NAV2_ERRORS`), a newer goal
 aborts the older one with an empty result, a cancel ends the goal canceled. Goals run on the
 node's navigation worker (the latest wins there). ``IsPathValid`` (nav2_msgs) checks a path from
 its pose nearest the robot on, exactly, against the obstacles, map and costmap with the margin
@@ -17,7 +17,7 @@ import numpy as np
 from rclpy.action import ActionServer, CancelResponse, GoalResponse
 
 from . import conversions as conv
-from .status import Code, InputError, nav2_error_name
+from ..app.status import Code, InputError, nav2_error_name
 
 try:
     from nav2_msgs.action import ComputePathThroughPoses, ComputePathToPose

@@ -13,7 +13,7 @@ Results come back through ``on_done(request)``, once per request, on the worker 
 a request preempted, canceled or stopped while it runs, at once on the thread that said so: the
 plan still running is stopped and its result dropped); ``request.done`` is set afterwards, so a
 service or action callback can wait on it; ``request.code``
-(:class:`~mpa_planner.status.Code`) and ``request.message``
+(:class:`~mpa_planner.app.status.Code`) and ``request.message``
 say how it ended. Whatever a plan raises is caught: a rejected scene is answered
 with its input code, anything else ``UNKNOWN`` (``error`` and ``traceback`` say
 what happened), and the thread goes on with the next request. ROS-free (it only
@@ -35,7 +35,7 @@ import time
 
 import numpy as np
 
-from .core import PlanStatus, SceneError, plan, plan_through
+from ..core import PlanStatus, SceneError, plan, plan_through
 from .status import Code, error_from_scene
 
 __all__ = ["PlanRequest", "PlannerWorker", "MODES"]
@@ -70,7 +70,7 @@ class PlanRequest:
     legs: tuple = ()
     #: ``(x, y)`` where the path begins before ``scene.start`` (and ends after the last goal):
     #: a start or goal too close to the costmap's obstacles, joined by a straight segment
-    #: (:meth:`~mpa_planner.costmap.Costmap.escape_point`); None when the plan begins there
+    #: (:meth:`~mpa_planner.app.costmap.Costmap.escape_point`); None when the plan begins there
     lead_in: tuple | None = None
     lead_out: tuple | None = None
     time_limit: float = 0.0
@@ -131,7 +131,7 @@ class PlannerWorker:
 
     ``mode``: one of :data:`MODES`; ``max_pending``: queued requests a ``queue`` worker holds.
     ``on_error(text)``: where a failure of ``on_done`` itself is reported (default: logging).
-    ``runner``: a :class:`~mpa_planner.plan_process.PlanProcess` that plans in a process of its
+    ``runner``: a :class:`~mpa_planner.app.plan_process.PlanProcess` that plans in a process of its
     own (this thread then only waits for it); None: the plans run on this thread.
     """
 

@@ -1,12 +1,12 @@
 """
 planner_node: the rclpy face of the planner. Topics, services, actions and parameters; no maths.
 
-Wiring only: the world model and its policy are :class:`~mpa_planner.session.PlannerSession`,
-the parameters :mod:`~mpa_planner.parameters`, the planning threads
-:class:`~mpa_planner.worker.PlannerWorker` (navigation goals from ``goal_pose``, the
+Wiring only: the world model and its policy are :class:`~mpa_planner.app.session.PlannerSession`,
+the parameters :mod:`~mpa_planner.app.parameters`, the planning threads
+:class:`~mpa_planner.app.worker.PlannerWorker` (navigation goals from ``goal_pose``, the
 ``compute_path`` action, Nav2's actions and replanning: the latest wins; ``plan_path`` queries:
-queued, each its own plan), Nav2's interfaces :mod:`~mpa_planner.nav2_server` and TF
-:mod:`~mpa_planner.tf_poses` (both optional). :class:`PlannerNode` is the plain node
+queued, each its own plan), Nav2's interfaces :mod:`~mpa_planner.ros.nav2_server` and TF
+:mod:`~mpa_planner.ros.tf_poses` (both optional). :class:`PlannerNode` is the plain node
 (``planner_node``), :class:`LifecyclePlannerNode` the managed one (``lifecycle_planner_node``)
 for ``nav2_lifecycle_manager``. See README.md and docs/nav2.md.
 """
@@ -42,14 +42,14 @@ from visualization_msgs.msg import MarkerArray
 
 from . import conversions as conv
 from . import node_parameters
-from .background import BackgroundJobs
+from ..app.background import BackgroundJobs
 from .nav2_server import HAVE_NAV2, Nav2Server
-from .plan_process import PlanProcess
-from .session import FeedbackLengths, PlannerSession
-from .status import Code, InputError
+from ..app.plan_process import PlanProcess
+from ..app.session import FeedbackLengths, PlannerSession
+from ..app.status import Code, InputError
 from .tf_poses import HAVE_TF, TfPoses
-from .throttle import RecentMessages, RepeatThrottle
-from .worker import PREEMPTED_MESSAGE, PlannerWorker, PlanRequest
+from ..app.throttle import RecentMessages, RepeatThrottle
+from ..app.worker import PREEMPTED_MESSAGE, PlannerWorker, PlanRequest
 
 try:  # Nav2's partial costmap updates (map_msgs: a ROS install, or ../shared/ros-extras)
     from map_msgs.msg import OccupancyGridUpdate
@@ -118,7 +118,7 @@ class PlannerMixin:
 
     @property
     def settings(self):
-        """Return the current :class:`~mpa_planner.parameters.Settings`."""
+        """Return the current :class:`~mpa_planner.app.parameters.Settings`."""
         return self._settings
 
     def _create_interfaces(self) -> None:

@@ -5,7 +5,7 @@ A plan computes in numpy and scipy, and some of its calls hold the interpreter's
 milliseconds at a time (scipy's graph search over a warehouse-size costmap: 20-30 ms); a goal
 arriving meanwhile waits for its acceptance. :class:`PlanProcess` runs
 :func:`~mpa_planner.core.plan` (and :func:`~mpa_planner.core.plan_through`) in a child Python
-process (``python -m mpa_planner.plan_process``) that has its own lock, for a worker thread of
+process (``python -m mpa_planner.app.plan_process``) that has its own lock, for a worker thread of
 the node that only waits on a pipe. ROS-free.
 
 The protocol, over the child's stdin and stdout: frames of an 8-byte length and a pickle.
@@ -95,8 +95,8 @@ def _readable(fd: int, timeout: float) -> bool:
 @lru_cache(maxsize=None)
 def _kinds():
     """Return ``(OccupancyMap, CostField)``, imported on first use (the child's imports)."""
-    from .core.costfield import CostField
-    from .core.grid import OccupancyMap
+    from ..core.costfield import CostField
+    from ..core.grid import OccupancyMap
 
     return OccupancyMap, CostField
 
@@ -182,7 +182,7 @@ class PlanProcess:
         # a session of its own: a Ctrl-C or SIGTERM to the node's process group is the node's,
         # which then ends this one (as does the end of its stdin, should the node die)
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "mpa_planner.plan_process"],
+            [sys.executable, "-m", "mpa_planner.app.plan_process"],
             stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=dict(os.environ),
             close_fds=True, start_new_session=True)
         self._kept = _Kept()  # a new child holds nothing
@@ -318,7 +318,7 @@ class PlanProcess:
 # ------------------------------------------------------------------------------- child
 def _serve(in_fd: int, out_fd: int) -> None:
     """Serve plans one at a time, until ``exit`` or the end of stdin (the child's loop)."""
-    from .core import plan, plan_through
+    from ..core import plan, plan_through
 
     kept = _Kept()
 
@@ -388,7 +388,7 @@ def _run(plan, plan_through, scene, legs, kwargs, every, deadline, in_fd, out_fd
 
 
 def main() -> int:
-    """Entry point of the child (``python -m mpa_planner.plan_process``)."""
+    """Entry point of the child (``python -m mpa_planner.app.plan_process``)."""
     # the node's Ctrl-C and SIGTERM (sent to its process group) are the node's to handle: it ends
     # this process; so does the end of its stdin when the node is gone
     signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -1,7 +1,7 @@
 """
 The node's parameters on the ROS side: declare them from the table, coerce before a set.
 
-The table, the validation and the typed snapshot are ROS-free (:mod:`~mpa_planner.parameters`);
+The table, the validation and the typed snapshot are ROS-free (:mod:`~mpa_planner.app.parameters`);
 this module only turns them into rclpy declarations and callbacks.
 """
 
@@ -16,7 +16,7 @@ from rcl_interfaces.msg import (
 )
 from rclpy.parameter import Parameter
 
-from .parameters import PARAMETERS, RENAMED, Settings, coerce
+from ..app.parameters import PARAMETERS, RENAMED, Settings, coerce
 
 __all__ = ["declare", "coerce_before_set", "validate_set"]
 
@@ -45,7 +45,7 @@ def _descriptor(spec) -> ParameterDescriptor:
 
 def declare(node) -> Settings:
     """
-    Declare every parameter of :data:`~mpa_planner.parameters.PARAMETERS` on ``node``.
+    Declare every parameter of :data:`~mpa_planner.app.parameters.PARAMETERS` on ``node``.
 
     Start-up values (``-p``, a parameter file) are coerced first (an integer for a double is
     accepted); a bad one ends the node with one line naming it (SystemExit, exit code 1).

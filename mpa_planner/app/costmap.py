@@ -21,10 +21,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .core.costfield import CostField
-from .core.geometry import polyline_clearance
-from .core.grid import OccupancyMap
-from .core.scene import OccupiedError
+from ..core.costfield import CostField
+from ..core.geometry import polyline_clearance
+from ..core.grid import OccupancyMap
+from ..core.scene import OccupiedError
 
 __all__ = ["Costmap", "LETHAL", "ESCAPE_CELLS"]
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import enum
 
-from .core import OccupiedError, OutsideBoundsError, SceneError
+from ..core import OccupiedError, OutsideBoundsError, SceneError
 
 __all__ = ["Code", "InputError", "error_from_scene", "NAV2_ERRORS", "nav2_error_name"]
 

@@ -3,9 +3,9 @@ The node's world model and policy, ROS-free: what it knows, what a request plans
 
 :class:`PlannerSession` holds the start (given, or the robot's pose), the topic's
 obstacles, the map, and the last published path; it validates every input before
-it changes anything (bad input raises :class:`~mpa_planner.status.InputError` and
-the last good state stays), builds :class:`~mpa_planner.worker.PlanRequest` objects
-from a :class:`~mpa_planner.parameters.Settings` snapshot, and checks paths exactly
+it changes anything (bad input raises :class:`~mpa_planner.app.status.InputError` and
+the last good state stays), builds :class:`~mpa_planner.app.worker.PlanRequest` objects
+from a :class:`~mpa_planner.app.parameters.Settings` snapshot, and checks paths exactly
 against what it knows. Thread-safe: ROS callbacks and the worker call it at once.
 """
 
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .core import Scene, SceneError, polyline_clearance, prepare, scenes
+from ..core import Scene, SceneError, polyline_clearance, prepare, scenes
 from .parameters import Settings
 from .status import Code, InputError, error_from_scene
 from .worker import PlanRequest
@@ -148,7 +148,7 @@ class PlannerSession:
         return True
 
     def set_costmap(self, costmap) -> bool:
-        """Take a :class:`~mpa_planner.costmap.Costmap`; False when its obstacles are the same."""
+        """Take a :class:`~mpa_planner.app.costmap.Costmap`: False if it has the same obstacles."""
         with self._lock:
             if costmap.same_obstacles(self.costmap):
                 return False
@@ -265,7 +265,7 @@ class PlannerSession:
         Exact check of the polyline ``(K, 2)`` (K >= 1) against the obstacles and map cells.
 
         ``robot`` ``(x, y)``: on a costmap, a robot closer to the obstacles than the margin may
-        get out as a plan from there does (:meth:`~mpa_planner.costmap.Costmap.escape_point`):
+        get out as a plan from there does (:meth:`~mpa_planner.app.costmap.Costmap.escape_point`):
         the segments before the path first keeps the margin count as valid while they come no
         closer than the robot is.
         """

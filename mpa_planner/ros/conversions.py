@@ -17,11 +17,11 @@ from nav_msgs.msg import Path
 from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
-from .core import CircleObstacle, InvalidValueError, SceneError
-from .core.grid import grid_geometry, grid_values, map_from_grid
-from .costmap import Costmap
-from .frames import yaw_of
-from .status import Code, InputError, error_from_scene  # noqa: F401 (re-exported)
+from ..core import CircleObstacle, InvalidValueError, SceneError
+from ..core.grid import grid_geometry, grid_values, map_from_grid
+from ..app.costmap import Costmap
+from ..app.frames import yaw_of
+from ..app.status import Code, InputError, error_from_scene  # noqa: F401 (re-exported)
 
 __all__ = [
     "InputError",
@@ -165,7 +165,7 @@ def map_to_grid(msg, frame_id: str, threshold: int, unknown_is_occupied: bool, m
 def costmap_from_msg(msg, frame_id: str, threshold: int, allow_unknown: bool, max_cells: int,
                      previous=None):
     """
-    Return the :class:`~mpa_planner.costmap.Costmap` of Nav2's costmap as an OccupancyGrid.
+    Return the :class:`~mpa_planner.app.costmap.Costmap` of Nav2's costmap as an OccupancyGrid.
 
     ``previous``: the costmap before it, whose derived data is updated where cells changed.
     """
@@ -180,7 +180,7 @@ def costmap_from_msg(msg, frame_id: str, threshold: int, allow_unknown: bool, ma
 
 def costmap_with_update(msg, costmap, frame_id: str):
     """
-    Return ``costmap`` (a :class:`~mpa_planner.costmap.Costmap`) with Nav2's partial update.
+    Return ``costmap`` (a :class:`~mpa_planner.app.costmap.Costmap`) with Nav2's partial update.
 
     ``msg``: a map_msgs/OccupancyGridUpdate (``x``, ``y``, ``width``, ``height`` in cells,
     row-major ``data``); InputError when there is no costmap yet or the patch does not fit in it.

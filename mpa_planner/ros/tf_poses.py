@@ -14,8 +14,8 @@ import threading
 from rclpy.duration import Duration
 from rclpy.time import Time
 
-from .frames import transform_pose, yaw_of
-from .status import Code, InputError
+from ..app.frames import transform_pose, yaw_of
+from ..app.status import Code, InputError
 
 try:
     from tf2_ros import Buffer, TransformException, TransformListener
@@ -34,7 +34,7 @@ class TfPoses:
     """
     TF lookups into ``global_frame`` for a node (``settings()`` gives the current frames).
 
-    ``transform`` has the signature :func:`~mpa_planner.conversions.pose_from_msg` wants;
+    ``transform`` has the signature :func:`~mpa_planner.ros.conversions.pose_from_msg` wants;
     ``robot_pose`` is ``global_frame -> robot_base_frame``.
     """
 
