@@ -351,25 +351,41 @@ def _serve(in_fd: int, out_fd: int) -> None:
             return
 
 
+@lru_cache(maxsize=None)
+def _watch_class():
+    """Return the child's plan observer class (the core imported on first use)."""
+    from ..core import PlanObserver
+
+    class ChildWatch(PlanObserver):
+        """Feedback to the parent every ``every`` iterations; stop on its word or ``deadline``."""
+
+        def __init__(self, in_fd, out_fd, every, deadline):
+            self.in_fd, self.out_fd, self.every, self.deadline = in_fd, out_fd, every, deadline
+            self.stop = self.exit = False
+            self.cost = None  # what best_x is measured by
+
+        def __call__(self, it, best_cost, best_x) -> bool:
+            if not self.stop and _readable(self.in_fd, 0.0):
+                try:
+                    msg = _read(self.in_fd)
+                except EOFError:
+                    msg = ("exit",)
+                self.stop = True  # ("stop", or "exit")
+                self.exit = msg[0] == "exit"
+            if it % self.every == 0:
+                length = float("nan") if self.cost is None else self.cost.length_of(best_x)
+                _write(self.out_fd, ("feedback", it, float(best_cost), best_x, length))
+            return self.stop or time.monotonic() > self.deadline
+
+        def measured_by(self, cost) -> None:
+            self.cost = cost
+
+    return ChildWatch
+
+
 def _run(plan, plan_through, scene, legs, kwargs, every, deadline, in_fd, out_fd) -> bool:
     """Run one plan, answer it; True when ``exit`` came meanwhile."""
-    state = {"stop": False, "exit": False, "cost": None}
-
-    def callback(it, best_cost, best_x):
-        if not state["stop"] and _readable(in_fd, 0.0):
-            try:
-                msg = _read(in_fd)
-            except EOFError:
-                msg = ("exit",)
-            state["stop"] = True  # ("stop", or "exit")
-            state["exit"] = msg[0] == "exit"
-        if it % every == 0:
-            cost = state["cost"]
-            length = float("nan") if cost is None else cost.length_of(best_x)
-            _write(out_fd, ("feedback", it, float(best_cost), best_x, length))
-        return state["stop"] or time.monotonic() > deadline
-
-    callback.on_cost = lambda cost: state.update(cost=cost)
+    callback = _watch_class()(in_fd, out_fd, every, deadline)
     try:
         if legs:
             res = plan_through((scene, *legs), callback=callback, **kwargs)
@@ -382,9 +398,9 @@ def _run(plan, plan_through, scene, legs, kwargs, every, deadline, in_fd, out_fd
             _write(out_fd, ("error", e, text))
         except Exception:
             _write(out_fd, ("error", None, text))
-        return state["exit"]
+        return callback.exit
     _write(out_fd, ("result", res))
-    return state["exit"]
+    return callback.exit
 
 
 def main() -> int:

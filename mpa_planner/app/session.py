@@ -155,12 +155,20 @@ class PlannerSession:
             self.costmap = costmap
             return True
 
-    def record_success(self, req: PlanRequest) -> None:
-        """Remember a published plan (its goal is replanned when obstacles block its path)."""
+    def finished(self, req: PlanRequest) -> bool:
+        """
+        Take a finished request; return True when its path is the robot's plan, to publish.
+
+        A navigation plan's certified path is (its goal is then replanned when obstacles block
+        that path); a query's (``source == "service"``) never replaces it, nor does a failure.
+        """
+        if req.code != Code.NONE or req.source == "service":
+            return False
         goal = req.lead_out or (req.legs[-1] if req.legs else req.scene).goal
         with self._lock:
             self.last_goal = (goal[0], goal[1], req.goal_yaw)
             self.last_path = req.result.path
+        return True
 
     # --------------------------------------------------------------- requests
     def _scene(self, start, goal, settings: Settings, fields=("start", "goal"),
@@ -198,6 +206,33 @@ class PlannerSession:
                 settings.use_robot_pose and not self.start_given and self.robot_pose is not None
             )
             return self.robot_pose if use_robot else self.start
+
+    def start_for(self, settings: Settings, robot_pose=None, robot_first: bool = False):
+        """
+        Return ``(x, y, yaw)`` where a request that names no start begins, or None if unknown.
+
+        ``robot_pose``: a function returning the robot's pose from TF (raises InputError when TF
+        does not know it), None without TF. A request of our own interfaces begins at the
+        :meth:`default_start` (the start pose, or the robot pose topic), else at the robot's pose
+        from TF when TF knows it. ``robot_first`` (a Nav2 goal with ``use_start`` false, which
+        means the robot's pose): TF's pose (its InputError raised), and without TF the
+        :meth:`default_start`, else InputError TF_ERROR.
+        """
+        if robot_first:
+            if robot_pose is not None:
+                return robot_pose()
+            start = self.default_start(settings)
+            if start is None:
+                raise InputError(Code.TF_ERROR, "robot pose: tf2_ros is not installed and no "
+                                 "start pose or robot pose was received")
+            return start
+        start = self.default_start(settings)
+        if start is None and robot_pose is not None:
+            try:
+                start = robot_pose()
+            except InputError:
+                pass
+        return start
 
     def request(
         self, goal, settings: Settings, start=None, source: str = "topic", vias=(), **kw

@@ -35,7 +35,7 @@ import time
 
 import numpy as np
 
-from ..core import PlanStatus, SceneError, plan, plan_through
+from ..core import PlanObserver, PlanStatus, SceneError, plan, plan_through
 from .status import Code, error_from_scene
 
 __all__ = ["PlanRequest", "PlannerWorker", "MODES"]
@@ -91,9 +91,26 @@ class PlanRequest:
     result: object = None  # PlanResult of the plan (also when stopped early)
     error: Exception | None = None  # what the plan raised (INVALID_INPUT..., UNKNOWN)
     traceback: str = ""  # of ``error`` when the code is UNKNOWN
-    status: object = None  # set by the node: PlannerStatus of the outcome
-    cost: object = None  # set by the worker: the PathCost of the running plan
-    path: object = None  # set by the node: nav_msgs/Path (empty unless success)
+    cost: object = None  # set by the worker: what best_x of the running plan is measured by
+    #: set once by whoever answers the request (the node: its path and status messages);
+    #: opaque to this layer
+    reply: object = None
+
+
+class _Watch(PlanObserver):
+    """A plan's observer in this thread: feedback every ``every`` iterations, ``stop()``."""
+
+    def __init__(self, req, every: int, stop):
+        self.req, self.every, self.stop = req, every, stop
+
+    def __call__(self, it, best_cost, best_x) -> bool:
+        time.sleep(0)  # hand the interpreter to the node's callbacks (goals wait for it)
+        if it % self.every == 0:
+            _feedback(self.req, it, best_cost, best_x)
+        return self.stop()
+
+    def measured_by(self, cost) -> None:
+        self.req.cost = cost  # what best_x is measured by (its length in the feedback)
 
 
 def _feedback(req: PlanRequest, it: int, best_cost: float, best_x) -> None:
@@ -277,13 +294,7 @@ class PlannerWorker:
             return (req.cancel.is_set() or req.preempted.is_set() or self._stopping
                     or time.monotonic() > deadline)
 
-        def callback(it, best_cost, best_x):
-            time.sleep(0)  # hand the interpreter to the node's callbacks (goals wait for it)
-            if it % every == 0:
-                _feedback(req, it, best_cost, best_x)
-            return stop()
-
-        callback.on_cost = lambda cost: setattr(req, "cost", cost)  # what best_x is measured by
+        callback = _Watch(req, every, stop)
         kw = dict(req.plan_kwargs)
         if req.time_limit > 0:  # the core keeps it, certificate included
             kw["time_limit"] = req.time_limit

@@ -14,6 +14,7 @@ from .costfield import CostField
 from .geometry import Clearance, polyline_clearance, spline_clearance
 from .grid import OccupancyMap, load_map_file, map_from_grid, scene_from_grid
 from .objective import PathCost
+from .observer import PlanObserver
 from .optimizers import minimize_mpa, minimize_pso
 from .planner import (
     ALGORITHMS,
@@ -52,6 +53,7 @@ __all__ = [
     "prepare",
     "PlanResult",
     "PlanStatus",
+    "PlanObserver",
     "PRESETS",
     "ALGORITHMS",
     "PathCost",

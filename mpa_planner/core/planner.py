@@ -18,6 +18,7 @@ from .costfield import NAV2_INFLATION, CostField
 from .geometry import (cubic_at, piece_coefficients, polyline_clearance, spline_clearance,
                        spline_extent)
 from .objective import OBJECTIVES, PathCost
+from .observer import Offset, PlanObserver, tell_measure
 from .optimizers import OPTIMIZERS
 from .optimizers.common import initial_population, make_rng
 from .refine import refine_population
@@ -343,7 +344,7 @@ def _spaced_path(coef, knots_t, spacing: float, obs, squares, margin: float, gri
     return best
 
 
-class _Clock:
+class _Clock(PlanObserver):
     """
     The callback of a plan with a ``time_limit``: stops it in time to certify and answer.
 
@@ -359,8 +360,9 @@ class _Clock:
         self.reserve = min(0.5 * limit, CERTIFY_SECONDS)
         self.timed_out = False
         self.offset = 0  # iterations of earlier attempts or legs, added to the caller's count
-        if callable(getattr(callback, "on_cost", None)):
-            self.on_cost = callback.on_cost
+
+    def measured_by(self, cost) -> None:
+        tell_measure(self.callback, cost)
 
     def reserve_for(self, num_samples: int) -> None:
         self.reserve = min(0.5 * self.limit,
@@ -491,10 +493,9 @@ def plan(
     ``time_limit`` (s): the answer comes within it, certificate included: the best certified path
     found by then (``status="ok"``, ``message`` says so) or ``status="timeout"``.
     ``callback(iteration, best_cost, best_x)`` after every iteration; returning
-    true stops the run (the result then has ``status == "stopped"``). A callback with
-    an ``on_cost`` attribute gets ``callback.on_cost(cost)`` first: what ``best_x`` is measured
-    by (a :class:`~mpa_planner.core.objective.PathCost`, or for a windowed plan a
-    :class:`~mpa_planner.core.windows.WholeCurve`; both have a thread-safe ``length_of(x)``).
+    true stops the run (the result then has ``status == "stopped"``). A
+    :class:`~mpa_planner.core.observer.PlanObserver` also hears what ``best_x`` is measured by
+    (``measured_by(cost)``).
     Extra keyword ``options`` go to the optimiser (MPA: ``fads``, ``p``,
     ``levy_beta``, ``levy_scale``, ``variant``, ``num_populations``, ``init``;
     PSO: ``inertia``, ``inertia_damping``, ``c1``, ``c2``, ``alpha``, ``init``).
@@ -747,8 +748,7 @@ def _plan_once(
     if route_seed and route.on_grid and OPTIMIZERS[algorithm].populations:
         if "num_populations" not in options:
             opts["num_populations"] = 1  # see GRID_SEED_NOISE
-    if callback is not None and callable(getattr(callback, "on_cost", None)):
-        callback.on_cost(cost)
+    tell_measure(callback, cost)
     if isinstance(callback, _Clock):
         callback.reserve_for(n_int)
     x, history, nfev, status, message, used = _optimise(
@@ -811,12 +811,7 @@ def _quick_then_full(scene, seed, callback, kw) -> PlanResult:
     done, evaluations, history, routes = 0, 0, [], {}
     base = callback.offset if isinstance(callback, _Clock) else 0  # (a leg's, in plan_through)
     for k, (agents, iterations, flank) in enumerate(GRID_ATTEMPTS):
-
-        def later(it, best_cost, best_x, done=done):  # iterations follow the earlier attempts'
-            return callback(done + it, best_cost, best_x)
-
-        if callback is not None and hasattr(callback, "on_cost"):
-            later.on_cost = callback.on_cost
+        later = Offset(callback, done)  # iterations follow the earlier attempts'
         if isinstance(callback, _Clock):  # one clock for all attempts
             callback.offset, later = base + done, callback
         out = _plan_once(
@@ -866,23 +861,15 @@ def plan_through(legs, callback=None, **kwargs) -> PlanResult:
     limit = kwargs.pop("time_limit", None)
     if limit is not None:  # one clock for all legs
         callback = _Clock(_check_positive("time_limit", limit, "s"), callback)
-    done_iterations = [0]
-
-    def leg_callback(it, cost, x):
-        return callback(done_iterations[0] + it, cost, x)
-
-    if callback is not None:
-        leg_callback.on_cost = getattr(callback, "on_cost", lambda cost: None)
-    if isinstance(callback, _Clock):
-        leg_callback = callback
+    done_iterations = 0
+    leg_callback = callback if isinstance(callback, _Clock) else Offset(callback)
     results = []
     for i, sc in enumerate(legs):
-        if isinstance(callback, _Clock):
-            callback.offset = done_iterations[0]
+        leg_callback.offset = done_iterations  # iterations follow the earlier legs'
         res = plan(sc, seed=int(rng.integers(0, 2**62)),
                    callback=None if callback is None else leg_callback, **kwargs)
         results.append(res)
-        done_iterations[0] += res.iterations
+        done_iterations += res.iterations
         if not res.success:
             break
     last = results[-1]
@@ -936,8 +923,7 @@ def _plan_windows(scene, x0, n_int, route, *, penalty, plan_margin, margin, algo
     used = opts
     if isinstance(callback, _Clock):
         callback.reserve_for(n_int)
-    if callback is not None and callable(getattr(callback, "on_cost", None)):
-        callback.on_cost(WholeCurve(scene, sweep.knots_t, n_int))  # what best_x means
+    tell_measure(callback, WholeCurve(scene, sweep.knots_t, n_int))  # what best_x means
     shares = _WindowShares(callback, len(wins)) if isinstance(callback, _Clock) else None
     for k, w in enumerate(wins):
         if isinstance(callback, _Clock) and callback.expired():  # the rest keep their seed

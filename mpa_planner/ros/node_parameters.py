@@ -43,6 +43,19 @@ def _descriptor(spec) -> ParameterDescriptor:
     return d
 
 
+def _given(node, name, default):
+    """
+    Return the start-up value of ``name`` (``-p``, a parameter file), else ``default``.
+
+    Read through rclpy's public API: declared untyped (any type the user wrote is taken as it
+    is), read, then undeclared so that it is declared again with its type and descriptor.
+    """
+    untyped = ParameterDescriptor(dynamic_typing=True)
+    value = node.declare_parameter(name, default, untyped).value
+    node.undeclare_parameter(name)
+    return value
+
+
 def declare(node) -> Settings:
     """
     Declare every parameter of :data:`~mpa_planner.app.parameters.PARAMETERS` on ``node``.
@@ -50,15 +63,19 @@ def declare(node) -> Settings:
     Start-up values (``-p``, a parameter file) are coerced first (an integer for a double is
     accepted); a bad one ends the node with one line naming it (SystemExit, exit code 1).
     """
-    overrides = dict(getattr(node, "_parameter_overrides", {}))  # rclpy keeps them there
+    renamed = {}
     for old, new in RENAMED.items():
-        if old in overrides and new not in overrides:
-            overrides[new] = overrides[old]
+        value = _given(node, old, None)
+        if value is not None:
+            renamed[new] = value
             node.get_logger().warn(f"parameter {old} is now called {new}: please rename it")
     values = {}
     try:
         for name, spec in PARAMETERS.items():
-            value = coerce(name, overrides[name].value if name in overrides else spec.default)
+            given = _given(node, name, None)
+            if given is None:
+                given = renamed.get(name, spec.default)
+            value = coerce(name, given)
             declared = node.declare_parameter(name, value, _descriptor(spec), ignore_override=True)
             values[name] = declared.value
         return Settings.from_values(values)

@@ -238,34 +238,16 @@ class PlannerMixin:
         return conv.pose_from_msg(field, msg, self._settings.global_frame, transform)
 
     def robot_start(self):
-        """
-        Return the robot's pose, where a Nav2 goal with ``use_start`` false starts.
-
-        From TF (``global_frame -> robot_base_frame``) when tf2_ros is there; else the start
-        pose or robot pose topic; InputError TF_ERROR when there is none.
-        """
-        if self._tf is not None:
-            return self._tf.robot_pose()
-        start = self.session.default_start(self._settings)
-        if start is None:
-            raise InputError(Code.TF_ERROR, "robot pose: tf2_ros is not installed and no start "
-                             "pose or robot pose was received")
-        return start
+        """Return the robot's pose, where a Nav2 goal with ``use_start`` false starts."""
+        return self.session.start_for(self._settings, self._robot_pose_lookup(), robot_first=True)
 
     def _known_start(self):
-        """
-        Return the start of a request that names none.
+        """Return the start of a request that names none (None: unknown, see the session)."""
+        return self.session.start_for(self._settings, self._robot_pose_lookup())
 
-        The given start or robot pose topic (see the session), else the robot's pose from TF when
-        tf2_ros is there and knows it; None when nothing is known (the request says NO_START).
-        """
-        start = self.session.default_start(self._settings)
-        if start is None and self._tf is not None:
-            try:
-                start = self._tf.robot_pose()
-            except InputError:
-                pass
-        return start
+    def _robot_pose_lookup(self):
+        """Return the TF lookup of the robot's pose, None without tf2_ros."""
+        return None if self._tf is None else self._tf.robot_pose
 
     def _on_start(self, msg) -> None:
         s = self._settings
@@ -523,17 +505,18 @@ class PlannerMixin:
         """Worker thread: the status of every request; a navigation plan's path is published."""
         frame = self._settings.global_frame
         stamp = self.get_clock().now().to_msg()
-        req.status = conv.status_msg(stamp, frame, req.code, req.message, req.result,
-                                     algorithm=req.plan_kwargs.get("algorithm", ""))
-        req.path = Path()
-        req.path.header.frame_id, req.path.header.stamp = frame, stamp
+        status = conv.status_msg(stamp, frame, req.code, req.message, req.result,
+                                 algorithm=req.plan_kwargs.get("algorithm", ""))
+        path = Path()
+        path.header.frame_id, path.header.stamp = frame, stamp
         res = req.result
         if req.code == Code.NONE:
-            req.path = conv.path_to_msg(res.path, frame, stamp, req.goal_yaw)
-            if req.source != "service":  # a query never replaces the robot's plan
-                self.session.record_success(req)
-                self._plan_pub.publish(req.path)
-                self._publish_markers(res.middle_points)
+            path = conv.path_to_msg(res.path, frame, stamp, req.goal_yaw)
+        req.reply = (path, status)
+        if self.session.finished(req):  # the robot's plan (a query's path is not)
+            self._plan_pub.publish(path)
+            self._publish_markers(res.middle_points)
+        if req.code == Code.NONE:
             self.get_logger().info(
                 f"plan {req.id} ({req.source}): length {res.length:.4f} m, clearance "
                 f"{res.min_clearance:.4f} m, {res.evaluations} evaluations, "
@@ -545,7 +528,7 @@ class PlannerMixin:
             )
         elif req.code != Code.PREEMPTED:
             self.get_logger().warn(f"plan {req.id} ({req.source}) failed: {req.message}")
-        self._status_pub.publish(req.status)
+        self._status_pub.publish(status)
 
     def _publish_markers(self, middle_points) -> None:
         s = self._settings
@@ -556,11 +539,11 @@ class PlannerMixin:
 
     def answer(self, req: PlanRequest):
         """``(path, status)`` of a finished request (an UNKNOWN status if answering it failed)."""
-        if req.status is None:
+        if req.reply is None:
             return self._empty_path(), self._status(
                 Code.UNKNOWN, f"plan {req.id}: no answer was made"
             )
-        return req.path, req.status
+        return req.reply
 
     def _empty_path(self) -> Path:
         path = Path()

@@ -122,7 +122,7 @@ def test_a_start_by_a_wall_gets_a_straight_way_out_and_then_the_robot_disc_keeps
     assert ses.check_path(path, margin, robot=start[:2]).valid
     assert not ses.check_path(path, margin).valid
     # its own way out does not make the published path look blocked (no replan loop)
-    ses.record_success(req)
+    assert ses.finished(req)
     assert ses.replan_request(s) is None
 
 
@@ -139,7 +139,7 @@ def test_a_goal_by_a_wall_is_reached_by_a_straight_segment_at_the_end():
     assert np.allclose(path[-1], goal[:2])
     d = _distances_along(_dense(path, step=0.02), cost == 100)
     assert d.min() >= distance_to_cells(np.array([goal[:2]]), cost == 100) - 1e-9
-    ses.record_success(req)
+    assert ses.finished(req)
     assert ses.last_goal[:2] == goal[:2]
 
 

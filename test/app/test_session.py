@@ -72,7 +72,11 @@ def test_replan_only_when_the_last_path_is_blocked():
         path = np.array([[0.0, 0.0], [8.0, 0.0]])
 
     req.result = Done()
-    ses.record_success(req)
+    for code, source in ((Code.NONE, "service"), (Code.NO_VALID_PATH, "topic")):
+        req.code, req.source = code, source  # a query's path, a failure: not the robot's plan
+        assert not ses.finished(req) and ses.last_goal is None
+    req.code, req.source = Code.NONE, "topic"
+    assert ses.finished(req)  # published: the robot's plan now
     ses.set_obstacles((CircleObstacle(4.0, 3.0, 1.0),))
     assert ses.replan_request(s) is None  # still clear
     ses.set_obstacles((CircleObstacle(4.0, 0.5, 1.0),))
@@ -110,3 +114,26 @@ def test_feedback_lengths_measure_with_the_plans_own_cost():
     assert np.isnan(lengths(x))                                                # no plan cost yet
     req.cost = PathCost(scenes.get("1a"), 4, 100)
     assert lengths(x) == pytest.approx(float(req.cost.terms(x[None, :]).length[0]))
+
+
+def test_where_a_request_naming_no_start_begins():
+    s, ses = settings(), PlannerSession()
+
+    def tf_knows():
+        return (7.0, 7.0, 0.0)
+
+    def tf_does_not():
+        raise InputError(Code.TF_ERROR, "no transform map -> base_link")
+
+    assert ses.start_for(s) is None and ses.start_for(s, tf_does_not) is None  # nothing known
+    assert ses.start_for(s, tf_knows) == (7.0, 7.0, 0.0)  # TF when nothing else is known
+    with pytest.raises(InputError) as e:  # a Nav2 goal that means the robot: TF's word
+        ses.start_for(s, tf_does_not, robot_first=True)
+    assert e.value.code == Code.TF_ERROR
+    with pytest.raises(InputError) as e:
+        ses.start_for(s, robot_first=True)  # no TF and nothing received
+    assert e.value.code == Code.TF_ERROR and "tf2_ros is not installed" in str(e.value)
+    ses.set_start((1.0, 2.0, None), s)
+    assert ses.start_for(s, tf_knows) == (1.0, 2.0, None)  # the given start comes first
+    assert ses.start_for(s, robot_first=True) == (1.0, 2.0, None)  # without TF
+    assert ses.start_for(s, tf_knows, robot_first=True) == (7.0, 7.0, 0.0)  # with TF: the robot

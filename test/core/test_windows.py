@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from mpa_planner.core import PlanStatus, Scene, map_from_grid, plan, scenes
+from mpa_planner.core import PlanObserver, PlanStatus, Scene, map_from_grid, plan, scenes
 from mpa_planner.core import maps as synthetic
 from mpa_planner.core.geometry import segment_box_distances, spline_clearance
 from mpa_planner.core.objective import PathCost
@@ -124,11 +124,14 @@ def test_the_callback_sees_the_whole_curve_and_counts_iterations_across_windows(
     sc, _, margin = _maze_pair()
     seen, models = [], []
 
-    def callback(it, best_cost, best_x):
-        seen.append((it, len(best_x)))
+    class Watch(PlanObserver):
+        def __call__(self, it, best_cost, best_x):
+            seen.append((it, len(best_x)))
 
-    callback.on_cost = models.append
-    res = plan(sc, margin=margin, seed=0, callback=callback)
+        def measured_by(self, cost):
+            models.append(cost)
+
+    res = plan(sc, margin=margin, seed=0, callback=Watch())
     n = res.settings["num_middle_points"]
     assert all(size == 2 * n for _, size in seen)
     its = [it for it, _ in seen]

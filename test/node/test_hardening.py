@@ -236,6 +236,9 @@ def _run_with_params(text, ends_itself):
 def test_parameter_file_slips():
     code, out = _run_with_params("penalty: 50\nbounds: [-5, 5, -5, 5]\nrobot_radius: 1", False)
     assert "ready" in out and "Traceback" not in out, out  # ints for doubles: accepted
+    code, out = _run_with_params("frame_id: odom", False)  # the old name is still read
+    assert "parameter frame_id is now called global_frame" in out, out
+    assert "ready: frame 'odom'" in out and "Traceback" not in out, out
     for text, words in (
         ("num_agents: -3", "num_agents=-3: must be in [0, 10000]"),
         ("penalty: fifty", "penalty='fifty': must be a number"),
