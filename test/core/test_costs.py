@@ -74,10 +74,10 @@ def test_a_cost_aware_plan_that_is_not_certified_is_planned_again_without_the_co
     sc = Scene((1.0, 3.0), (5.0, 3.0), (), grid.bounds, grid=grid)
     real, weights = planner._plan_once, []
 
-    def uncertified_with_cost(*args, **kw):
-        weights.append(kw["cost_weight"])
-        out = real(*args, **kw)
-        if kw["cost_weight"] > 0:
+    def uncertified_with_cost(scene, args, *rest):
+        weights.append(args.cost_weight)
+        out = real(scene, args, *rest)
+        if args.cost_weight > 0:
             out.feasible = False
         return out
 

@@ -359,10 +359,9 @@ def test_a_grid_route_tries_quick_attempts_first_and_the_full_budget_only_when_t
     for fail_first in (1, 2):
         calls, real, once = [], planner.plan, planner._plan_once
 
-        def failing(*args, **kw):
-            calls.append((kw.get("num_agents"), kw.get("max_iterations"), kw["flank_cells"],
-                          kw["seed"]))
-            out = once(*args, **kw)
+        def failing(scene, args, seed, *rest):
+            calls.append((args.num_agents, args.max_iterations, args.flank_cells, seed))
+            out = once(scene, args, seed, *rest)
             if len(calls) <= fail_first:  # as if that attempt had certified nothing
                 out.feasible = False
             return out

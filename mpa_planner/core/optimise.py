@@ -1,0 +1,97 @@
+"""
+One run of an optimiser from a seeded population, then the final vectorised refinement.
+
+:func:`optimise` seeds the first population around a guess (the route's), runs the optimiser of
+:data:`~mpa_planner.core.optimizers.OPTIMIZERS` on a cost, and polishes the best agents with
+:func:`~mpa_planner.core.refine.refine_population`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .optimizers import OPTIMIZERS
+from .optimizers.common import initial_population
+from .refine import refine_population
+from .result import PlanStatus
+
+__all__ = ["Run", "optimise", "GRID_STALL_ITERATIONS"]
+
+#: initial step of the final refinement, as a fraction of the bounds
+REFINE_SIGMA = 0.002
+#: on a grid route (the default preset) the optimiser and the refinement end once the best cost
+#: has improved by at most GRID_STALL_TOL of itself in GRID_STALL_ITERATIONS iterations: the
+#: route's seed is within a fraction of a percent of the result there (measured on Nav2
+#: costmaps: 0.003-0.15 %), and the rest of the budget bought nothing
+GRID_STALL_ITERATIONS = 8
+GRID_STALL_TOL = 1e-4
+#: spread of the seeded population around the route guess, as a fraction of the bounds
+SEED_NOISE = 0.01
+#: ... on a grid route (a map, or many circles), where a curve through many points in narrow
+#: passages only survives small moves; there the one population is the seeded one (agents spread
+#: over a whole map are never feasible and cost evaluations in every wall they cross)
+GRID_SEED_NOISE = 0.001
+
+
+@dataclass
+class Run:
+    """What :func:`optimise` found: best ``x`` ``(dim,)``, the best cost after each iteration."""
+
+    x: np.ndarray
+    history: np.ndarray
+    nfev: int
+    status: PlanStatus
+    message: str
+    options: dict  # the options the optimiser ran with (its seeded "init" included)
+
+
+def optimise(cost, algorithm, opts, agents, iterations, rng, guess, on_grid, refine, callback,
+             stall=None, refine_callback=None) -> Run:
+    """
+    One run of the optimiser ``algorithm`` and the final refinement on ``cost``.
+
+    The first population is seeded around ``guess`` (when given; ``on_grid``: a grid route's,
+    seeded tighter). ``stall``: iterations without progress (GRID_STALL_TOL) that end the
+    optimiser and the refinement (None: they run their budget). ``refine_callback``: the
+    refinement's own callback, which also runs after the optimiser's ``callback`` stopped it (a
+    window's time share); None: the refinement takes ``callback`` and runs only after a whole run.
+    """
+    opts = dict(opts)
+    if guess is not None:
+        opts["init"] = _seeded_population(cost, algorithm, opts, agents, rng, guess, on_grid)
+    spec = OPTIMIZERS[algorithm]
+    if spec.stalls and stall is not None:
+        opts.update(stall_iterations=stall, stall_tol=GRID_STALL_TOL)
+    res = spec.minimize(cost, cost.lower, cost.upper, num_agents=agents,
+                        max_iterations=iterations, seed=rng, callback=callback, **opts)
+    x, history, nfev = res.x, res.history, res.nfev
+    status = PlanStatus.STOPPED if res.status == 1 else PlanStatus.OK
+    if refine and (status == PlanStatus.OK or refine_callback is not None):
+        ref = refine_population(
+            cost, res.get("population_best", res.x[None, :]), rng, iterations=refine,
+            callback=callback if refine_callback is None else refine_callback,
+            iteration_offset=res.nit, sigma0=REFINE_SIGMA, stall_iterations=stall,
+            stall_tol=GRID_STALL_TOL,
+        )
+        if ref.fun < res.fun:
+            x = ref.x
+        history = np.concatenate([history, np.minimum(ref.history, res.fun)])
+        nfev += ref.nfev
+        if ref.status == 1:
+            status = PlanStatus.STOPPED
+    return Run(x, history, nfev, status, res.message, opts)
+
+
+def _seeded_population(cost, algorithm, opts, agents, rng, guess, on_grid) -> np.ndarray:
+    """Return the initial population: ``guess`` first, its neighbours, the rest spread out."""
+    pops = opts.get("num_populations", 1) if OPTIMIZERS[algorithm].populations else 1
+    init = initial_population(
+        opts.get("init", "uniform"), pops * agents, cost.lower, cost.upper, rng
+    )
+    spread = GRID_SEED_NOISE if on_grid else SEED_NOISE
+    noise = rng.normal(0.0, spread, (agents - 1, cost.dim)) * (cost.upper - cost.lower)
+    init[0] = guess
+    init[1:agents] = np.clip(guess + noise, cost.lower, cost.upper)
+    return init

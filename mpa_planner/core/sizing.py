@@ -1,0 +1,111 @@
+"""
+How big a plan's problem is: N middle points and M samples from the route, and the refinement.
+
+:func:`size_for` chooses them (what the caller did not fix) for a plan along ``route``: on a
+grid route N follows its turns (points before and after each, ``seeding``) and M its length, a
+very long route is planned in windows (:mod:`~mpa_planner.core.windows`); otherwise N from the
+route's turns (4 without a route) and M from N.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .seeding import (FLANK_CELLS, MAX_MIDDLE_POINTS, SAMPLES_PER_PIECE, cost_route_points,
+                      grid_route_points, middle_points_for)
+from .windows import WINDOWED_ABOVE
+
+__all__ = ["Size", "size_for", "MIN_SAMPLES_PER_PIECE"]
+
+#: on a grid route M follows the route's length (see sample_spacing), at least
+#: MIN_SAMPLES_PER_PIECE a piece; a sample's test asks for sqrt(m^2 + l^2) instead of m, which
+#: costs SAMPLE_SLACK of a cell (or of the margin, if larger) where the path passes a corner
+SAMPLE_SLACK = 0.02
+MIN_SAMPLES_PER_PIECE = 4
+MIN_GRID_SAMPLES = 50
+#: below this margin (cells) the samples are spaced as at this one: at margin 0 (a Nav2 costmap,
+#: whose inflation holds the robot) a path then passes a cell's corner a hair (~0.14 cell) wider,
+#: with a third of the samples
+MIN_BEND_CELLS = 0.5
+#: at least this many samples (the paper's M) when M is chosen automatically
+MIN_SAMPLES = 100
+#: the samples of a grid route are between these many cells apart
+MIN_SPACING_CELLS = 0.1
+MAX_SPACING_CELLS = 2.0
+#: on a grid route the final refinement runs at least this many iterations per turn of the route
+#: (each iteration moves a run of a few middle points)
+GRID_REFINE_PER_TURN = 20
+#: a windowed plan's middle points at most (a sanity cap: windows keep the work linear in them)
+MAX_WINDOWED_POINTS = 20_000
+
+
+@dataclass(frozen=True)
+class Size:
+    """
+    N (``n_mid``), M (``n_int``), the refinement's iterations and whether to plan in windows.
+
+    ``grid_points`` ``(2N,)``: the middle points along a grid route (the seed), else None.
+    """
+
+    n_mid: int
+    n_int: int
+    refine: int
+    windowed: bool
+    grid_points: np.ndarray | None = None
+
+
+def size_for(scene, args, route, plan_margin: float) -> Size:
+    """Return the :class:`Size` of a plan with ``args`` (PlanArgs) along ``route`` (or None)."""
+    n_mid, grid_points = args.num_middle_points, None
+    on_grid = route is not None and route.on_grid and args.route_seed
+    if n_mid is None and on_grid and (args.cost_weight > 0 or scene.grid is not None):
+        grid_points = _route_points(scene, args, route, plan_margin, MAX_WINDOWED_POINTS)
+        n_mid = len(grid_points) // 2
+    elif n_mid is None:
+        n_mid = middle_points_for(route) if route is not None else 4
+    n_int = args.num_interpolation_points
+    if n_int is None:
+        n_int = _samples(scene, args.margin, route, n_mid, grid_points is not None)
+    windowed = (grid_points is not None and n_mid > WINDOWED_ABOVE
+                and args.objective == "certified")
+    if not windowed and grid_points is not None and n_mid > MAX_MIDDLE_POINTS:
+        grid_points = _route_points(scene, args, route, plan_margin, MAX_MIDDLE_POINTS)
+        n_mid = len(grid_points) // 2
+    refine = args.refine
+    if grid_points is not None and not args.refine_given:  # a winding grid route: more to mend
+        refine = max(refine, GRID_REFINE_PER_TURN * (len(route.corners) - 2)) if refine else 0
+    return Size(n_mid, n_int, refine, windowed, grid_points)
+
+
+def _route_points(scene, args, route, plan_margin, max_points):
+    """Return the middle points ``(2N,)`` along a grid route (see :mod:`seeding`)."""
+    if args.cost_weight > 0:
+        return cost_route_points(route, args.flank_cells / FLANK_CELLS, max_points=max_points)
+    return grid_route_points(scene, route, plan_margin, args.flank_cells, max_points=max_points)
+
+
+def _samples(scene, margin, route, n_mid, on_grid) -> int:
+    """Return M: on a grid route by its length, else from N."""
+    if not on_grid:
+        return max(MIN_SAMPLES, SAMPLES_PER_PIECE * (n_mid + 1) + 1)
+    circles = scene.obstacle_array
+    bend = margin + (float(circles[:, 2].min()) if scene.grid is None and len(circles) else 0.0)
+    spacing = sample_spacing(bend, route.resolution)
+    return max(MIN_GRID_SAMPLES, MIN_SAMPLES_PER_PIECE * (n_mid + 1) + 1,
+               int(np.ceil(route.length / spacing)) + 1)
+
+
+def sample_spacing(bend: float, cell: float) -> float:
+    """
+    Return the spacing (m) of the samples along a grid route that bends round radius ``bend``.
+
+    ``bend``: the margin on a map, margin + smallest radius among circles, at least
+    MIN_BEND_CELLS; half chords l with ``sqrt(b^2 + l^2) <= b + SAMPLE_SLACK * max(cell, b)``,
+    between 0.1 and 2 cells.
+    """
+    bend = max(bend, MIN_BEND_CELLS * cell)
+    d = SAMPLE_SLACK * max(cell, bend)
+    spacing = 2.0 * np.sqrt(2.0 * bend * d + d * d)
+    return float(np.clip(spacing, MIN_SPACING_CELLS * cell, MAX_SPACING_CELLS * cell))
