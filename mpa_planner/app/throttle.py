@@ -46,7 +46,7 @@ class RecentMessages:
     ``first(key)``: False for a key equal to one of the last few, True (and remembered) else.
 
     Keys are small (the node gives a digest of a message's bytes with the identity of the sample
-    that carried it, see planner_node._sample_key): a map's data is not kept.
+    that carried it, see node_inputs._sample_key): a map's data is not kept.
     """
 
     def __init__(self, size: int = RECENT_MESSAGES):

@@ -347,12 +347,13 @@ def _best_certified(cost: PathCost, x) -> np.ndarray:
     A penalty method ends on the boundary, often a hair inside it: the shortest agent that was
     certified clear (V == 0) on the way wins then.
     """
-    if cost.best_feasible is None:
+    best = cost.best.x  # (see objective.BestCertified)
+    if best is None:
         return x
     t = cost.terms(np.asarray(x, float)[None, :])
     if t.violation[0] == 0.0 and np.isfinite(t.cost[0]):
         return x
-    return cost.best_feasible
+    return best
 
 
 def _scalar_options(used: dict) -> dict:

@@ -36,6 +36,7 @@ from scipy.spatial import cKDTree
 
 from .geometry import segment_box_distances, segment_distances
 from .grid import OccupancyMap
+from .route_polish import safe_steps, shortcut
 from .shortest_path import shortest_path
 from .spatial import disc_box_cells
 
@@ -73,8 +74,6 @@ COARSE_ABOVE_CELLS = 100_000
 COARSE_TARGET_CELLS = 60_000
 #: blocks on each side of the coarse route whose cells the fine search may use
 CORRIDOR_BLOCKS = 3
-#: gallop jumps of a shortcut judged by the lattice in one batch (2, 4, 8 points; then 16, 32, 64)
-GALLOP_BATCH = 3
 
 
 class RouteStatus(str, enum.Enum):
@@ -458,9 +457,11 @@ class _GridRoute:
                 cells = self._dijkstra(box, s_idx, s_d, g_idx, g_d, offset)
         if cells is None:  # small, or the corridor was cut
             cells = self._dijkstra(labels == label, s_idx, s_d, g_idx, g_d)
-        rows, cols = self._safe_steps(*np.divmod(cells, g.width))
+        rows, cols = safe_steps(g, self.clearance, self.checker, self.margin,
+                                *np.divmod(cells, g.width))
         pts = np.vstack([start, g.cell_centres(rows, cols), goal])
-        path = self._shortcut(pts)
+        path = shortcut(pts, self.checker, self.margin, self.scene.costs, self.cost_weight,
+                        g.resolution)
         length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
         turns = COST_TURN_TOLERANCE if self.cost_weight > 0 else GRID_TURN_TOLERANCE
         return Route(path, length, RouteStatus.OK, "", RouteMethod.GRID, turns * g.resolution,
@@ -499,51 +500,6 @@ class _GridRoute:
         near = np.repeat(np.repeat(on[b0:b1, a0:a1], f, axis=0), f, axis=1)[:r1 - r0, :c1 - c0]
         return near & (self.free.labels[r0:r1, c0:c1] == label), (r0, c0)
 
-    def _safe_steps(self, rows: np.ndarray, cols: np.ndarray):
-        """
-        Return the chain with every knight step that comes closer than the margin split up.
-
-        A knight step ``(1, 2)`` that comes closer than the margin to an obstacle is replaced by
-        its
-        three side steps (which keep it: they join cells whose centres do). A knight step is safe
-        without a test when its ends keep ``sqrt(m^2 + 5/4 res^2)`` (along a segment the squared
-        distance to a union of convex sets drops at most by the squared half length below its
-        smaller
-        end value).
-        """
-        res, m = self.grid.resolution, self.margin
-        di, dj = np.diff(rows), np.diff(cols)
-        knight = np.flatnonzero(np.abs(di) + np.abs(dj) == 3)
-        if not len(knight):
-            return rows, cols
-        ends = np.minimum(
-            self.clearance[rows[knight], cols[knight]],
-            self.clearance[rows[knight + 1], cols[knight + 1]],
-        )
-        doubt = knight[ends * ends < m * m + 1.25 * res * res]
-        bad = []
-        for k in doubt:
-            p, q = self.grid.cell_centres(rows[k:k + 2], cols[k:k + 2])
-            if self.checker.clearance(p, q, m) < m:
-                bad.append(k)
-        if not bad:
-            return rows, cols
-        out_r, out_c = [rows[:1]], [cols[:1]]
-        for k in range(len(rows) - 1):
-            r0, c0, r1, c1 = rows[k], cols[k], rows[k + 1], cols[k + 1]
-            if k in bad:
-                sr, sc = np.sign(r1 - r0), np.sign(c1 - c0)
-                if abs(c1 - c0) == 2:  # side, up, side
-                    out_r.append(np.array([r0, r1, r1]))
-                    out_c.append(np.array([c0 + sc, c0 + sc, c1]))
-                else:  # up, side, up
-                    out_r.append(np.array([r0 + sr, r0 + sr, r1]))
-                    out_c.append(np.array([c0, c1, c1]))
-            else:
-                out_r.append(np.array([r1]))
-                out_c.append(np.array([c1]))
-        return np.concatenate(out_r), np.concatenate(out_c)
-
     def _dijkstra(self, allowed, s_idx, s_d, g_idx, g_d, offset=(0, 0)) -> np.ndarray | None:
         """
         Return the shortest chain of ``allowed`` cells from a start join to a goal join.
@@ -554,72 +510,6 @@ class _GridRoute:
         graph = _GridGraph(allowed, self.grid.resolution, offset=offset,
                            full_width=self.grid.width, cell_cost=self.cell_cost)
         return graph.shortest(s_idx, s_d, g_idx, g_d)
-
-    def _segment_cost(self, a, b) -> float:
-        """``integral of (1 + w f) ds`` (m) along the segment ``a``-``b`` (half-cell steps)."""
-        n = max(2, int(np.ceil(2.0 * np.hypot(*(b - a)) / self.grid.resolution)) + 1)
-        t = np.linspace(0.0, 1.0, n)
-        x, y = a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
-        g = 1.0 + self.cost_weight * self.scene.costs.at(x, y)
-        return float(np.hypot(*(b - a)) * (g.sum() - 0.5 * (g[0] + g[-1])) / (n - 1))
-
-    def _shortcut(self, pts: np.ndarray) -> np.ndarray:
-        """
-        Line-of-sight shortening.
-
-        From each kept point, jump to the farthest later point it sees, or else the next one (a
-        grid step, which keeps the margin): jumps of 2, 4, 8... points while they are taken, then
-        a binary search below the first that is not, each step an exact segment test. The tests
-        are of segments about as long as the jump (work grows with the route, not with the
-        map's span).
-        """
-        out = [pts[0]]
-        i, n = 0, len(pts)
-        m = self.margin
-        if self.cost_weight > 0:  # the chain's cost up to each point (trapezoids of its steps)
-            g = 1.0 + self.cost_weight * self.scene.costs.at(pts[:, 0].copy(), pts[:, 1].copy())
-            steps = np.hypot(*np.diff(pts, axis=0).T) * 0.5 * (g[:-1] + g[1:])
-            upto = np.concatenate([[0.0], np.cumsum(steps)])
-
-        def cheap_enough(i, j):  # no dearer than the steps it replaces
-            if self.cost_weight > 0:
-                return self._segment_cost(pts[i], pts[j]) <= (upto[j] - upto[i]) * (1 + 1e-9)
-            return True
-
-        def takes(i, j, verdict=-1):
-            if verdict == 0 or (verdict < 0 and self.checker.clearance(pts[i], pts[j], m) < m):
-                return False
-            return cheap_enough(i, j)
-
-        while i < n - 1:
-            lo, hi = i + 1, None  # lo is always seen (a grid step)
-            # galloping: jumps of 2, 4, 8... points (and the rest of the chain) until one is not
-            # taken; the lattice judges them GALLOP_BATCH at a time, in order (the first failure
-            # counts)
-            jumps = [i + k for k in 2 ** np.arange(1, max(int(np.log2(max(n - 1 - i, 1))), 1) + 1)
-                     if i + k < n - 1]
-            if lo < n - 1:
-                jumps.append(n - 1)
-            for b0 in range(0, len(jumps), GALLOP_BATCH):
-                batch = jumps[b0:b0 + GALLOP_BATCH]
-                verdicts = self.checker.lattice_verdicts(pts[i], pts[batch], m)
-                for k, j in enumerate(batch):
-                    if takes(i, j, -1 if verdicts is None else int(verdicts[k])):
-                        lo = j
-                    else:
-                        hi = j
-                        break
-                if hi is not None:
-                    break
-            while hi is not None and hi - lo > 1:  # then a binary search below the failure
-                mid = (lo + hi) // 2
-                if takes(i, mid):
-                    lo = mid
-                else:
-                    hi = mid
-            out.append(pts[lo])
-            i = lo
-        return np.array(out)
 
 
 class _FreeCells:

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from mpa_planner.core import PathCost, Scene, evaluate, plan
+from mpa_planner.core import PathCost, Scene, evaluate, plan, scenes
 
 LINE = [
     (0.8, 0.0),
@@ -147,7 +147,7 @@ def test_grid_index_gives_same_costs_as_dense(objective, radii):
     sc = Scene((0, 0), (7, 7), [tuple(o) for o in obs[keep]])
     dense = PathCost(sc, 4, 100, objective=objective, grid_threshold=10**9)
     grid = PathCost(sc, 4, 100, objective=objective, grid_threshold=0)
-    assert grid.grid is not None and dense.grid is None
+    assert grid.circle_backend == "pairs" and dense.circle_backend == "dense"
     X = np.vstack(
         [
             rng.uniform(-10, 10, (200, 8)),  # wild paths
@@ -158,3 +158,44 @@ def test_grid_index_gives_same_costs_as_dense(objective, radii):
     np.testing.assert_array_equal(a.inside, b.inside)
     np.testing.assert_allclose(a.violation, b.violation, rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(a.cost, b.cost, rtol=1e-9)
+
+
+def test_the_best_certified_agent_is_the_cheapest_with_no_violation():
+    from mpa_planner.core.objective import BestCertified, CostTerms
+
+    best = BestCertified()
+    X = np.arange(8.0).reshape(4, 2)
+
+    def offer(cost, violation):
+        c, v = np.array(cost, float), np.array(violation, float)
+        best.offer(X, CostTerms(c, v, np.zeros(4, bool), c))
+
+    offer([3.0, 1.0, 2.0, np.inf], [0.0, 0.5, 0.0, 0.0])  # the cheapest agent violates
+    assert best.cost == 2.0 and np.array_equal(best.x, X[2])
+    offer([2.5, 2.5, 2.5, 2.5], [0.0] * 4)  # not cheaper: kept
+    assert best.cost == 2.0 and np.array_equal(best.x, X[2])
+    offer([9.0, 1.5, 9.0, 9.0], [0.0] * 4)
+    assert best.cost == 1.5 and np.array_equal(best.x, X[1])
+    X[1] = -1.0  # a copy was kept, not the caller's array
+    assert np.array_equal(best.x, [2.0, 3.0])
+
+
+def test_a_plan_answers_with_the_best_certified_agent_when_the_optimiser_ends_inside(
+        monkeypatch):
+    import mpa_planner.core.planner as planner
+
+    real = planner.optimise
+
+    def ending_inside(cost, *args, **kw):  # the optimiser's answer: straight through obstacles
+        run = real(cost, *args, **kw)
+        n = cost.dim // 2
+        t = np.arange(1, n + 1) / (n + 1)
+        run.x = np.column_stack([4.0 * t, 6.0 * t]).ravel()
+        return run
+
+    monkeypatch.setattr(planner, "optimise", ending_inside)
+    sc = scenes.get("1a")
+    res = plan(sc, seed=0, max_iterations=40)
+    assert res.feasible and res.violation == 0.0  # an agent certified on the way answers
+    paper = plan(sc, preset="paper", seed=0, max_iterations=40)  # no safeguards: as it ended
+    assert not paper.feasible

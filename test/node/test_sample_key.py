@@ -10,7 +10,7 @@ require_ros()
 
 from std_msgs.msg import String  # noqa: E402
 
-from mpa_planner.ros.planner_node import _sample_key  # noqa: E402
+from mpa_planner.ros.node_inputs import _sample_key  # noqa: E402
 from mpa_planner.app.throttle import RecentMessages  # noqa: E402
 
 

@@ -1,0 +1,133 @@
+"""
+From a chain of grid cells to a route: knight steps made safe, then line-of-sight shortcuts.
+
+Both keep the margin: a knight step that comes closer than the margin is split into its side
+steps (:func:`safe_steps`); a shortcut is taken only where the exact segment test (a
+:class:`~mpa_planner.core.route.SegmentChecker`) says it keeps the margin, and on a cost-aware
+route only where it is no dearer than the steps it replaces (:func:`shortcut`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["safe_steps", "shortcut"]
+
+#: gallop jumps of a shortcut judged by the lattice in one batch (2, 4, 8 points; then 16, 32, 64)
+GALLOP_BATCH = 3
+
+
+def safe_steps(grid, clearance, checker, margin: float, rows: np.ndarray, cols: np.ndarray):
+    """
+    Return the chain ``rows``, ``cols`` with every knight step closer than the margin split up.
+
+    A knight step ``(1, 2)`` that comes closer than the margin to an obstacle is replaced by its
+    three side steps (which keep it: they join cells whose centres do). A knight step is safe
+    without a test when its ends keep ``sqrt(m^2 + 5/4 res^2)`` (along a segment the squared
+    distance to a union of convex sets drops at most by the squared half length below its
+    smaller end value). ``clearance`` ``(H, W)``: the cells' centre clearance (m); ``checker``
+    the exact segment test.
+    """
+    res, m = grid.resolution, margin
+    di, dj = np.diff(rows), np.diff(cols)
+    knight = np.flatnonzero(np.abs(di) + np.abs(dj) == 3)
+    if not len(knight):
+        return rows, cols
+    ends = np.minimum(
+        clearance[rows[knight], cols[knight]],
+        clearance[rows[knight + 1], cols[knight + 1]],
+    )
+    doubt = knight[ends * ends < m * m + 1.25 * res * res]
+    bad = []
+    for k in doubt:
+        p, q = grid.cell_centres(rows[k:k + 2], cols[k:k + 2])
+        if checker.clearance(p, q, m) < m:
+            bad.append(k)
+    if not bad:
+        return rows, cols
+    out_r, out_c = [rows[:1]], [cols[:1]]
+    for k in range(len(rows) - 1):
+        r0, c0, r1, c1 = rows[k], cols[k], rows[k + 1], cols[k + 1]
+        if k in bad:
+            sr, sc = np.sign(r1 - r0), np.sign(c1 - c0)
+            if abs(c1 - c0) == 2:  # side, up, side
+                out_r.append(np.array([r0, r1, r1]))
+                out_c.append(np.array([c0 + sc, c0 + sc, c1]))
+            else:  # up, side, up
+                out_r.append(np.array([r0 + sr, r0 + sr, r1]))
+                out_c.append(np.array([c0, c1, c1]))
+        else:
+            out_r.append(np.array([r1]))
+            out_c.append(np.array([c1]))
+    return np.concatenate(out_r), np.concatenate(out_c)
+
+
+def _segment_cost(costs, cost_weight: float, resolution: float, a, b) -> float:
+    """``integral of (1 + w f) ds`` (m) along the segment ``a``-``b`` (half-cell steps)."""
+    n = max(2, int(np.ceil(2.0 * np.hypot(*(b - a)) / resolution)) + 1)
+    t = np.linspace(0.0, 1.0, n)
+    x, y = a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
+    g = 1.0 + cost_weight * costs.at(x, y)
+    return float(np.hypot(*(b - a)) * (g.sum() - 0.5 * (g[0] + g[-1])) / (n - 1))
+
+
+def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: float = 0.0,
+             resolution: float = 1.0) -> np.ndarray:
+    """
+    Return the chain ``pts`` ``(K, 2)`` shortened by line of sight (``checker``: exact tests).
+
+    From each kept point, jump to the farthest later point it sees, or else the next one (a
+    grid step, which keeps the margin): jumps of 2, 4, 8... points while they are taken, then
+    a binary search below the first that is not, each step an exact segment test. The tests
+    are of segments about as long as the jump (work grows with the route, not with the
+    map's span). With ``cost_weight`` a jump is taken only if it is no dearer, by ``costs``
+    (a CostField sampled every half cell of ``resolution``), than the steps it replaces.
+    """
+    out = [pts[0]]
+    i, n = 0, len(pts)
+    m = margin
+    if cost_weight > 0:  # the chain's cost up to each point (trapezoids of its steps)
+        g = 1.0 + cost_weight * costs.at(pts[:, 0].copy(), pts[:, 1].copy())
+        steps = np.hypot(*np.diff(pts, axis=0).T) * 0.5 * (g[:-1] + g[1:])
+        upto = np.concatenate([[0.0], np.cumsum(steps)])
+
+    def cheap_enough(i, j):  # no dearer than the steps it replaces
+        if cost_weight > 0:
+            dear = _segment_cost(costs, cost_weight, resolution, pts[i], pts[j])
+            return dear <= (upto[j] - upto[i]) * (1 + 1e-9)
+        return True
+
+    def takes(i, j, verdict=-1):
+        if verdict == 0 or (verdict < 0 and checker.clearance(pts[i], pts[j], m) < m):
+            return False
+        return cheap_enough(i, j)
+
+    while i < n - 1:
+        lo, hi = i + 1, None  # lo is always seen (a grid step)
+        # galloping: jumps of 2, 4, 8... points (and the rest of the chain) until one is not
+        # taken; the lattice judges them GALLOP_BATCH at a time, in order (the first failure
+        # counts)
+        jumps = [i + k for k in 2 ** np.arange(1, max(int(np.log2(max(n - 1 - i, 1))), 1) + 1)
+                 if i + k < n - 1]
+        if lo < n - 1:
+            jumps.append(n - 1)
+        for b0 in range(0, len(jumps), GALLOP_BATCH):
+            batch = jumps[b0:b0 + GALLOP_BATCH]
+            verdicts = checker.lattice_verdicts(pts[i], pts[batch], m)
+            for k, j in enumerate(batch):
+                if takes(i, j, -1 if verdicts is None else int(verdicts[k])):
+                    lo = j
+                else:
+                    hi = j
+                    break
+            if hi is not None:
+                break
+        while hi is not None and hi - lo > 1:  # then a binary search below the failure
+            mid = (lo + hi) // 2
+            if takes(i, mid):
+                lo = mid
+            else:
+                hi = mid
+        out.append(pts[lo])
+        i = lo
+    return np.array(out)
