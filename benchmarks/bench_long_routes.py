@@ -24,7 +24,7 @@ import numpy as np
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from mpa_planner.core import Scene, map_from_grid, plan  # noqa: E402
-from mpa_planner.core import maps as synthetic  # noqa: E402
+from mpa_planner.core import synthetic_maps as synthetic  # noqa: E402
 from mpa_planner.core.route import find_route  # noqa: E402
 
 from bench_maps import cell_clearance  # noqa: E402

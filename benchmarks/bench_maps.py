@@ -3,14 +3,14 @@
 Planning on occupancy maps: certified success, clearance against the cells, length, time.
 
 Maps: the two map_server maps of ``../shared/maps`` (when present) and synthetic ones of
-:mod:`mpa_planner.core.maps` (rooms with 1-cell walls and doors, a maze, a warehouse, a forest),
-plus 4000 random circles. For each, ``--pairs`` seeded start/goal pairs whose cells keep the margin
-plus a quarter cell and that are connected at the margin (the planner's own connectivity test,
-which is exact on the map's cell lattice). Every returned path is checked against the occupied
-cells themselves (exact segment-to-square distances written here). Length is compared with an
-independent any-angle reference, Lazy Theta* on the inflated grid (``anyangle.py``: its free cells
-are at least the margin from the occupied squares by an optimistic bound, and its paths may touch
-them, so it is, if anything, shorter than the best path that keeps the margin), and with the
+:mod:`mpa_planner.core.synthetic_maps` (rooms with 1-cell walls and doors, a maze, a warehouse, a
+forest), plus 4000 random circles. For each, ``--pairs`` seeded start/goal pairs whose cells keep
+the margin plus a quarter cell and that are connected at the margin (the planner's own connectivity
+test, which is exact on the map's cell lattice). Every returned path is checked against the
+occupied cells themselves (exact segment-to-square distances written here). Length is compared with
+an independent any-angle reference, Lazy Theta* on the inflated grid (``anyangle.py``: its free
+cells are at least the margin from the occupied squares by an optimistic bound, and its paths may
+touch them, so it is, if anything, shorter than the best path that keeps the margin), and with the
 planner's own route seed. Prints figures; asserts nothing.
 
     python benchmarks/bench_maps.py [--pairs 20] [--only rooms,maze]
@@ -30,7 +30,7 @@ from scipy.spatial import cKDTree
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from mpa_planner.core import Scene, load_map_file, map_from_grid, plan, scenes  # noqa: E402
-from mpa_planner.core import maps as synthetic  # noqa: E402
+from mpa_planner.core import synthetic_maps as synthetic  # noqa: E402
 from mpa_planner.core.geometry import segment_box_distances  # noqa: E402
 from mpa_planner.core.route import find_route  # noqa: E402
 from mpa_planner.core.shortest_path import shortest_path  # noqa: E402

@@ -32,7 +32,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy  # noqa: E
 from scipy import ndimage  # noqa: E402
 
 from mpa_planner.core import load_map_file  # noqa: E402
-from mpa_planner.core.maps import rooms  # noqa: E402
+from mpa_planner.core.synthetic_maps import rooms  # noqa: E402
 from mpa_planner.ros.demo import start_node  # noqa: E402
 
 try:

@@ -3,12 +3,12 @@
 mpa_planner beside Nav2's NavFn and Theta* on Nav2-like costmaps: safety, cost, length, curvature.
 
 Costmaps (``../shared/nav2-peers/costmaps.py``, nav2_bringup's Jazzy values ``JAZZY_BRINGUP``) of
-turtlebot3_world, depot (``../shared/maps``) and a warehouse of our own (``core.maps.warehouse``,
-1006 x 1674 cells). ``--pairs`` seeded start/goal pairs per map in cells of cost < 128, at least
-1 m apart. mpa_planner plans as the node does: its parameter defaults with
-``config/nav2_params.yaml``, the costmap as the node receives it (``nav_msgs/OccupancyGrid``
-values), the session's request and the worker. NavFn and Theta* run with their plugins' defaults
-on the same costmap, in the same run.
+turtlebot3_world, depot (``../shared/maps``) and a warehouse of our own
+(``core.synthetic_maps.warehouse``, 1006 x 1674 cells). ``--pairs`` seeded start/goal pairs per map
+in cells of cost < 128, at least 1 m apart. mpa_planner plans as the node does: its parameter
+defaults with ``config/nav2_params.yaml``, the costmap as the node receives it
+(``nav_msgs/OccupancyGrid`` values), the session's request and the worker. NavFn and Theta* run
+with their plugins' defaults on the same costmap, in the same run.
 
 Every figure is measured here, not taken from a planner: the closest approach of each path's
 segments to the lethal cells' squares (exact segment-to-square distances), the mean of c/252
@@ -238,7 +238,7 @@ def plan_as_node(session, settings, start, goal):
 
 
 def warehouse_occ():
-    from mpa_planner.core import maps
+    from mpa_planner.core import synthetic_maps as maps
 
     grid, res = maps.warehouse(seed=0)  # 0 free, 100 occupied
     return np.where(grid >= 50, 100, 0).astype(np.int8), res, (0.0, 0.0)

@@ -5,8 +5,8 @@ Nav2 soak: planner_node as Nav2's planner server under a behaviour tree's load, 
 Three processes: the installed ``planner_node`` (named ``planner_server``, with
 ``config/nav2_params.yaml``), a costmap publisher (this script with ``--publish``) and this
 client. The publisher sends a Nav2-like global costmap of a warehouse of our own
-(``core.maps.warehouse``, 1006 x 1674 cells at 3 cm; nav2_bringup's Jazzy inflation: robot
-0.22 m, inflation radius 0.70 m, cost scaling 3.0) about every ``--period`` s, with a 0.3 m
+(``core.synthetic_maps.warehouse``, 1006 x 1674 cells at 3 cm; nav2_bringup's Jazzy inflation:
+robot 0.22 m, inflation radius 0.70 m, cost scaling 3.0) about every ``--period`` s, with a 0.3 m
 lethal square moving 0.2 m a cycle through free space. The client sends a ``ComputePathToPose``
 goal every ``--period`` s between random cells of cost < 128 (``use_start`` true), as a
 behaviour tree replans; a goal still planning is then preempted by the next.
@@ -58,7 +58,7 @@ RSS_PERIOD = 0.1
 
 # ----------------------------------------------------------------------------- the world
 def warehouse():
-    from mpa_planner.core import maps
+    from mpa_planner.core import synthetic_maps as maps
 
     grid, res = maps.warehouse(seed=0)
     return grid >= 50, res

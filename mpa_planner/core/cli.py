@@ -206,36 +206,40 @@ def cmd_plan(args, out):
         **kw,
     )
     bar.close()
-    try:
-        exact = (
-            shortest_path(scene, margin=args.margin).length
-            if len(scene.obstacles) <= 200 and scene.grid is None
-            else None
-        )
-    except SceneError:
-        exact = None
+    exact = _exact_length(scene, args.margin)
     d = _summary(res, scene, exact)
     if args.json:  # one object on one line (`| jq` shows it indented)
         json.dump(d, out, separators=(",", ":"))
         out.write("\n")
     else:
         _print_summary(d, out)
-    if args.plot:
-        from .plotting import plot_path
-
-        try:
-            plot_path(
-                scene,
-                res,
-                args.plot,
-                shortest=shortest_path(scene, margin=args.margin) if exact is not None else None,
-            )
-        except RuntimeError as e:
-            sys.stderr.write(f"mpa-planner: error: --plot: {e}\n")
-            return 2
-        if not args.json:
-            out.write(f"  figure written to {args.plot}\n")
+    if args.plot and not _figure(args, scene, res, exact is not None, out):
+        return 2
     return 0 if res.success else 1
+
+
+def _exact_length(scene, margin):
+    """Return the exact shortest path's length among the scene's circles (None on a map)."""
+    try:
+        return (shortest_path(scene, margin=margin).length
+                if len(scene.obstacles) <= 200 and scene.grid is None else None)
+    except SceneError:
+        return None
+
+
+def _figure(args, scene, res, with_shortest: bool, out) -> bool:
+    """Write ``--plot``'s figure (with the exact shortest path); False (said) if it failed."""
+    from .plotting import plot_path
+
+    try:
+        plot_path(scene, res, args.plot,
+                  shortest=shortest_path(scene, margin=args.margin) if with_shortest else None)
+    except RuntimeError as e:
+        sys.stderr.write(f"mpa-planner: error: --plot: {e}\n")
+        return False
+    if not args.json:
+        out.write(f"  figure written to {args.plot}\n")
+    return True
 
 
 def _parse_points(text):
@@ -334,6 +338,7 @@ def cmd_bench(args, out):
 
 
 def build_parser():
+    """Return the ``mpa-planner`` argument parser: scenes, plan, evaluate, bench."""
     ap = argparse.ArgumentParser(
         prog="mpa-planner",
         description="Marine Predators Algorithm path planning "
@@ -341,39 +346,59 @@ def build_parser():
     )
     sub = ap.add_subparsers(dest="command", required=True)
     sub.add_parser("scenes", help="list the built-in scenes")
+    _plan_args(sub.add_parser("plan", help="plan a path"))
+    p = sub.add_parser("evaluate", help="evaluate given middle points")
+    _scene_args(p)
+    p.add_argument("--middle-points", help="'x1,y1 x2,y2 ...'")
+    p.add_argument("--paper", action="store_true", help="the middle points of the paper's table")
+    p = sub.add_parser("bench", help="the paper's experiments as Markdown tables (--out)")
+    p.add_argument("--seeds", type=int, default=30)
+    p.add_argument("--out", default="tables",
+                   help="folder for the tables (default: tables; the repository's are in docs)")
+    p.add_argument("--tables", default="1,2,3,4", help="comma list of 1 (Tables 1 and 5), 2, 3, 4")
+    p.add_argument("--objectives", nargs="+", choices=OBJECTIVES, default=list(OBJECTIVES))
+    p.add_argument(
+        "--convergence-plot", metavar="FILE", help="also draw Fig. 4 (MPA vs PSO on 1a)"
+    )
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
+    return ap
 
-    def scene_args(p):
-        p.add_argument("scene", nargs="?", help=f"built-in scene: {', '.join(scenes.names())}")
-        p.add_argument(
-            "--scene-file", help="scene file (.json, .yaml): start, goal, obstacles, bounds"
-        )
-        p.add_argument(
-            "--map",
-            metavar="FILE.yaml",
-            help="a map_server map (YAML + PGM): its occupied "
-            "cells are the obstacles, its extent the bounds (needs --start and --goal)",
-        )
-        p.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), help="start (m)")
-        p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="goal (m)")
-        p.add_argument(
-            "--occupied-threshold",
-            type=int,
-            default=65,
-            help="map cells with occupancy >= this (percent) are obstacles",
-        )
-        p.add_argument(
-            "--unknown-free", action="store_true", help="unknown map cells (-1) are free"
-        )
-        p.add_argument(
-            "--margin", type=float, default=0.0, help="clearance kept from obstacles (m)"
-        )
-        p.add_argument("--objective", choices=OBJECTIVES, default="certified")
-        p.add_argument("--num-interpolation-points", type=int)
-        p.add_argument("--penalty", type=float)
-        p.add_argument("--json", action="store_true", help="machine-readable output")
 
-    p = sub.add_parser("plan", help="plan a path")
-    scene_args(p)
+def _scene_args(p) -> None:
+    """Add what names a scene and how it is measured (plan and evaluate)."""
+    p.add_argument("scene", nargs="?", help=f"built-in scene: {', '.join(scenes.names())}")
+    p.add_argument(
+        "--scene-file", help="scene file (.json, .yaml): start, goal, obstacles, bounds"
+    )
+    p.add_argument(
+        "--map",
+        metavar="FILE.yaml",
+        help="a map_server map (YAML + PGM): its occupied "
+        "cells are the obstacles, its extent the bounds (needs --start and --goal)",
+    )
+    p.add_argument("--start", type=float, nargs=2, metavar=("X", "Y"), help="start (m)")
+    p.add_argument("--goal", type=float, nargs=2, metavar=("X", "Y"), help="goal (m)")
+    p.add_argument(
+        "--occupied-threshold",
+        type=int,
+        default=65,
+        help="map cells with occupancy >= this (percent) are obstacles",
+    )
+    p.add_argument(
+        "--unknown-free", action="store_true", help="unknown map cells (-1) are free"
+    )
+    p.add_argument(
+        "--margin", type=float, default=0.0, help="clearance kept from obstacles (m)"
+    )
+    p.add_argument("--objective", choices=OBJECTIVES, default="certified")
+    p.add_argument("--num-interpolation-points", type=int)
+    p.add_argument("--penalty", type=float)
+    p.add_argument("--json", action="store_true", help="machine-readable output")
+
+
+def _plan_args(p) -> None:
+    """Add the ``plan`` command's arguments."""
+    _scene_args(p)
     p.add_argument(
         "--cost-weight", type=float, help="add cost_weight * integral of the ground's cost along "
         "the path (Nav2's inflation formula on the exact distance field; 0: shortest path)")
@@ -394,21 +419,6 @@ def build_parser():
         default=None,
         help="progress bar (default: only on a terminal)",
     )
-    p = sub.add_parser("evaluate", help="evaluate given middle points")
-    scene_args(p)
-    p.add_argument("--middle-points", help="'x1,y1 x2,y2 ...'")
-    p.add_argument("--paper", action="store_true", help="the middle points of the paper's table")
-    p = sub.add_parser("bench", help="the paper's experiments as Markdown tables (--out)")
-    p.add_argument("--seeds", type=int, default=30)
-    p.add_argument("--out", default="tables",
-                   help="folder for the tables (default: tables; the repository's are in docs)")
-    p.add_argument("--tables", default="1,2,3,4", help="comma list of 1 (Tables 1 and 5), 2, 3, 4")
-    p.add_argument("--objectives", nargs="+", choices=OBJECTIVES, default=list(OBJECTIVES))
-    p.add_argument(
-        "--convergence-plot", metavar="FILE", help="also draw Fig. 4 (MPA vs PSO on 1a)"
-    )
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
-    return ap
 
 
 def main(argv=None, out=None) -> int:

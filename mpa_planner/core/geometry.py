@@ -413,6 +413,27 @@ MAX_INTERVALS = 400_000
 
 def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
     """Branch and bound of :func:`spline_clearance` against one kind of obstacle."""
+    piece, a, b, za, zb, mid, reach = _intervals(coef, breaks, kind, initial)
+    # Many obstacles: only those that can hold the minimum (the ends lie on the curve,
+    # every curve point within reach of an end + half its chord).
+    within = reach + 0.5 * np.abs(zb - za)  # of either end, every point of its interval
+    near = candidate_obstacles(
+        np.concatenate([za, zb]), np.concatenate([within, within]), None, kind=kind
+    )
+    index = np.arange(len(kind.obs)) if near is None else near
+    kind = kind.take(index)
+    ii, kk = _first_pass(kind, za, zb, mid, reach)
+    return _branch_and_bound(coef, breaks, kind, index, piece[ii], a[ii], b[ii], kk, tol,
+                             max_iter)
+
+
+def _intervals(coef, breaks, kind, initial):
+    """
+    Return the first intervals: ``initial`` a piece (on a map only those that may hold the min).
+
+    ``(piece, a, b, za, zb, mid, reach)``: each interval's piece, its ends (local parameter) and
+    their points, the chord's middle and how far from it the curve may be.
+    """
     npieces = coef.shape[1]
     widths = np.diff(breaks)
     frac = np.linspace(0.0, 1.0, initial + 1)
@@ -427,15 +448,11 @@ def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
     if isinstance(kind, _Squares) and kind.grid is not None:
         keep = np.flatnonzero(kind.can_hold_minimum(np.concatenate([za, zb]), mid, reach)[0])
         piece, a, b, za, zb, mid, reach = (v[keep] for v in (piece, a, b, za, zb, mid, reach))
-    # Many obstacles: only those that can hold the minimum (the ends lie on the curve,
-    # every curve point within reach of an end + half its chord).
-    within = reach + 0.5 * np.abs(zb - za)  # of either end, every point of its interval
-    near = candidate_obstacles(
-        np.concatenate([za, zb]), np.concatenate([within, within]), None, kind=kind
-    )
-    index = np.arange(len(kind.obs)) if near is None else near
-    kind = kind.take(index)
-    # First pass: every interval against every (remaining) obstacle, pruned by a cheap disc test.
+    return piece, a, b, za, zb, mid, reach
+
+
+def _first_pass(kind, za, zb, mid, reach):
+    """Return the (interval, obstacle) pairs a cheap disc test cannot rule out."""
     if len(kind.obs) <= TREE_FIRST_PASS:
         allk = np.arange(len(kind.obs))
         dmid = np.abs(mid[:, None] - kind.centres[None, :]) - kind.outer[None, :]
@@ -446,10 +463,13 @@ def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
                 )
             )
         )
-        ii, kk = np.nonzero(dmid - reach[:, None] <= upper0)
-    else:
-        ii, kk, upper0 = _tree_first_pass(kind, za, zb, mid, reach)
-    piece, a, b, k = piece[ii], a[ii], b[ii], kk
+        return np.nonzero(dmid - reach[:, None] <= upper0)
+    ii, kk, _ = _tree_first_pass(kind, za, zb, mid, reach)
+    return ii, kk
+
+
+def _branch_and_bound(coef, breaks, kind, index, piece, a, b, k, tol, max_iter) -> Clearance:
+    """Halve the (interval, obstacle) pairs whose lower bound may hold the minimum, to ``tol``."""
     best_upper, best_t, best_k = np.inf, 0.0, -1
     lower = -np.inf
     for _ in range(max_iter):

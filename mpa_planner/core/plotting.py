@@ -35,6 +35,33 @@ def plot_path(scene, result, path: str, shortest=None, title: str | None = None)
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 6), dpi=120)
     margin = getattr(result, "margin", 0.0)
+    _draw_world(plt, ax, scene, margin)
+    if shortest is not None and shortest.reachable:
+        ax.plot(
+            shortest.path[:, 0],
+            shortest.path[:, 1],
+            "-",
+            color="0.3",
+            lw=0.8,
+            label=f"exact shortest path ({shortest.length:.4f})",
+        )
+    _draw_plan(ax, scene, result)
+    _frame(ax, scene, result, margin)
+    ok = "feasible" if result.feasible else "NOT feasible"
+    ax.set_title(
+        title
+        or f"{scene.name or 'scene'}: length {result.length:.6f}, clearance "
+        f"{result.min_clearance:.2e} ({ok})",
+        fontsize=9,
+    )
+    ax.legend(loc="best", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _draw_world(plt, ax, scene, margin) -> None:
+    """Draw the map's occupied cells and the circles (with their margin)."""
     if scene.grid is not None:  # a map: its occupied cells
         (x0, x1), (y0, y1) = scene.grid.bounds
         ax.imshow(
@@ -54,15 +81,10 @@ def plot_path(scene, result, path: str, shortest=None, title: str | None = None)
         ax.add_patch(
             plt.Circle((ob.x, ob.y), ob.r, facecolor="tab:red", edgecolor="darkred", alpha=0.7)
         )
-    if shortest is not None and shortest.reachable:
-        ax.plot(
-            shortest.path[:, 0],
-            shortest.path[:, 1],
-            "-",
-            color="0.3",
-            lw=0.8,
-            label=f"exact shortest path ({shortest.length:.4f})",
-        )
+
+
+def _draw_plan(ax, scene, result) -> None:
+    """Draw the path, its middle points, start and goal."""
     ax.plot(
         result.path[:, 0],
         result.path[:, 1],
@@ -83,6 +105,10 @@ def plot_path(scene, result, path: str, shortest=None, title: str | None = None)
     )
     ax.plot(*scene.start, "s", color="gold", mec="k", ms=11, label="start")
     ax.plot(*scene.goal, "*", color="tab:green", mec="k", ms=16, label="goal")
+
+
+def _frame(ax, scene, result, margin) -> None:
+    """Fit the axes to the path, the ends and the obstacles; equal scales and a grid."""
     pts = np.vstack(
         [
             result.path.reshape(-1, 2),
@@ -99,17 +125,6 @@ def plot_path(scene, result, path: str, shortest=None, title: str | None = None)
     ax.set_ylim(lo[1] - pad, hi[1] + pad)
     ax.set_aspect("equal")
     ax.grid(True, alpha=0.3)
-    ok = "feasible" if result.feasible else "NOT feasible"
-    ax.set_title(
-        title
-        or f"{scene.name or 'scene'}: length {result.length:.6f}, clearance "
-        f"{result.min_clearance:.2e} ({ok})",
-        fontsize=9,
-    )
-    ax.legend(loc="best", fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
 
 
 def plot_convergence(

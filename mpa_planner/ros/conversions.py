@@ -27,7 +27,7 @@ __all__ = [
     "InputError",
     "pose_from_msg",
     "obstacles_from_msg",
-    "map_to_grid",
+    "occupancy_map_from_msg",
     "costmap_from_msg",
     "path_to_msg",
     "path_from_msg",
@@ -143,7 +143,8 @@ def _grid_data(msg, field: str, frame_id: str, max_cells: int):
     return data, info.resolution, (info.origin.position.x, info.origin.position.y, yaw)
 
 
-def map_to_grid(msg, frame_id: str, threshold: int, unknown_is_occupied: bool, max_cells: int):
+def occupancy_map_from_msg(msg, frame_id: str, threshold: int, unknown_is_occupied: bool,
+                           max_cells: int):
     """
     Return the :class:`~mpa_planner.core.grid.OccupancyMap` of a nav_msgs/OccupancyGrid.
 

@@ -100,7 +100,7 @@ class NodeInputs:
 
     def _take_map(self, msg: OccupancyGrid) -> None:
         """Convert a map, build what plans need from it, then use it."""
-        grid = self._converted("map", msg, lambda m, s: conv.map_to_grid(
+        grid = self._converted("map", msg, lambda m, s: conv.occupancy_map_from_msg(
             m, s.global_frame, s.map_occupied_threshold, s.map_unknown_is_occupied,
             s.max_map_cells))
         if grid is None:

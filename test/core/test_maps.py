@@ -24,7 +24,7 @@ from mpa_planner.core import (
     spline_clearance,
 )
 from mpa_planner.core.geometry import piece_coefficients
-from mpa_planner.core.maps import rooms
+from mpa_planner.core.synthetic_maps import rooms
 from mpa_planner.core.route import find_route
 
 MAPS_DIR = os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "maps")

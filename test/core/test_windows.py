@@ -5,7 +5,7 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from mpa_planner.core import PlanObserver, PlanStatus, Scene, map_from_grid, plan, scenes
-from mpa_planner.core import maps as synthetic
+from mpa_planner.core import synthetic_maps as synthetic
 from mpa_planner.core.geometry import segment_box_distances, spline_clearance
 from mpa_planner.core.objective import PathCost
 from mpa_planner.core.windows import WINDOW_CORE, Sweep, windows_for

@@ -476,7 +476,7 @@ def test_a_goal_sent_while_the_first_costmap_is_prepared_waits_for_it():
     """
     from scipy import ndimage
 
-    from mpa_planner.core import maps
+    from mpa_planner.core import synthetic_maps as maps
 
     occ, res = maps.warehouse(seed=0)
     lethal = occ >= 50
