@@ -21,7 +21,7 @@ from .presets import DEFAULT_COST_WEIGHT, PRESETS
 from .scene import InvalidValueError
 from .seeding import FLANK_CELLS
 
-__all__ = ["PlanArgs", "resolve", "with_costs", "seeded", "check_int", "check_positive"]
+__all__ = ["PlanArgs", "resolve", "with_costs", "seeded", "check_int", "check_real", "check_positive"]
 
 ALGORITHMS = tuple(OPTIMIZERS)
 
@@ -91,9 +91,9 @@ def resolve(*, preset="default", algorithm=None, objective="certified", margin=0
         num_middle_points=None if n_mid is None else check_int("num_middle_points", n_mid, 1),
         num_interpolation_points=(None if n_int is None
                                   else check_int("num_interpolation_points", n_int, 2)),
-        penalty=_or(penalty, p["penalty"]),
+        penalty=check_real("penalty", _or(penalty, p["penalty"])),
         refine=check_int("refine", _or(refine, p["refine"]), 0),
-        route_seed=bool(_or(route_seed, p["route_seed"])),
+        route_seed=_check_bool("route_seed", _or(route_seed, p["route_seed"])),
         path_spacing=(None if path_spacing is None
                       else check_positive("path_spacing", path_spacing, "m")),
         flank_cells=check_positive("flank_cells", _or(flank_cells, FLANK_CELLS), "cells"),
@@ -112,12 +112,17 @@ def _or(value, default):
 
 def _optimiser_options(p: dict, algorithm: str, options: dict) -> dict:
     """Return the preset's options that ``algorithm`` takes, updated by the caller's."""
-    allowed = OPTIMIZERS[algorithm].options
+    spec = OPTIMIZERS[algorithm]
+    allowed = spec.options
     unknown = set(options) - allowed
     if unknown:
         raise InvalidValueError(
             "options", sorted(unknown), f"not options of {algorithm}: {sorted(allowed)}"
         )
+    for name, value in options.items():
+        why = spec.bad_option(name, value)
+        if why:
+            raise InvalidValueError(name, value if np.ndim(value) == 0 else np.shape(value), why)
     opts = {k: v for k, v in p["options"].items() if k in allowed}
     if algorithm != p["algorithm"]:
         opts = {k: v for k, v in opts.items() if k == "init"}
@@ -131,7 +136,7 @@ def with_costs(scene, preset, objective, margin, cost_weight, inflation_radius,
     if cost_weight is None:
         cost_weight = (DEFAULT_COST_WEIGHT if scene.costs is not None and preset != "paper"
                        and objective == "certified" else 0.0)
-    cost_weight = float(cost_weight)
+    cost_weight = check_real("cost_weight", cost_weight)
     if not np.isfinite(cost_weight) or cost_weight < 0:
         raise InvalidValueError("cost_weight", cost_weight, "must be finite and >= 0")
     if cost_weight > 0 and scene.costs is None:
@@ -161,6 +166,20 @@ def check_int(name, value, low):
     ):
         raise InvalidValueError(name, value, f"must be an integer >= {low}")
     return int(value)
+
+
+def check_real(name, value):
+    """Return ``value`` as a float if it is a real number (bounds are the user's to check)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, float, np.integer, np.floating)):
+        raise InvalidValueError(name, value, "must be a number")
+    return float(value)
+
+
+def _check_bool(name, value):
+    if not isinstance(value, (bool, np.bool_)):
+        raise InvalidValueError(name, value, "must be True or False (or None)")
+    return bool(value)
 
 
 def check_positive(name, value, unit):
