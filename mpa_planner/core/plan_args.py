@@ -21,7 +21,8 @@ from .presets import DEFAULT_COST_WEIGHT, PRESETS
 from .scene import InvalidValueError
 from .seeding import FLANK_CELLS
 
-__all__ = ["PlanArgs", "resolve", "with_costs", "seeded", "check_int", "check_real", "check_positive"]
+__all__ = ["PlanArgs", "resolve", "with_costs", "seeded", "check_int", "check_real",
+           "check_positive"]
 
 ALGORITHMS = tuple(OPTIMIZERS)
 

@@ -70,7 +70,7 @@ class Optimizer:
 
     @property
     def options(self) -> frozenset:
-        """The names of the options it takes."""
+        """Return the names of the options it takes."""
         return frozenset(self.checks)
 
     def bad_option(self, name: str, value):
