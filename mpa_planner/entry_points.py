@@ -7,6 +7,9 @@ where rclpy is not installed.
 
 from __future__ import annotations
 
+import ctypes
+import logging
+import os
 import sys
 
 __all__ = ["planner_node", "lifecycle_planner_node", "demo"]
@@ -24,12 +27,34 @@ def _need_ros(name: str) -> None:
         sys.exit(2)
 
 
+def _exit_now() -> None:
+    """
+    End the process at once, code 0, once the node has closed everything (see ``_run``).
+
+    Its nodes are destroyed, the ROS context shut down and the planning processes ended by then;
+    what is left is the interpreter's own teardown of its modules (0.3-0.4 s measured, more on a
+    loaded machine), which a Ctrl-C need not wait for. Every log stream is flushed first.
+    """
+    logging.shutdown()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+    try:
+        ctypes.CDLL(None).fflush(None)  # C stdio (rcutils' console output)
+    except (OSError, AttributeError):
+        pass
+    os._exit(0)
+
+
 def planner_node() -> None:
     """``planner_node``: the plain node."""
     _need_ros("planner_node")
     from .ros.planner_node import main
 
     main()
+    _exit_now()
 
 
 def lifecycle_planner_node() -> None:
@@ -38,6 +63,7 @@ def lifecycle_planner_node() -> None:
     from .ros.planner_node import lifecycle_main
 
     lifecycle_main()
+    _exit_now()
 
 
 def demo() -> None:
