@@ -335,6 +335,9 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
     after = [m for t, m in rss if t >= warmup]
     k = max(1, len(after) // 4)
     growth = float(np.median(after[-k:]) - np.median(after[:k])) if after else float("nan")
+    # ... and of the floors (the least RSS of each quarter): what stays allocated between plans,
+    # which a leak raises and the arrays of the plans in flight do not
+    floor = float(min(after[-k:]) - min(after[:k])) if after else float("nan")
     return dict(
         duration=args.duration, period=args.period, seed=args.seed,
         sent=len(goals), answered=len(answered),
@@ -351,7 +354,8 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
                                  max=max(late, default=float("nan"))),
         lethal_paths=sum(1 for g in answered if g.get("lethal_hits")),
         rss_mb=[(round(t, 1), round(m, 1)) for t, m in rss],
-        rss_growth_after_warmup_mb=growth, warmup_s=warmup,
+        rss_growth_after_warmup_mb=growth, rss_floor_growth_after_warmup_mb=floor,
+        warmup_s=warmup,
         exit_s=exit_s, exit_code=rc, traceback="Traceback" in output,
         node_log_tail=output.splitlines()[-5:],
         failures=[dict(id=g["id"], code=g["code"], message=g["message"], start=g["ends"][0],
@@ -383,7 +387,8 @@ def report(r: dict) -> None:
     print("  node RSS with its planning processes (s, MB): "
           + ", ".join(f"({t:g}, {m:g})" for t, m in marks))
     print(f"  RSS growth after the first {r['warmup_s']:g} s (median of the last quarter of the "
-          f"samples minus the first's): {r['rss_growth_after_warmup_mb']:+.1f} MB")
+          f"samples minus the first's): {r['rss_growth_after_warmup_mb']:+.1f} MB; of their "
+          f"floors (least RSS of each): {r['rss_floor_growth_after_warmup_mb']:+.1f} MB")
     print(f"  SIGINT: exited in {r['exit_s']:.2f} s, code {r['exit_code']}, "
           f"traceback {'yes' if r['traceback'] else 'no'}")
 

@@ -27,13 +27,15 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 DURATION, WARMUP = 90.0, 30.0
 #: results kept this long (s), so that the node reaches its steady memory within the warm-up
 RESULT_TIMEOUT = 5.0
-#: MB the node's RSS (sampled at 10 Hz; the median of the last quarter of the samples after the
-#: warm-up minus the first quarter's, about 45 s apart) may grow after the warm-up: a bound above
-#: the allocator's steps (13-25 MB at moments of their own, flat otherwise: +24 MB at 6 minutes
-#: in a 10-minute run, +16 MB in a 60-s CI run), so it catches gross leaks only (#21 measured 116
-#: MB a minute before its fixes, ~87 MB between these quarters). Finished goals kept (rclpy's 900
-#: s: +11 MB in 90 s today) are test_action_results.py's to catch, and #21's 20 MB in 9 minutes
-#: the 10-minute benchmark's (README).
+#: MB the node's RSS floor (sampled at 10 Hz; the least RSS of the last quarter of the samples
+#: after the warm-up minus the first quarter's, about 45 s apart) may grow after the warm-up. The
+#: floor is what stays allocated between plans: a leak raises it, while a sample swings +-40 MB
+#: with the warehouse-size arrays of the plans and costmaps in flight (the quarters' medians
+#: moved +52 MB in a CI run whose RSS went 450 -> 416 MB in its last 30 s). A bound above the
+#: allocator's steps (13-25 MB), so it catches gross leaks only (#21 measured 116 MB a minute
+#: before its fixes). Finished goals kept (rclpy's 900 s: +11 MB in 90 s today) are
+#: test_action_results.py's to catch, and #21's 20 MB in 9 minutes the 10-minute benchmark's
+#: (README).
 RSS_GROWTH = 40.0
 #: ms within which a preempted goal is answered after the newer goal's acceptance (the benchmark
 #: measures p99 31 ms, max 31 ms over 10 minutes, 72 ms once before; here a loaded CI machine is
@@ -68,7 +70,7 @@ def test_every_goal_ends_and_preempted_ones_are_answered_at_once(soak):
 
 
 def test_memory_stays_flat_after_the_warm_up(soak):
-    assert soak["rss_growth_after_warmup_mb"] <= RSS_GROWTH, soak["printout"]
+    assert soak["rss_floor_growth_after_warmup_mb"] <= RSS_GROWTH, soak["printout"]
 
 
 def test_sigint_ends_the_node_within_a_second_cleanly(soak):
