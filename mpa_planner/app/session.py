@@ -55,10 +55,14 @@ def _check_clear(scene: Scene, margin: float, fields) -> None:
     try:
         scene.check_clear(margin)
     except SceneError as e:
-        if fields == ("start", "goal") or e.field not in ("start", "goal"):
-            raise
-        field = fields[0] if e.field == "start" else fields[1]
-        raise type(e)(field, e.value, e.reason) from None
+        raise _named(e, fields) from None
+
+
+def _named(e: SceneError, fields) -> SceneError:
+    """Return ``e`` naming ``fields[0]`` for the scene's start, ``fields[1]`` for its goal."""
+    if fields == ("start", "goal") or e.field not in ("start", "goal"):
+        return e
+    return type(e)(fields[0] if e.field == "start" else fields[1], e.value, e.reason)
 
 
 class PlannerSession:
@@ -190,7 +194,10 @@ class PlannerSession:
                 if q is not None and escape[k]:
                     leads[k], ends[k] = ends[k], q
         bounds = _bounds(grid, settings)
-        scene = Scene(ends[0], ends[1], obstacles, bounds, grid=grid, costs=costs)
+        try:
+            scene = Scene(ends[0], ends[1], obstacles, bounds, grid=grid, costs=costs)
+        except SceneError as e:
+            raise _named(e, fields) from None
         return scene, leads[0], leads[1]
 
     def _plan_kwargs(self, settings: Settings, costmap: bool) -> dict:

@@ -137,3 +137,19 @@ def test_where_a_request_naming_no_start_begins():
     assert ses.start_for(s, tf_knows) == (1.0, 2.0, None)  # the given start comes first
     assert ses.start_for(s, robot_first=True) == (1.0, 2.0, None)  # without TF
     assert ses.start_for(s, tf_knows, robot_first=True) == (7.0, 7.0, 0.0)  # with TF: the robot
+
+
+def test_a_bad_goal_is_named_as_the_goal_not_the_start():
+    s, ses = settings(robot_radius=0.5), PlannerSession()
+    ses.set_obstacles((CircleObstacle(2.0, 2.0, 1.0),))
+    ses.set_start((0.0, 0.0, None), s)
+    for goal, code, words in (
+        ((2.0, 3.2, None), Code.GOAL_OCCUPIED, "goal=(2.0, 3.2)"),
+        ((20.0, 0.0, None), Code.GOAL_OUTSIDE_BOUNDS, "goal=(20.0, 0.0)"),
+    ):
+        with pytest.raises(InputError) as e:
+            ses.request(goal, s)
+        assert e.value.code == code and words in str(e.value) and "start" not in str(e.value)
+    with pytest.raises(InputError) as e:  # a via pose: named by its place among the goals
+        ses.request((5.0, 5.0, None), s, vias=[(20.0, 0.0, None)])
+    assert e.value.code == Code.GOAL_OUTSIDE_BOUNDS and "goals[0]" in str(e.value)
