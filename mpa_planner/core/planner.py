@@ -187,9 +187,10 @@ def _quick_then_full(scene, args: PlanArgs, seed, callback) -> PlanResult:
             max_iterations=full["max_iterations"] if iterations is None else iterations,
             flank_cells=float(flank), budget_given=True, flank_given=True,
             automatic_budget=True)
-        later = Offset(callback, done) if callback is not None else None
         if clock is not None:  # one clock for all attempts
             clock.offset, later = base + done, clock
+        else:  # iterations follow the earlier attempts'
+            later = Offset(callback, done) if callback is not None else None
         out = _plan_once(scene, attempt, seed, later, routes)
         evaluations += out.evaluations
         history.append(out.history)
@@ -348,12 +349,14 @@ def _best_certified(cost: PathCost, x) -> np.ndarray:
     certified clear (V == 0) on the way wins then.
     """
     best = cost.best.x  # (see objective.BestCertified)
-    if best is None:
-        return x
-    t = cost.terms(np.asarray(x, float)[None, :])
-    if t.violation[0] == 0.0 and np.isfinite(t.cost[0]):
+    if best is None or _certified(cost.terms(np.asarray(x, float)[None, :])):
         return x
     return best
+
+
+def _certified(t) -> bool:
+    """Whether the one agent of terms ``t`` is certified clear (V == 0, a finite cost)."""
+    return t.violation[0] == 0.0 and bool(np.isfinite(t.cost[0]))
 
 
 def _scalar_options(used: dict) -> dict:
@@ -505,9 +508,10 @@ def _run_window(scene, args, sweep, w, k, count, plan_margin, opts, rng, route, 
             message = (f"time-limited: each of {count} windows had its share of the time "
                        f"left ({shares.cut} runs ended by it)")
     x = sub.full(r.x)
-    if args.safeguards:
-        x = _best_certified(cost, x)
     t = cost.terms(x[None, :])
+    if args.safeguards and cost.best.x is not None and not _certified(t):
+        x = cost.best.x  # (see _best_certified)
+        t = cost.terms(x[None, :])
     sweep.accept(w, x)
     run.violation += float(t.violation[0])
     run.finite &= bool(np.isfinite(t.cost[0]))
