@@ -97,7 +97,7 @@ def publish(period: float, seed: int) -> None:
     fits[-side:, :] = False
     fits[:, -side:] = False
     spots = np.argwhere(fits)
-    rclpy.init()
+    rclpy.init(args=sys.argv[:1])  # (this script's own arguments are not ROS arguments)
     node = rclpy.create_node("soak_costmap_publisher")
     qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -191,7 +191,7 @@ def run(args) -> dict:
     publisher = subprocess.Popen(
         [sys.executable, os.path.abspath(__file__), "--publish", "--period", str(args.period),
          "--seed", str(args.seed)], start_new_session=True, env=dict(os.environ))
-    rclpy.init()
+    rclpy.init(args=sys.argv[:1])  # (this script's own arguments are not ROS arguments)
     client = rclpy.create_node("soak_client")
     latest = {}  # the costmap the client saw last: values (H, W), resolution
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from geometry_msgs.msg import Point, PoseStamped, Quaternion
+from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion
 from mpa_planner_msgs.msg import PlannerStatus
 from nav_msgs.msg import Path
 from std_msgs.msg import ColorRGBA
@@ -30,6 +30,7 @@ __all__ = [
     "occupancy_map_from_msg",
     "costmap_from_msg",
     "path_to_msg",
+    "path_poses",
     "path_from_msg",
     "status_msg",
     "markers_msg",
@@ -205,13 +206,13 @@ def costmap_with_update(msg, costmap, frame_id: str):
     return costmap.updated(x, y, patch)
 
 
-def path_to_msg(points: np.ndarray, frame_id: str, stamp, goal_yaw: float | None) -> Path:
+def path_poses(points: np.ndarray, goal_yaw: float | None):
     """
-    nav_msgs/Path through ``points`` ``(K, 2)``.
+    ``(xy (K, 2), qz (K,), qw (K,))`` of the poses of a path through ``points`` ``(K, 2)``.
 
-    Each pose faces along the path, the last the goal yaw.
+    Each pose faces along the path (the chord of its neighbours), the last the goal yaw.
     """
-    pts = np.asarray(points, dtype=float)
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
     d = np.empty_like(pts)
     if len(pts) > 2:
         d[1:-1] = pts[2:] - pts[:-2]
@@ -221,21 +222,61 @@ def path_to_msg(points: np.ndarray, frame_id: str, stamp, goal_yaw: float | None
     else:
         d[:] = (1.0, 0.0)
     yaw = np.arctan2(d[:, 1], d[:, 0])
-    if goal_yaw is not None:
+    if goal_yaw is not None and len(yaw):
         yaw[-1] = goal_yaw
+    return pts, np.sin(yaw / 2.0), np.cos(yaw / 2.0)
+
+
+def path_to_msg(points: np.ndarray, frame_id: str, stamp, goal_yaw: float | None) -> Path:
+    """
+    nav_msgs/Path through ``points`` ``(K, 2)``.
+
+    Each pose faces along the path, the last the goal yaw (see :func:`path_poses`). Its poses
+    share the path's header object (as rclpy's conversion copies it per pose, the message is
+    the same).
+    """
+    pts, qz, qw = path_poses(points, goal_yaw)
     path = Path()
     path.header.frame_id = frame_id
     path.header.stamp = stamp
-    qz, qw = np.sin(yaw / 2.0), np.cos(yaw / 2.0)
-    poses = []
-    for (x, y), z, w in zip(pts.tolist(), qz.tolist(), qw.tolist()):
-        ps = PoseStamped()
-        ps.header = path.header
-        ps.pose.position.x, ps.pose.position.y = x, y
-        ps.pose.orientation.z, ps.pose.orientation.w = z, w
-        poses.append(ps)
-    path.poses = poses
+    pose = _new_pose if _SLOTS_AS_GENERATED else _pose_by_fields
+    path.poses = [pose(path.header, x, y, z, w)
+                  for (x, y), z, w in zip(pts.tolist(), qz.tolist(), qw.tolist())]
     return path
+
+
+def _pose_by_fields(header, x, y, qz, qw) -> PoseStamped:
+    ps = PoseStamped()
+    ps.header = header
+    ps.pose.position.x, ps.pose.position.y = x, y
+    ps.pose.orientation.z, ps.pose.orientation.w = qz, qw
+    return ps
+
+
+def _generated_slots(cls, fields) -> bool:
+    return list(getattr(cls, "__slots__", ())) == ["_" + f for f in fields] + ["_check_fields"]
+
+
+#: rosidl's generated classes keep each field ``f`` in the slot ``_f`` (and ``_check_fields``):
+#: a long path's poses are then made without their constructors, which build default
+#: sub-messages only to replace them (6x faster for 1200 poses: ~3 against ~20 ms, all of it
+#: under the interpreter lock); any other layout takes the constructors
+_SLOTS_AS_GENERATED = all(_generated_slots(c, f) for c, f in (
+    (Point, ("x", "y", "z")), (Quaternion, ("x", "y", "z", "w")),
+    (Pose, ("position", "orientation")), (PoseStamped, ("header", "pose"))))
+
+
+def _new_pose(header, x, y, qz, qw) -> PoseStamped:
+    new = object.__new__
+    pt = new(Point)
+    pt._check_fields, pt._x, pt._y, pt._z = False, x, y, 0.0
+    q = new(Quaternion)
+    q._check_fields, q._x, q._y, q._z, q._w = False, 0.0, 0.0, qz, qw
+    p = new(Pose)
+    p._check_fields, p._position, p._orientation = False, pt, q
+    ps = new(PoseStamped)
+    ps._check_fields, ps._header, ps._pose = False, header, p
+    return ps
 
 
 def path_from_msg(msg: Path, frame_id: str) -> np.ndarray:

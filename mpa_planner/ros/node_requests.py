@@ -16,6 +16,7 @@ from nav_msgs.msg import Path
 from rclpy.action import GoalResponse
 
 from . import conversions as conv
+from .path_cdr import path_cdr
 from ..app.session import FeedbackLengths
 from ..app.status import Code, InputError
 from ..app.worker import PREEMPTED_MESSAGE, PlanRequest
@@ -120,11 +121,16 @@ class NodeRequests:
         path = Path()
         path.header.frame_id, path.header.stamp = frame, stamp
         res = req.result
+        topic = path
         if req.code == Code.NONE:
             path = conv.path_to_msg(res.path, frame, stamp, req.goal_yaw)
+            # the topic takes the same path as CDR bytes (see path_cdr: no second conversion of
+            # a long path under the interpreter lock)
+            topic = path_cdr(*conv.path_poses(res.path, req.goal_yaw), frame, stamp.sec,
+                             stamp.nanosec)
         req.reply = (path, status)
         if self.session.finished(req):  # the robot's plan (a query's path is not)
-            self._plan_pub.publish(path)
+            self._plan_pub.publish(topic)
             self._publish_markers(res.middle_points)
         if req.code == Code.NONE:
             self.get_logger().info(

@@ -180,6 +180,8 @@ def test_action_feedback_and_result(ros):
     result = ros.wait_future(gh.get_result_async(), 20).result
     assert result.status.success, result.status.error_msg
     assert len(result.path.poses) > 10
+    # the plan topic (published as CDR bytes) carries the very path of the result
+    assert ros.spin_until(lambda: ros.paths and ros.paths[-1] == result.path, 5)
     assert len(feedback) >= 3
     its = [f.iteration for f in feedback]
     assert its == list(range(0, its[-1] + 1, 10))  # every feedback_every-th iteration, none lost
