@@ -15,9 +15,10 @@ from .observer import PlanObserver, tell_measure
 __all__ = ["Deadline", "WindowShares"]
 
 #: time_limit: the optimiser stops this long (s), and this much a sample of M, before the limit,
-#: for the certificate and the published path
+#: for the certificate and the published path (a certificate of a curve along 1-cell corridors,
+#: every piece near walls, measured 140-150 us a sample for M of 9,000-17,000 on a slow machine)
 CERTIFY_SECONDS = 0.02
-CERTIFY_SECONDS_PER_SAMPLE = 6e-5
+CERTIFY_SECONDS_PER_SAMPLE = 1.5e-4
 #: a time-limited sweep gives each window a share of the time left (see WindowShares), this
 #: fraction of it to the optimiser and the rest to the refinement (which mends most)
 WINDOW_MPA_SHARE = 0.25

@@ -289,7 +289,8 @@ def _settings(args: PlanArgs, size: Size, route) -> dict:
                 max_iterations=args.max_iterations, num_middle_points=size.n_mid,
                 num_interpolation_points=size.n_int, penalty=float(args.penalty),
                 route_seed=args.route_seed, route=route.method.value if route else "none",
-                flank_cells=args.flank_cells, cost_weight=args.cost_weight)
+                flank_cells=args.flank_cells, cost_weight=args.cost_weight,
+                seed_points=size.seed_kind or "none")
 
 
 def _cost_and_guess(scene, args: PlanArgs, size: Size, route, plan_margin, rng):

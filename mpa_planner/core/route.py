@@ -109,6 +109,7 @@ class Route:
     method: RouteMethod
     tolerance: float = 0.0
     resolution: float = 0.0
+    chain: np.ndarray | None = None
 
     @property
     def found(self) -> bool:
@@ -465,7 +466,7 @@ class _GridRoute:
         length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
         turns = COST_TURN_TOLERANCE if self.cost_weight > 0 else GRID_TURN_TOLERANCE
         return Route(path, length, RouteStatus.OK, "", RouteMethod.GRID, turns * g.resolution,
-                     g.resolution)
+                     g.resolution, chain=pts)
 
     def _corridor(self, label: int, s_idx, g_idx):
         """

@@ -32,6 +32,8 @@ __all__ = [
     "seed_points",
     "chord_parameters",
     "grid_route_points",
+    "chain_route_points",
+    "seed_shortfall",
     "push_clear",
     "clearance_estimate",
     "MIN_MIDDLE_POINTS",
@@ -58,6 +60,14 @@ FLANK_CELLS = 1.5
 #: is smooth, and close pins would make the spline wiggle
 COST_MIN_GAP = 0.3
 COST_MAX_GAP = 1.0
+#: a seed on a grid route's chain of cells (chain_route_points) keeps every CHAIN_EVERY-th cell of
+#: its straight runs (and every cell at and beside its turns)
+CHAIN_EVERY = 2
+#: a plain map's seed is taken from the chain of cells instead when the usual one's curve surely
+#: violates the margin along more than CHAIN_SEED_ABOVE of it and the chain's along under a
+#: quarter of that (in 1-cell corridors the usual seed cut every corner: 3-10 % of its curve,
+#: the chain's none)
+CHAIN_SEED_ABOVE = 0.01
 #: ratio of neighbouring gaps between the points graded along a grid route's legs
 GRADE = 2.5
 #: how far (in cells) grid-route seed points may move to clear the obstacles
@@ -309,6 +319,61 @@ def seed_points(scene, route, num_middle_points: int, margin: float) -> list[np.
         )
         for x0 in starts
     ]
+
+
+def chain_route_points(route, every: int = CHAIN_EVERY) -> np.ndarray | None:
+    """
+    ``(2N,)`` points on a grid route's chain of cell centres: a seed that keeps to the cells.
+
+    The chain's cells at its turns and beside them, every ``every``-th on its straight runs, and
+    points on every step longer than a cell (the joins to start and goal) at most a cell apart;
+    none within half a cell of start or goal. Through cell centres a cubic spline stays inside
+    the chain's cells where a corridor is a cell or two wide, where the points of
+    :func:`grid_route_points` (turns of the taut route, which touch the margin) make it cut the
+    corners. None when the route has no chain.
+    """
+    if route.chain is None or not len(route.chain):
+        return None
+    res = route.resolution
+    a, b = route.path[0], route.path[-1]
+    c = np.asarray(route.chain, float)
+    c = c[(np.hypot(*(c - a).T) > 0.5 * res) & (np.hypot(*(c - b).T) > 0.5 * res)]
+    c = np.vstack([a, c, b])
+    steps = np.hypot(*np.diff(c, axis=0).T)
+    parts = [c[:1]]
+    for p, q, length in zip(c[:-1], c[1:], steps):
+        n = int(np.ceil(length / res - 0.5))  # (a diagonal step is not split)
+        if n > 1:
+            parts.append(p + (q - p) * (np.arange(1, n) / n)[:, None])
+        parts.append(q[None, :])
+    c = np.vstack(parts)[1:-1]
+    if len(c) < 3:
+        return c.ravel() if len(c) else None
+    d = np.diff(c, axis=0)
+    turn = np.r_[False, np.any(np.abs(d[1:] - d[:-1]) > 1e-9 * res, axis=1), False]
+    keep = turn | np.r_[turn[1:], False] | np.r_[False, turn[:-1]]
+    keep |= np.arange(len(c)) % max(int(every), 1) == 0
+    keep[[0, -1]] = True
+    return c[keep].ravel()
+
+
+def seed_shortfall(scene, x: np.ndarray, margin: float, spacing: float) -> float:
+    """
+    Return the share of a seed's curve that surely comes closer than ``margin`` to the map.
+
+    The chord-length spline through start, ``x`` ``(2N,)`` and goal, sampled every ``spacing`` m
+    of its points' polyline; a sample counts when even the map's upper bound on its clearance
+    (:meth:`~mpa_planner.core.grid.OccupancyMap.clearance_bounds`) is below ``margin``.
+    """
+    from .windows import whole_spline  # (windows imports nothing of seeding's)
+
+    pts = np.vstack([scene.start, x.reshape(-1, 2), scene.goal])
+    knots = pts[:, 0] + 1j * pts[:, 1]
+    length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+    z = whole_spline(chord_parameters(scene, x), knots)(
+        np.linspace(0.0, 1.0, max(2, int(np.ceil(length / spacing)) + 1)))
+    _, hi = scene.grid.clearance_bounds(np.column_stack([z.real, z.imag]))
+    return float(np.mean(hi < margin))
 
 
 def chord_parameters(scene, x: np.ndarray) -> np.ndarray:

@@ -13,8 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .seeding import (FLANK_CELLS, MAX_MIDDLE_POINTS, SAMPLES_PER_PIECE, cost_route_points,
-                      grid_route_points, middle_points_for)
+from .seeding import (CHAIN_SEED_ABOVE, FLANK_CELLS, MAX_MIDDLE_POINTS, SAMPLES_PER_PIECE,
+                      chain_route_points, cost_route_points, grid_route_points,
+                      middle_points_for, seed_shortfall)
 from .windows import WINDOWED_ABOVE
 
 __all__ = ["Size", "size_for", "MIN_SAMPLES_PER_PIECE"]
@@ -46,7 +47,10 @@ class Size:
     """
     N (``n_mid``), M (``n_int``), the refinement's iterations and whether to plan in windows.
 
-    ``grid_points`` ``(2N,)``: the middle points along a grid route (the seed), else None.
+    ``grid_points`` ``(2N,)``: the middle points along a grid route (the seed), else None;
+    ``seed_kind`` where they come from: ``"turns"`` (the route's turns and points graded from
+    them), ``"chain"`` (its chain of cells, :func:`~.seeding.chain_route_points`), ``"cost"``
+    (a cost-aware route's) or ``""`` (none).
     """
 
     n_mid: int
@@ -54,14 +58,15 @@ class Size:
     refine: int
     windowed: bool
     grid_points: np.ndarray | None = None
+    seed_kind: str = ""
 
 
 def size_for(scene, args, route, plan_margin: float) -> Size:
     """Return the :class:`Size` of a plan with ``args`` (PlanArgs) along ``route`` (or None)."""
-    n_mid, grid_points = args.num_middle_points, None
+    n_mid, grid_points, kind = args.num_middle_points, None, ""
     on_grid = route is not None and route.on_grid and args.route_seed
     if n_mid is None and on_grid and (args.cost_weight > 0 or scene.grid is not None):
-        grid_points = _route_points(scene, args, route, plan_margin, MAX_WINDOWED_POINTS)
+        grid_points, kind = _route_points(scene, args, route, plan_margin, MAX_WINDOWED_POINTS)
         n_mid = len(grid_points) // 2
     elif n_mid is None:
         n_mid = middle_points_for(route) if route is not None else 4
@@ -71,19 +76,37 @@ def size_for(scene, args, route, plan_margin: float) -> Size:
     windowed = (grid_points is not None and n_mid > WINDOWED_ABOVE
                 and args.objective == "certified")
     if not windowed and grid_points is not None and n_mid > MAX_MIDDLE_POINTS:
-        grid_points = _route_points(scene, args, route, plan_margin, MAX_MIDDLE_POINTS)
+        grid_points, kind = _route_points(scene, args, route, plan_margin, MAX_MIDDLE_POINTS)
         n_mid = len(grid_points) // 2
     refine = args.refine
     if grid_points is not None and not args.refine_given:  # a winding grid route: more to mend
         refine = max(refine, GRID_REFINE_PER_TURN * (len(route.corners) - 2)) if refine else 0
-    return Size(n_mid, n_int, refine, windowed, grid_points)
+    return Size(n_mid, n_int, refine, windowed, grid_points, kind)
 
 
 def _route_points(scene, args, route, plan_margin, max_points):
-    """Return the middle points ``(2N,)`` along a grid route (see :mod:`seeding`)."""
+    """
+    Return the middle points ``(2N,)`` along a grid route and their kind (see :class:`Size`).
+
+    On a plain map the chain of cells is the seed where the usual one surely violates the margin
+    along more than CHAIN_SEED_ABOVE of its curve and the chain's along under a quarter of that.
+    """
     if args.cost_weight > 0:
-        return cost_route_points(route, args.flank_cells / FLANK_CELLS, max_points=max_points)
-    return grid_route_points(scene, route, plan_margin, args.flank_cells, max_points=max_points)
+        return cost_route_points(route, args.flank_cells / FLANK_CELLS,
+                                 max_points=max_points), "cost"
+    x = grid_route_points(scene, route, plan_margin, args.flank_cells, max_points=max_points)
+    if scene.grid is None or max_points < MAX_WINDOWED_POINTS:
+        return x, "turns"
+    # where the usual seed cuts the corners of narrow corridors, the chain of cells is the seed
+    chain = chain_route_points(route)
+    if chain is None or len(chain) // 2 > max_points:
+        return x, "turns"
+    spacing = 0.25 * route.resolution
+    usual = seed_shortfall(scene, x, plan_margin, spacing)
+    if usual > CHAIN_SEED_ABOVE and seed_shortfall(scene, chain, plan_margin,
+                                                   spacing) < 0.25 * usual:
+        return chain, "chain"
+    return x, "turns"
 
 
 def _samples(scene, margin, route, n_mid, on_grid) -> int:
