@@ -19,6 +19,9 @@ __all__ = ["Deadline", "WindowShares"]
 #: every piece near walls, measured 140-150 us a sample for M of 9,000-17,000 on a slow machine)
 CERTIFY_SECONDS = 0.02
 CERTIFY_SECONDS_PER_SAMPLE = 1.5e-4
+#: ... and a windowed plan starts its certificate only if by that estimate it ends within this
+#: much (s) past the limit (an answer is due by the limit + 0.1 s); else it answers "timeout"
+CERTIFY_GRACE = 0.05
 #: a time-limited sweep gives each window a share of the time left (see WindowShares), this
 #: fraction of it to the optimiser and the rest to the refinement (which mends most)
 WINDOW_MPA_SHARE = 0.25
@@ -48,6 +51,16 @@ class Deadline(PlanObserver):
         """Keep the certificate's time for a curve of ``num_samples`` samples (M)."""
         self.reserve = min(0.5 * self.limit,
                            CERTIFY_SECONDS + CERTIFY_SECONDS_PER_SAMPLE * num_samples)
+
+    def can_certify(self, num_samples: int) -> bool:
+        """
+        Whether a certificate of ``num_samples`` samples (M) started now ends by the limit.
+
+        By the reserve's own estimate, with CERTIFY_GRACE to spare: a long route's set-up (its
+        search and seed) can take what the reserve kept.
+        """
+        need = CERTIFY_SECONDS + CERTIFY_SECONDS_PER_SAMPLE * num_samples
+        return time.perf_counter() - self.start + need <= self.limit + CERTIFY_GRACE
 
     def left(self) -> float:
         """Return the time (s) left before the optimiser must stop (negative: past it)."""

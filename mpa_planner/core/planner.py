@@ -531,6 +531,10 @@ def _sweep_result(scene, args, sweep, size, run: _SweepRun, t0, seed, settings, 
     history = np.concatenate(run.history) if run.history else np.zeros(0)
     cost = (length * (1.0 + args.penalty * run.violation) + args.cost_weight * traversal
             if run.finite else np.inf)
+    if clock is not None and not clock.can_certify(size.n_int):
+        clock.timed_out = True  # the certificate of this long curve would end past the limit
+        return finished(_uncertified(args, sweep, samples, length, cost, run, history, t0, seed,
+                                     dict(settings, windows=count, refine=size.refine)), clock)
     out = curve_result(
         scene, np.asarray(spline.c), sweep.knots_t, samples, sweep.x, length=length, cost=cost,
         violation=run.violation, objective="certified", margin=args.margin, history=history,
@@ -541,6 +545,19 @@ def _sweep_result(scene, args, sweep, size, run: _SweepRun, t0, seed, settings, 
                       **_scalar_options(run.options)),
         path_spacing=args.path_spacing)
     return finished(out, clock)
+
+
+def _uncertified(args, sweep, samples, length, cost, run, history, t0, seed, settings):
+    """Return the PlanResult of a sweep's curve left without its certificate (not feasible)."""
+    return PlanResult(
+        length=length, cost=cost, violation=run.violation, feasible=False,
+        min_clearance=-np.inf, middle_points=sweep.x.reshape(-1, 2).copy(),
+        path=np.column_stack([samples.real, samples.imag]), path_clearance=-np.inf,
+        inside_bounds=False, history=history, evaluations=run.nfev, iterations=len(history),
+        wall_time=time.perf_counter() - t0, seed=seed, algorithm=args.algorithm,
+        objective="certified", margin=args.margin, status=run.status,
+        message="no time left to certify the curve", settings=settings,
+        knots_t=np.array(sweep.knots_t, float))
 
 
 def _planning_slack(scene, margin: float) -> float:

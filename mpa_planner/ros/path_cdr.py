@@ -1,14 +1,14 @@
 """
-A ``nav_msgs/Path`` as serialized CDR bytes, written by numpy: the plan topic without rclpy's
-per-pose conversion.
+A ``nav_msgs/Path`` as serialized CDR bytes, written by numpy.
 
-rclpy converts a message to C field by field under the interpreter lock: for a warehouse path of
-~1200 poses that is 14-24 ms in which no other callback of the node runs (a goal waits to be
-accepted). ``Publisher.publish`` also takes serialized bytes (``publish_raw``, no conversion);
-:func:`path_cdr` writes them for a path of poses in one frame, in the little-endian CDR (XCDR1)
-that ROS 2's DDS middlewares use for ``nav_msgs/Path``: the 4-byte encapsulation header, then the
-fields with each aligned to its size (at most 8) from the payload's start. The node's tests check
-that rclpy deserializes these bytes into the same message that :func:`path_to_msg` builds.
+The plan topic is published without rclpy's per-pose conversion. rclpy converts a message to C
+field by field under the interpreter lock: for a warehouse path of ~1200 poses that is 14-24 ms
+in which no other callback of the node runs (a goal waits to be accepted). ``Publisher.publish``
+also takes serialized bytes (``publish_raw``, no conversion); :func:`path_cdr` writes them for a
+path of poses in one frame, in the little-endian CDR (XCDR1) that ROS 2's DDS middlewares use for
+``nav_msgs/Path``: the 4-byte encapsulation header, then the fields with each aligned to its size
+(at most 8) from the payload's start. The node's tests check that rclpy deserializes these bytes
+into the same message that :func:`path_to_msg` builds.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ def _align(offset: int, size: int) -> int:
 def path_cdr(xy: np.ndarray, qz: np.ndarray, qw: np.ndarray, frame_id: str, sec: int,
              nanosec: int) -> bytes:
     """
-    Serialized ``nav_msgs/Path``: poses at ``xy`` ``(K, 2)`` m, yaw quaternions ``(0, 0, qz, qw)``.
+    Serialize a ``nav_msgs/Path``: poses at ``xy`` ``(K, 2)`` m, quaternions ``(0, 0, qz, qw)``.
 
     Every pose and the path are stamped ``sec``, ``nanosec`` in ``frame_id``; positions have
     ``z = 0``.

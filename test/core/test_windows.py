@@ -1,5 +1,7 @@
 """Long routes in windows: bounded sub-problems, one C2 spline, certified; time limits kept."""
 
+import time
+
 import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
@@ -102,6 +104,24 @@ def test_a_time_limit_answers_with_a_certified_path_or_timeout_never_stopped():
     # a limit that is not reached changes nothing
     res = plan(scenes.get("1a"), seed=0, time_limit=60.0)
     assert res.length == plan(scenes.get("1a"), seed=0).length
+
+
+def test_a_certificate_that_cannot_end_by_the_limit_is_not_started(monkeypatch):
+    # a long curve whose certificate (by the reserve's estimate) would end past the limit
+    # answers "timeout" at once, within the limit, instead of a late success
+    from mpa_planner.core import deadline
+
+    sc, grid, margin = _maze_pair()
+    monkeypatch.setattr(deadline, "CERTIFY_SECONDS_PER_SAMPLE", 10.0)  # (any M: hours)
+    t0 = time.perf_counter()
+    res = plan(sc, margin=margin, seed=0, time_limit=2.0)
+    took = time.perf_counter() - t0
+    assert res.status == PlanStatus.TIMEOUT and not res.success
+    assert res.settings["windows"] > 1 and "time_limit" in res.message
+    assert took < 2.0 + 0.1
+    clock = deadline.Deadline(1.0, None)
+    monkeypatch.setattr(deadline, "CERTIFY_SECONDS_PER_SAMPLE", 1e-4)
+    assert clock.can_certify(1000) and not clock.can_certify(20_000)
 
 
 def test_time_limit_is_validated():

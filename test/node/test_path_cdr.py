@@ -22,7 +22,7 @@ from mpa_planner.ros.path_cdr import path_cdr  # noqa: E402
 
 
 def _by_constructors(points, frame, stamp, goal_yaw) -> Path:
-    """The path as rclpy's documented API builds it, field by field (the reference)."""
+    """Build the path as rclpy's documented API does, field by field (the reference)."""
     xy, qz, qw = conv.path_poses(points, goal_yaw)
     path = Path()
     path.header.frame_id, path.header.stamp = frame, stamp
