@@ -10,11 +10,11 @@ import numpy as np
 
 from mpa_planner.core import Scene, map_from_grid, plan
 from mpa_planner.core import synthetic_maps as synthetic
-from mpa_planner.core.geometry import segment_box_distances
 from mpa_planner.core.planner import _planning_slack
 from mpa_planner.core.route import find_route
 from mpa_planner.core.seeding import (CHAIN_SEED_ABOVE, chain_route_points, grid_route_points,
                                       seed_shortfall)
+from occupied_cells import cell_clearance  # test/core's helper
 
 
 def _narrow_maze():
@@ -24,16 +24,6 @@ def _narrow_maze():
     a, b = free[np.argmin(free.sum(axis=1))], free[np.argmax(free.sum(axis=1))]
     s, g = grid.cell_centres(np.array([a[0], b[0]]), np.array([a[1], b[1]]))
     return Scene(tuple(s), tuple(g), (), grid.bounds, grid=grid), grid, 0.25 * res
-
-
-def _cell_clearance(path, grid):
-    """Exact distance of the polyline ``(K, 2)`` to every occupied cell's square (brute force)."""
-    rows, cols = np.nonzero(grid.occupied)
-    c = grid.cell_centres(rows, cols)
-    c = c[:, 0] + 1j * c[:, 1]
-    z = path[:, 0] + 1j * path[:, 1]
-    return min(float(segment_box_distances(a - c, b - c, 0.5 * grid.resolution).min())
-               for a, b in zip(z[:-1], z[1:]))
 
 
 def test_the_chain_seed_keeps_to_the_cells_where_the_usual_one_cuts_corners():
@@ -47,7 +37,7 @@ def test_the_chain_seed_keeps_to_the_cells_where_the_usual_one_cuts_corners():
     steps = np.hypot(*np.diff(knots, axis=0).T)
     assert steps.max() <= 2.0 * res + 1e-9 and steps.min() > 0.49 * res
     # every point keeps the margin from the cells (centres of the chain's cells, or on its steps)
-    assert _cell_clearance(np.repeat(chain, 2, axis=0), grid) >= m - 1e-9
+    assert cell_clearance(np.repeat(chain, 2, axis=0), grid) >= m - 1e-9
     usual = grid_route_points(sc, route, m, max_points=20_000)
     assert seed_shortfall(sc, usual, m, 0.25 * res) > CHAIN_SEED_ABOVE
     assert seed_shortfall(sc, chain.ravel(), m, 0.25 * res) == 0.0
@@ -60,7 +50,7 @@ def test_a_maze_of_one_cell_corridors_is_planned_in_one_attempt_and_keeps_the_ma
     assert r.settings["attempts"] == 1
     assert r.settings["seed_points"] == "chain"
     assert r.settings.get("windows", 0) > 1
-    assert _cell_clearance(np.asarray(r.path), grid) >= margin - 1e-9
+    assert cell_clearance(np.asarray(r.path), grid) >= margin - 1e-9
     # no longer than the chain of cell centres it started from
     route = find_route(sc, margin)
     assert r.length <= route.length * 1.05
@@ -73,4 +63,4 @@ def test_wide_corridors_keep_the_usual_seed():
     s, g = grid.cell_centres(np.array([1, data.shape[0] - 2]), np.array([1, data.shape[1] - 2]))
     r = plan(Scene(tuple(s), tuple(g), (), grid.bounds, grid=grid), margin=0.25 * res, seed=0)
     assert r.success and r.settings["seed_points"] == "turns"
-    assert _cell_clearance(np.asarray(r.path), grid) >= 0.25 * res - 1e-9
+    assert cell_clearance(np.asarray(r.path), grid) >= 0.25 * res - 1e-9

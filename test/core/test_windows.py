@@ -8,9 +8,10 @@ from scipy.interpolate import CubicSpline
 
 from mpa_planner.core import PlanObserver, PlanStatus, Scene, map_from_grid, plan, scenes
 from mpa_planner.core import synthetic_maps as synthetic
-from mpa_planner.core.geometry import segment_box_distances, spline_clearance
+from mpa_planner.core.geometry import spline_clearance
 from mpa_planner.core.objective import PathCost
 from mpa_planner.core.windows import WINDOW_CORE, Sweep, windows_for
+from occupied_cells import cell_clearance  # test/core's helper
 
 
 def _maze_pair():
@@ -19,18 +20,6 @@ def _maze_pair():
     grid = map_from_grid(data, res)
     s, g = grid.cell_centres([1, data.shape[0] - 2], [1, data.shape[1] - 2])
     return Scene(tuple(s), tuple(g), (), grid.bounds, grid=grid), grid, 0.25 * res
-
-
-def _cell_clearance(path, grid):
-    """Exact distance of the polyline ``(K, 2)`` to every occupied cell's square (brute force)."""
-    rows, cols = np.nonzero(grid.occupied)
-    c = grid.cell_centres(rows, cols)
-    c = c[:, 0] + 1j * c[:, 1]
-    z = path[:, 0] + 1j * path[:, 1]
-    best = np.inf
-    for a, b in zip(z[:-1], z[1:]):
-        best = min(best, float(segment_box_distances(a - c, b - c, 0.5 * grid.resolution).min()))
-    return best
 
 
 def test_windows_cover_every_middle_point_once_with_bounded_size():
@@ -70,7 +59,7 @@ def test_a_long_maze_route_is_planned_in_windows_and_certified_against_the_cells
     assert res.settings["windows"] > 1
     assert res.settings["num_middle_points"] > 2 * WINDOW_CORE
     assert res.success
-    assert _cell_clearance(res.path, grid) >= margin - 1e-9
+    assert cell_clearance(res.path, grid) >= margin - 1e-9
     # one C2 curve: the not-a-knot spline through start, the middle points and goal
     mid = res.middle_points
     knots = np.r_[complex(*sc.start), mid[:, 0] + 1j * mid[:, 1], complex(*sc.goal)]
@@ -98,7 +87,7 @@ def test_a_time_limit_answers_with_a_certified_path_or_timeout_never_stopped():
         assert res.iterations < full.iterations
         if res.status == PlanStatus.OK:
             assert res.success and "time_limit" in res.message
-            assert _cell_clearance(res.path, grid) >= margin - 1e-9
+            assert cell_clearance(res.path, grid) >= margin - 1e-9
         else:
             assert not res.success and "time_limit" in res.message
     # a limit that is not reached changes nothing
