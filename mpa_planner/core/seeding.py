@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from .refine import refine_population
+from .windows import whole_spline
 
 __all__ = [
     "cost_route_points",
@@ -365,8 +366,6 @@ def seed_shortfall(scene, x: np.ndarray, margin: float, spacing: float) -> float
     of its points' polyline; a sample counts when even the map's upper bound on its clearance
     (:meth:`~mpa_planner.core.grid.OccupancyMap.clearance_bounds`) is below ``margin``.
     """
-    from .windows import whole_spline  # (windows imports nothing of seeding's)
-
     pts = np.vstack([scene.start, x.reshape(-1, 2), scene.goal])
     knots = pts[:, 0] + 1j * pts[:, 1]
     length = float(np.hypot(*np.diff(pts, axis=0).T).sum())

@@ -31,6 +31,7 @@ __all__ = [
     "costmap_from_msg",
     "path_to_msg",
     "path_poses",
+    "path_msg",
     "path_from_msg",
     "status_msg",
     "markers_msg",
@@ -231,11 +232,19 @@ def path_to_msg(points: np.ndarray, frame_id: str, stamp, goal_yaw: float | None
     """
     nav_msgs/Path through ``points`` ``(K, 2)``.
 
-    Each pose faces along the path, the last the goal yaw (see :func:`path_poses`). Its poses
-    share the path's header object (as rclpy's conversion copies it per pose, the message is
-    the same).
+    Each pose faces along the path, the last the goal yaw (see :func:`path_poses`).
     """
-    pts, qz, qw = path_poses(points, goal_yaw)
+    return path_msg(path_poses(points, goal_yaw), frame_id, stamp)
+
+
+def path_msg(poses, frame_id: str, stamp) -> Path:
+    """
+    nav_msgs/Path of ``poses`` ``(xy (K, 2), qz (K,), qw (K,))`` (:func:`path_poses`).
+
+    Its poses share the path's header object (as rclpy's conversion copies it per pose, the
+    message is the same).
+    """
+    pts, qz, qw = poses
     path = Path()
     path.header.frame_id = frame_id
     path.header.stamp = stamp

@@ -123,11 +123,11 @@ class NodeRequests:
         res = req.result
         topic = path
         if req.code == Code.NONE:
-            path = conv.path_to_msg(res.path, frame, stamp, req.goal_yaw)
+            poses = conv.path_poses(res.path, req.goal_yaw)
+            path = conv.path_msg(poses, frame, stamp)
             # the topic takes the same path as CDR bytes (see path_cdr: no second conversion of
             # a long path under the interpreter lock)
-            topic = path_cdr(*conv.path_poses(res.path, req.goal_yaw), frame, stamp.sec,
-                             stamp.nanosec)
+            topic = path_cdr(*poses, frame, stamp.sec, stamp.nanosec)
         req.reply = (path, status)
         if self.session.finished(req):  # the robot's plan (a query's path is not)
             self._plan_pub.publish(topic)
