@@ -98,13 +98,15 @@ def _route_points(scene, args, route, plan_margin, max_points):
     if scene.grid is None or max_points < MAX_WINDOWED_POINTS:
         return x, "turns"
     # where the usual seed cuts the corners of narrow corridors, the chain of cells is the seed
+    # (made only then)
+    spacing = 0.25 * route.resolution
+    usual = seed_shortfall(scene, x, plan_margin, spacing)
+    if usual <= CHAIN_SEED_ABOVE:
+        return x, "turns"
     chain = chain_route_points(route)
     if chain is None or len(chain) // 2 > max_points:
         return x, "turns"
-    spacing = 0.25 * route.resolution
-    usual = seed_shortfall(scene, x, plan_margin, spacing)
-    if usual > CHAIN_SEED_ABOVE and seed_shortfall(scene, chain, plan_margin,
-                                                   spacing) < 0.25 * usual:
+    if seed_shortfall(scene, chain, plan_margin, spacing) < 0.25 * usual:
         return chain, "chain"
     return x, "turns"
 
