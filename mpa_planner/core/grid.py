@@ -281,6 +281,18 @@ class OccupancyMap:
         i = np.clip(np.rint(v), 0, lat.shape[0] - 1).astype(np.intp)
         return lattice_node_bounds(lat[i, j], step * np.hypot(u - j, v - i), self.lattice_cap)
 
+    def near_clearance(self, pts: np.ndarray, reach: int = 2) -> np.ndarray:
+        """
+        Return the exact distance ``(P,)`` (m) from points ``(P, 2)`` to the occupied cells.
+
+        Capped at ``reach`` cells (the cells searched: ``reach`` rows and columns around each
+        point's own, :func:`near_cell_distance`); 0 inside an occupied cell. Needs no lattice.
+        """
+        u = (pts[:, 0] - self.origin[0]) / self.resolution
+        v = (pts[:, 1] - self.origin[1]) / self.resolution
+        d = near_cell_distance(self.occupied, u, v, reach)
+        return np.minimum(d, reach) * self.resolution
+
     def centre_clearance(self) -> np.ndarray:
         """
         ``(H, W)`` float32.
@@ -288,6 +300,27 @@ class OccupancyMap:
         Exact distance (m) from each cell centre to the occupied squares, capped as the lattice.
         """
         return self.clearance_lattice()[1::2, 1::2]
+
+
+def near_cell_distance(occupied: np.ndarray, u: np.ndarray, v: np.ndarray, reach: int):
+    """
+    Return the exact distance ``(P,)`` (cells) from points to the occupied cells near them.
+
+    ``u``, ``v`` ``(P,)``: the points in cell units (cell ``(i, j)`` of ``occupied`` ``(H, W)``
+    spans ``[j, j + 1) x [i, i + 1)``). The nearest of the occupied cells within ``reach`` rows
+    and columns of each point's own: exact where the distance is at most ``reach`` (a cell
+    farther away is more than ``reach`` from the point), else some value above it (inf when
+    none is near). One array of ``(2 reach + 1)^2`` cells a point: no loop, no tree.
+    """
+    h, w = occupied.shape
+    side = np.arange(-reach, reach + 1)
+    i = np.floor(v).astype(np.intp)[:, None] + np.repeat(side, len(side))[None, :]
+    j = np.floor(u).astype(np.intp)[:, None] + np.tile(side, len(side))[None, :]
+    hit = (i >= 0) & (i < h) & (j >= 0) & (j < w)
+    hit &= occupied.reshape(-1).take(np.where(hit, i * w + j, 0))
+    gap_u = np.maximum(np.maximum(j - u[:, None], u[:, None] - (j + 1)), 0.0)
+    gap_v = np.maximum(np.maximum(i - v[:, None], v[:, None] - (i + 1)), 0.0)
+    return np.where(hit, np.hypot(gap_u, gap_v), np.inf).min(axis=1)
 
 
 def lattice_node_bounds(D: np.ndarray, r: np.ndarray, cap: float):

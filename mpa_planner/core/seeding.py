@@ -35,6 +35,8 @@ __all__ = [
     "grid_route_points",
     "chain_route_points",
     "seed_shortfall",
+    "seed_clearance",
+    "tighten_chain",
     "push_clear",
     "clearance_estimate",
     "MIN_MIDDLE_POINTS",
@@ -69,6 +71,12 @@ CHAIN_EVERY = 2
 #: quarter of that (in 1-cell corridors the usual seed cut every corner: 3-10 % of its curve,
 #: the chain's none)
 CHAIN_SEED_ABOVE = 0.01
+#: a chain seed is then pulled taut (tighten_chain): TIGHTEN_ITERATIONS rounds in which each point
+#: moves half (else a quarter) of the way to the middle of its neighbours where it keeps
+#: TIGHTEN_ROOM_CELLS beyond the margin (maze512-1-0, pairs 3 and 5: the chain's curve
+#: 1.17 x the any-angle length, the taut chain's polyline 1.05 x; the rounds settle in 5-10)
+TIGHTEN_ITERATIONS = 20
+TIGHTEN_ROOM_CELLS = 0.1
 #: ratio of neighbouring gaps between the points graded along a grid route's legs
 GRADE = 2.5
 #: how far (in cells) grid-route seed points may move to clear the obstacles
@@ -373,6 +381,59 @@ def seed_shortfall(scene, x: np.ndarray, margin: float, spacing: float) -> float
         np.linspace(0.0, 1.0, max(2, int(np.ceil(length / spacing)) + 1)))
     _, hi = scene.grid.clearance_bounds(np.column_stack([z.real, z.imag]))
     return float(np.mean(hi < margin))
+
+
+def tighten_chain(scene, x: np.ndarray, margin: float, room: float,
+                  iterations: int | None = None) -> np.ndarray:
+    """
+    Return the middle points ``x`` ``(2N,)`` of a chain seed pulled taut between start and goal.
+
+    Each round every point moves half (else a quarter) of the way to the middle of its two
+    neighbours where its exact distance to the map's occupied cells
+    (:meth:`~mpa_planner.core.grid.OccupancyMap.near_clearance`) stays at least ``margin +
+    room`` (m), or at least what it had where it had less, and so do the points half-way to
+    its neighbours; else it stays. ``iterations``: rounds (None: TIGHTEN_ITERATIONS). A chain
+    through cell centres pays for every corner of a winding corridor (its points sit in the
+    middle of each turning cell); pulled taut it cuts them as far as the room allows.
+    """
+    grid = scene.grid
+    iterations = TIGHTEN_ITERATIONS if iterations is None else iterations
+    reach = max(1, int(np.ceil((margin + room) / grid.resolution)))
+    p = np.vstack([scene.start, np.asarray(x, float).reshape(-1, 2), scene.goal])
+    need = margin + room
+
+    def least(c, before, after):  # the point's and its two half-way points' clearance
+        q = np.concatenate([c, 0.5 * (c + before), 0.5 * (c + after)])
+        return grid.near_clearance(q, reach).reshape(3, -1).min(axis=0)
+
+    cur = p[1:-1]
+    here = np.minimum(least(cur, p[:-2], p[2:]), need)
+    for _ in range(iterations):
+        mid = 0.5 * (p[:-2] + p[2:])
+        for step in (0.5, 0.25):
+            cand = cur + step * (mid - cur)
+            c = least(cand, p[:-2], p[2:])
+            ok = c >= here
+            cur = np.where(ok[:, None], cand, cur)
+            here = np.where(ok, np.minimum(c, need), here)
+        p[1:-1] = cur
+    return cur.ravel()
+
+
+def seed_clearance(scene, x: np.ndarray, spacing: float, reach: int = 2) -> float:
+    """
+    Return the least exact clearance (m) of a seed's curve to the map's occupied cells.
+
+    The chord-length spline through start, ``x`` ``(2N,)`` and goal, sampled every ``spacing``
+    m of its points' polyline; capped at ``reach`` cells
+    (:meth:`~mpa_planner.core.grid.OccupancyMap.near_clearance`).
+    """
+    pts = np.vstack([scene.start, x.reshape(-1, 2), scene.goal])
+    knots = pts[:, 0] + 1j * pts[:, 1]
+    length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+    z = whole_spline(chord_parameters(scene, x), knots)(
+        np.linspace(0.0, 1.0, max(2, int(np.ceil(length / spacing)) + 1)))
+    return float(scene.grid.near_clearance(np.column_stack([z.real, z.imag]), reach).min())
 
 
 def chord_parameters(scene, x: np.ndarray) -> np.ndarray:

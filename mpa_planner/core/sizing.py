@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .seeding import (CHAIN_SEED_ABOVE, FLANK_CELLS, MAX_MIDDLE_POINTS, SAMPLES_PER_PIECE,
-                      chain_route_points, cost_route_points, grid_route_points,
-                      middle_points_for, seed_shortfall)
+                      TIGHTEN_ROOM_CELLS, chain_route_points, cost_route_points, grid_route_points,
+                      middle_points_for, seed_clearance, seed_shortfall, tighten_chain)
 from .windows import WINDOWED_ABOVE
 
 __all__ = ["Size", "size_for", "MIN_SAMPLES_PER_PIECE"]
@@ -106,9 +106,14 @@ def _route_points(scene, args, route, plan_margin, max_points):
     chain = chain_route_points(route)
     if chain is None or len(chain) // 2 > max_points:
         return x, "turns"
-    if seed_shortfall(scene, chain, plan_margin, spacing) < 0.25 * usual:
-        return chain, "chain"
-    return x, "turns"
+    if seed_shortfall(scene, chain, plan_margin, spacing) >= 0.25 * usual:
+        return x, "turns"
+    # pulled taut, where its curve still keeps the margin
+    taut = tighten_chain(scene, chain, plan_margin, TIGHTEN_ROOM_CELLS * route.resolution)
+    reach = int(np.ceil(plan_margin / route.resolution)) + 1
+    if seed_clearance(scene, taut, spacing, reach) >= plan_margin:
+        return taut, "taut chain"
+    return chain, "chain"
 
 
 def _samples(scene, margin, route, n_mid, on_grid) -> int:

@@ -11,11 +11,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from .grid import lattice_node_bounds
+from .grid import lattice_node_bounds, near_cell_distance
 
 __all__ = ["SquareTerms"]
 
 NEAREST_SQUARES = 8  # squares a point's exact distance looks at first (by their centres)
+#: when every distance needed reaches at most this many cells, a point's exact distance is the
+#: nearest of the occupied cells around its own ((2k + 1)^2 of them) instead of a k-d tree query
+CELL_SEARCH_MAX = 2
 
 
 class SquareTerms:
@@ -34,6 +37,8 @@ class SquareTerms:
         self.y0 = grid.origin[1] - centre[1]
         self.inv_s2 = 1.0 / (0.5 * grid.resolution + margin) ** 2
         self.tree = grid.square_tree()
+        self.occupied = grid.occupied
+        self.res = grid.resolution
 
     def terms(self, z, ll, e, ms, n, m):
         """
@@ -61,7 +66,10 @@ class SquareTerms:
         lo, d = self._lattice_bounds(z, need)
         amb = np.flatnonzero((lo < need) & (d >= need))  # only these need the squares
         if len(amb):
-            d[amb] = self._distance(z.take(amb), need.take(amb))
+            za, na = z.take(amb), need.take(amb)
+            reach = int(np.ceil(float(na.max()) / self.res))
+            d[amb] = (self._cell_distance(za, reach) if reach <= CELL_SEARCH_MAX
+                      else self._distance(za, na))
         inside = np.zeros(n, dtype=bool)
         inside[np.flatnonzero(d[ms:] < mm) % n] = True
         ds, ts = d[:ms], need[:ms]
@@ -101,6 +109,19 @@ class SquareTerms:
                     ddy = np.maximum(np.abs(xy[row, 1] - sq[m, 1]) - h[m], 0.0)
                     out[row] = min(out[row], float(np.hypot(ddx, ddy).min()))
         return out
+
+    def _cell_distance(self, z, reach: int):
+        """
+        Return the exact distance ``(P,)`` from points ``z`` (centred) to the occupied cells.
+
+        Exact where it is at most ``reach`` cells (else some value above that; 0 inside an
+        occupied cell): :func:`~mpa_planner.core.grid.near_cell_distance`.
+        """
+        res = self.res
+        d = near_cell_distance(self.occupied, (z.real - self.x0) / res, (z.imag - self.y0) / res,
+                               reach)
+        d *= res
+        return d
 
     def _lattice_bounds(self, z, need):
         """

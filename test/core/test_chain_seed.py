@@ -3,17 +3,18 @@ Narrow corridors: the seed on the route's chain of cells, and the plan it gives.
 
 In corridors one cell wide, at a quarter cell of margin, the usual seed (the taut route's turns,
 which touch the margin) makes the spline cut every corner; the chain of cell centres keeps it in
-the cells. Checked against the map's own cells (brute force), not the planner's bounds.
+the cells, and pulled taut it cuts the corners only as far as the margin allows. Checked against
+the map's own cells (brute force), not the planner's bounds.
 """
 
 import numpy as np
 
-from mpa_planner.core import Scene, map_from_grid, plan
+from mpa_planner.core import Scene, map_from_grid, plan, seeding
 from mpa_planner.core import synthetic_maps as synthetic
 from mpa_planner.core.planner import _planning_slack
 from mpa_planner.core.route import find_route
 from mpa_planner.core.seeding import (CHAIN_SEED_ABOVE, chain_route_points, grid_route_points,
-                                      seed_shortfall)
+                                      seed_clearance, seed_shortfall, tighten_chain)
 from occupied_cells import cell_clearance  # test/core's helper
 
 
@@ -43,17 +44,63 @@ def test_the_chain_seed_keeps_to_the_cells_where_the_usual_one_cuts_corners():
     assert seed_shortfall(sc, chain.ravel(), m, 0.25 * res) == 0.0
 
 
-def test_a_maze_of_one_cell_corridors_is_planned_in_one_attempt_and_keeps_the_margin():
+def _length(sc, x):
+    pts = np.vstack([sc.start, np.reshape(x, (-1, 2)), sc.goal])
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum())
+
+
+def test_near_clearance_is_the_exact_distance_to_the_cells():
+    rng = np.random.default_rng(3)
+    occ = rng.random((30, 40)) < 0.3
+    grid = map_from_grid(np.where(occ, 100, 0).astype(np.int8), 0.2, (-1.3, 2.1))
+    pts = rng.uniform((-1.5, 1.9), (-1.3 + 8.2, 2.1 + 6.2), (3000, 2))
+    rows, cols = np.nonzero(occ)
+    centres = grid.cell_centres(rows, cols)
+    # brute force: every occupied cell's square (half side 0.1 m), the closed-form box distance
+    gap = np.maximum(np.abs(pts[:, None, :] - centres[None, :, :]) - 0.1, 0.0)
+    d = np.hypot(gap[..., 0], gap[..., 1]).min(axis=1)
+    for reach in (1, 2):
+        near = grid.near_clearance(pts, reach)
+        close = d <= reach * 0.2
+        assert np.allclose(near[close], d[close], rtol=0, atol=1e-12)
+        assert np.all(near[~close] == reach * 0.2)  # capped at the reach
+    assert np.any(d == 0.0) and np.all(grid.near_clearance(pts, 1)[d == 0.0] == 0.0)
+
+
+def test_the_taut_chain_cuts_the_corners_and_keeps_the_margin():
+    sc, grid, margin = _narrow_maze()
+    m = margin + _planning_slack(sc, margin)
+    res = grid.resolution
+    chain = chain_route_points(find_route(sc, m))
+    room = seeding.TIGHTEN_ROOM_CELLS * res
+    taut = tighten_chain(sc, chain, m, room)
+    assert taut.shape == chain.shape
+    assert _length(sc, taut) < 0.92 * _length(sc, chain)  # the corners cut
+    # every point keeps margin + room, or what it and the points half-way to its neighbours had
+    knots = np.vstack([sc.start, taut.reshape(-1, 2), sc.goal])
+    b = np.vstack([sc.start, chain.reshape(-1, 2), sc.goal])
+    for k in range(1, len(knots) - 1):
+        had = min(cell_clearance(np.array([q, q]), grid)
+                  for q in (b[k], 0.5 * (b[k] + b[k - 1]), 0.5 * (b[k] + b[k + 1])))
+        assert cell_clearance(knots[[k, k]], grid) >= min(had, m + room) - 1e-9
+    # its curve keeps the margin: the seed the plan takes
+    assert seed_clearance(sc, taut, 0.25 * res) >= m
+
+
+def test_a_maze_of_one_cell_corridors_is_planned_in_one_attempt_and_keeps_the_margin(monkeypatch):
     sc, grid, margin = _narrow_maze()
     r = plan(sc, margin=margin, seed=0)
     assert r.success, r.message
     assert r.settings["attempts"] == 1
-    assert r.settings["seed_points"] == "chain"
+    assert r.settings["seed_points"] == "taut chain"
     assert r.settings.get("windows", 0) > 1
     assert cell_clearance(np.asarray(r.path), grid) >= margin - 1e-9
-    # no longer than the chain of cell centres it started from
+    # shorter than the chain of cell centres, and than the plan from the chain not pulled taut
     route = find_route(sc, margin)
-    assert r.length <= route.length * 1.05
+    assert r.length < 0.9 * route.length
+    monkeypatch.setattr(seeding, "TIGHTEN_ITERATIONS", 0)
+    slack = plan(sc, margin=margin, seed=0)
+    assert slack.success and r.length < slack.length
 
 
 def test_wide_corridors_keep_the_usual_seed():
