@@ -221,7 +221,8 @@ def _plan_once(scene, args: PlanArgs, seed, callback, routes) -> PlanResult:
     rng, seed_used = seeded(seed)
     if np.array_equal(scene.start, scene.goal):
         return at_goal(scene, args.margin, args.objective, args.algorithm, seed_used, t0)
-    route, slack = _route(scene, args, routes)
+    clock = clock_of(callback)
+    route, slack = _route(scene, args, routes, None if clock is None else clock.expired)
     if route is not None and not route.found:
         return unreachable(route, args.margin, args.objective, args.algorithm, seed_used, t0)
     plan_margin = args.margin + slack
@@ -249,7 +250,7 @@ def _plan_once(scene, args: PlanArgs, seed, callback, routes) -> PlanResult:
     return finished(out, clock)
 
 
-def _route(scene, args: PlanArgs, routes):
+def _route(scene, args: PlanArgs, routes, expired=None):
     """
     Return ``(route or None, planning slack m)``; a route that is not found: unreachable.
 
@@ -257,7 +258,7 @@ def _route(scene, args: PlanArgs, routes):
     the boundary, often a hair inside it) still keeps the margin asked for; the route is found
     at that margin (its points are seeds) unless only the margin asked for lets it through. A
     new map is first asked whether its free cells join start and goal at all (before its
-    distance field).
+    distance field). ``expired``: the plan's clock, which cuts a grid route's shortcuts short.
     """
     if scene.grid is not None and not scene.grid.has_lattice:
         cut = disconnected_on_cells(scene)
@@ -271,7 +272,7 @@ def _route(scene, args: PlanArgs, routes):
         key = (m, args.cost_weight)
         if routes is not None and key in routes:
             return routes[key]
-        found = find_route(scene, m, args.cost_weight)
+        found = find_route(scene, m, args.cost_weight, expired)
         if routes is not None:
             routes[key] = found
         return found

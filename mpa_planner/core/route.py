@@ -276,17 +276,19 @@ def disconnected_on_cells(scene) -> Route | None:
                  "free cells join", RouteMethod.GRID)
 
 
-def find_route(scene, margin: float, cost_weight: float = 0.0) -> Route:
+def find_route(scene, margin: float, cost_weight: float = 0.0, expired=None) -> Route:
     """
     Return a collision-free route at ``margin`` from start to goal, or why there is none.
 
     ``cost_weight > 0`` (with ``scene.costs``): the route is cheapest by ``integral of (1 +
     cost_weight f) ds`` on the grid instead of shortest, and a shortcut is taken only when it
-    costs no more than the steps it replaces.
+    costs no more than the steps it replaces. ``expired``: a clock (``() -> bool``); on a grid,
+    once it says so the line-of-sight shortcuts stop and the rest of the chain of cells is the
+    route (still keeping the margin).
     """
     circles = scene.obstacle_array
     if cost_weight > 0 and scene.costs is not None:
-        return _GridRoute(scene, margin, cost_weight).solve()
+        return _GridRoute(scene, margin, cost_weight).solve(expired)
     if scene.grid is None and len(circles) <= EXACT_ROUTE_MAX_CIRCLES:
         sp = shortest_path(scene, margin=margin)
         if sp.reachable:
@@ -302,7 +304,7 @@ def find_route(scene, margin: float, cost_weight: float = 0.0) -> Route:
             "space among the obstacles inflated by it",
             RouteMethod.TANGENT_GRAPH,
         )
-    return _GridRoute(scene, margin).solve()
+    return _GridRoute(scene, margin).solve(expired)
 
 
 def prepare_routes(grid: OccupancyMap, margin: float, costs=None,
@@ -420,7 +422,7 @@ class _GridRoute:
             RouteMethod.GRID,
         )
 
-    def solve(self) -> Route:
+    def solve(self, expired=None) -> Route:
         g, scene = self.grid, self.scene
         start, goal = np.asarray(scene.start, float), np.asarray(scene.goal, float)
         direct = self.checker.clearance(start, goal, self.margin)
@@ -462,7 +464,7 @@ class _GridRoute:
                                 *np.divmod(cells, g.width))
         pts = np.vstack([start, g.cell_centres(rows, cols), goal])
         path = shortcut(pts, self.checker, self.margin, self.scene.costs, self.cost_weight,
-                        g.resolution)
+                        g.resolution, expired)
         length = float(np.sum(np.hypot(*np.diff(path, axis=0).T)))
         turns = COST_TURN_TOLERANCE if self.cost_weight > 0 else GRID_TURN_TOLERANCE
         return Route(path, length, RouteStatus.OK, "", RouteMethod.GRID, turns * g.resolution,

@@ -15,6 +15,8 @@ __all__ = ["safe_steps", "shortcut"]
 
 #: gallop jumps of a shortcut judged by the lattice in one batch (2, 4, 8 points; then 16, 32, 64)
 GALLOP_BATCH = 3
+#: a time-limited shortcut asks its clock after every SHORTCUT_CLOCK_EVERY points it keeps
+SHORTCUT_CLOCK_EVERY = 16
 
 
 def safe_steps(grid, clearance, checker, margin: float, rows: np.ndarray, cols: np.ndarray):
@@ -72,7 +74,7 @@ def _segment_cost(costs, cost_weight: float, resolution: float, a, b) -> float:
 
 
 def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: float = 0.0,
-             resolution: float = 1.0) -> np.ndarray:
+             resolution: float = 1.0, expired=None) -> np.ndarray:
     """
     Return the chain ``pts`` ``(K, 2)`` shortened by line of sight (``checker``: exact tests).
 
@@ -82,6 +84,8 @@ def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: f
     are of segments about as long as the jump (work grows with the route, not with the
     map's span). With ``cost_weight`` a jump is taken only if it is no dearer, by ``costs``
     (a CostField sampled every half cell of ``resolution``), than the steps it replaces.
+    ``expired``: a clock (``() -> bool``, asked every SHORTCUT_CLOCK_EVERY kept points); once it
+    says so the rest of the chain is kept as it is (its grid steps keep the margin).
     """
     out = [pts[0]]
     i, n = 0, len(pts)
@@ -103,6 +107,9 @@ def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: f
         return cheap_enough(i, j)
 
     while i < n - 1:
+        if expired is not None and len(out) % SHORTCUT_CLOCK_EVERY == 0 and expired():
+            out.extend(pts[i + 1:])
+            break
         lo, hi = i + 1, None  # lo is always seen (a grid step)
         # galloping: jumps of 2, 4, 8... points (and the rest of the chain) until one is not
         # taken; the lattice judges them GALLOP_BATCH at a time, in order (the first failure

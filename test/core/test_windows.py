@@ -113,6 +113,33 @@ def test_a_certificate_that_cannot_end_by_the_limit_is_not_started(monkeypatch):
     assert clock.can_certify(1000) and not clock.can_certify(20_000)
 
 
+def test_a_route_whose_time_is_up_keeps_the_rest_of_its_chain_unshortened():
+    # the line-of-sight shortcut asks the plan's clock: once it is up the rest of the chain of
+    # cells is the route as it is (its grid steps keep the margin), so the set-up ends in time
+    from mpa_planner.core import route_polish
+    from mpa_planner.core.route import find_route
+
+    sc, grid, margin = _maze_pair()
+    full = find_route(sc, margin)
+    chain = full.chain
+    asked = []
+
+    def up():
+        asked.append(len(asked))
+        return True
+
+    cut = find_route(sc, margin, expired=up)
+    assert cut.found and asked == [0]  # asked once, after the first points kept
+    kept = route_polish.SHORTCUT_CLOCK_EVERY
+    tail = len(cut.path) - kept  # the rest: the chain's own points, from where it stopped
+    assert np.array_equal(cut.path[kept:], chain[len(chain) - tail:])
+    assert np.array_equal(cut.path[:kept], full.path[:kept])
+    assert len(cut.path) > len(full.path) and cut.length >= full.length
+    assert cell_clearance(cut.path, grid) >= margin - 1e-9
+    never = find_route(sc, margin, expired=lambda: False)
+    assert np.array_equal(never.path, full.path)
+
+
 def test_time_limit_is_validated():
     with pytest.raises(ValueError, match="time_limit"):
         plan(scenes.get("1a"), time_limit=-1.0)
