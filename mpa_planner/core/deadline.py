@@ -16,9 +16,11 @@ __all__ = ["Deadline", "WindowShares"]
 
 #: time_limit: the optimiser stops this long (s), and this much a sample of M, before the limit,
 #: for the certificate and the published path (a certificate of a curve along 1-cell corridors,
-#: every piece near walls, measured 140-150 us a sample for M of 9,000-17,000 on a slow machine)
+#: every piece near walls, measured 140-150 us a sample for M of 9,000-17,000 on a slow machine
+#: when its first pass searched a k-d tree; 43 us, M 12,513, with the map's cells instead, on a
+#: machine 4x faster that then took 130 us by the tree)
 CERTIFY_SECONDS = 0.02
-CERTIFY_SECONDS_PER_SAMPLE = 1.5e-4
+CERTIFY_SECONDS_PER_SAMPLE = 1e-4
 #: ... and a windowed plan starts its certificate only if by that estimate it ends within this
 #: much (s) past the limit (an answer is due by the limit + 0.1 s); else it answers "timeout"
 CERTIFY_GRACE = 0.05

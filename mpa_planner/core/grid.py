@@ -187,14 +187,63 @@ class OccupancyMap:
         return self._cached("free_components", lambda: ndimage.label(
             ~self.occupied, structure=np.ones((3, 3), dtype=bool))[0])
 
+    def _exposed_cells(self):
+        """Return the rows and columns ``(K,)`` of the exposed squares, in their order."""
+        occ = self.occupied
+        pad = np.pad(occ, 1, constant_values=True)  # outside the map: nothing to face
+        free_nb = ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
+        return np.nonzero(occ & free_nb)
+
+    def exposed_index(self) -> np.ndarray:
+        """Return ``(H, W)`` int32: each exposed square's row in :meth:`exposed_squares` or -1."""
+
+        def build():
+            rows, cols = self._exposed_cells()
+            out = np.full(self.occupied.shape, -1, dtype=np.int32)
+            out[rows, cols] = np.arange(len(rows), dtype=np.int32)
+            out.setflags(write=False)
+            return out
+
+        return self._cached("exposed_index", build)
+
+    def squares_near(self, pts: np.ndarray, radius) -> tuple[np.ndarray, np.ndarray] | None:
+        """
+        Return the pairs ``(ii, kk)`` of points and exposed squares whose centre is within reach.
+
+        Point ``pts[ii]`` ``(P, 2)`` and square ``kk`` (its row in :meth:`exposed_squares`) with
+        the square's centre within ``radius`` (m, scalar or ``(P,)``) of the point: what a ball
+        query of :meth:`square_tree` gives (a hair more at the edge), found by the cells around
+        each point (no tree). None when a radius reaches more than NEAR_MAX_CELLS cells.
+        """
+        res = self.resolution
+        radius = np.broadcast_to(np.asarray(radius, dtype=float), (len(pts),))
+        if not len(pts):
+            return np.zeros(0, np.intp), np.zeros(0, np.intp)
+        if not np.isfinite(radius.max()) or np.ceil(radius.max() / res) + 1 > NEAR_MAX_CELLS:
+            return None
+        reach = np.ceil(radius / res).astype(np.intp) + 1  # each point's cells around its own
+        index = self.exposed_index()
+        u = (pts[:, 0] - self.origin[0]) / res - 0.5  # cell-centre coordinates
+        v = (pts[:, 1] - self.origin[1]) / res - 0.5
+        r2 = np.square(radius / res) * (1.0 + 1e-9)
+        out_i, out_k = [], []
+        for k in np.unique(reach):  # points by how far they reach
+            group = np.flatnonzero(reach == k)
+            side = np.arange(-k, k + 1)
+            di, dj = np.repeat(side, len(side)), np.tile(side, len(side))
+            chunk = max(1, NEAR_CHUNK_CELLS // len(di))
+            for lo in range(0, len(group), chunk):
+                g = group[lo:lo + chunk]
+                pi, pk = _near_pairs(index, u[g], v[g], r2[g], di, dj)
+                out_i.append(g[pi])
+                out_k.append(pk)
+        return np.concatenate(out_i).astype(np.intp), np.concatenate(out_k).astype(np.intp)
+
     def exposed_squares(self) -> np.ndarray:
         """Return ``(K, 3)`` (cx, cy, half side) of the occupied cells with a free 4-neighbour."""
 
         def build():
-            occ = self.occupied
-            pad = np.pad(occ, 1, constant_values=True)  # outside the map: nothing to face
-            free_nb = ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
-            rows, cols = np.nonzero(occ & free_nb)
+            rows, cols = self._exposed_cells()
             sq = np.column_stack(
                 [self.cell_centres(rows, cols), np.full(len(rows), 0.5 * self.resolution)]
             )
@@ -300,6 +349,24 @@ class OccupancyMap:
         Exact distance (m) from each cell centre to the occupied squares, capped as the lattice.
         """
         return self.clearance_lattice()[1::2, 1::2]
+
+
+#: :meth:`OccupancyMap.squares_near` searches the cells around a point up to this many away
+NEAR_MAX_CELLS = 5
+#: ... in chunks of points of about this many cells in all
+NEAR_CHUNK_CELLS = 1 << 21
+
+
+def _near_pairs(index, u, v, r2, di, dj):
+    """Return the (point, square) pairs of :meth:`OccupancyMap.squares_near` over offsets."""
+    h, w = index.shape
+    i = np.rint(v).astype(np.intp)[:, None] + di[None, :]
+    j = np.rint(u).astype(np.intp)[:, None] + dj[None, :]
+    inside = (i >= 0) & (i < h) & (j >= 0) & (j < w)
+    k = np.where(inside, index.reshape(-1).take(np.where(inside, i * w + j, 0)), -1)
+    d2 = np.square(i - v[:, None]) + np.square(j - u[:, None])
+    pi, pk = np.nonzero((k >= 0) & (d2 <= r2[:, None]))
+    return pi, k[pi, pk]
 
 
 def near_cell_distance(occupied: np.ndarray, u: np.ndarray, v: np.ndarray, reach: int):
