@@ -50,22 +50,24 @@ class Run:
 
 
 def optimise(cost, algorithm, opts, agents, iterations, rng, guess, on_grid, refine, callback,
-             stall=None, refine_callback=None) -> Run:
+             stall=None, refine_callback=None, stall_tol=None) -> Run:
     """
     One run of the optimiser ``algorithm`` and the final refinement on ``cost``.
 
     The first population is seeded around ``guess`` (when given; ``on_grid``: a grid route's,
-    seeded tighter). ``stall``: iterations without progress (GRID_STALL_TOL) that end the
-    optimiser and the refinement (None: they run their budget). ``refine_callback``: the
-    refinement's own callback, which also runs after the optimiser's ``callback`` stopped it (a
-    window's time share); None: the refinement takes ``callback`` and runs only after a whole run.
+    seeded tighter). ``stall``: iterations without progress (``stall_tol`` of the cost, None:
+    GRID_STALL_TOL) that end the optimiser and the refinement (None: they run their budget).
+    ``refine_callback``: the refinement's own callback, which also runs after the optimiser's
+    ``callback`` stopped it (a window's time share); None: the refinement takes ``callback`` and
+    runs only after a whole run.
     """
     opts = dict(opts)
+    stall_tol = GRID_STALL_TOL if stall_tol is None else stall_tol
     if guess is not None:
         opts["init"] = _seeded_population(cost, algorithm, opts, agents, rng, guess, on_grid)
     spec = OPTIMIZERS[algorithm]
     if spec.stalls and stall is not None:
-        opts.update(stall_iterations=stall, stall_tol=GRID_STALL_TOL)
+        opts.update(stall_iterations=stall, stall_tol=stall_tol)
     res = spec.minimize(cost, cost.lower, cost.upper, num_agents=agents,
                         max_iterations=iterations, seed=rng, callback=callback, **opts)
     x, history, nfev = res.x, res.history, res.nfev
@@ -75,7 +77,7 @@ def optimise(cost, algorithm, opts, agents, iterations, rng, guess, on_grid, ref
             cost, res.get("population_best", res.x[None, :]), rng, iterations=refine,
             callback=callback if refine_callback is None else refine_callback,
             iteration_offset=res.nit, sigma0=REFINE_SIGMA, stall_iterations=stall,
-            stall_tol=GRID_STALL_TOL,
+            stall_tol=stall_tol,
         )
         if ref.fun < res.fun:
             x = ref.x

@@ -59,6 +59,10 @@ GRID_ATTEMPTS = (
 SEED_STALL_TOL = 1e-3
 #: refinement iterations a window at least
 WINDOW_REFINE = 40
+#: a window's optimiser and refinement end once its cost improved by at most this much of itself
+#: in the stall's iterations (1e-3: x0.69 the time, +0.85 % length, median of 8 MovingAI pairs
+#: with no limit; not taken)
+WINDOW_STALL_TOL = 1e-4
 #: a time-limited plan starts another attempt (GRID_ATTEMPTS) only with this fraction of its
 #: limit left (its route is kept, but its seed, windows and certificate take time)
 ATTEMPT_TIME_LEFT = 0.1
@@ -502,7 +506,7 @@ def _run_window(scene, args, sweep, w, k, count, plan_margin, opts, rng, route, 
         mpa_cb, refine_cb = shares.begin(k, whole)
     r = optimise(sub, args.algorithm, opts, args.num_agents, args.max_iterations, rng,
                  sub.free(xw), route.on_grid, refine_w, mpa_cb, stall=_stall(args, route),
-                 refine_callback=refine_cb)
+                 refine_callback=refine_cb, stall_tol=WINDOW_STALL_TOL)
     status, message = r.status, r.message
     if shares is not None:
         status = PlanStatus.STOPPED if shares.stopped else PlanStatus.OK

@@ -69,8 +69,10 @@ CHAIN_EVERY = 2
 #: a plain map's seed is taken from the chain of cells instead when the usual one's curve surely
 #: violates the margin along more than CHAIN_SEED_ABOVE of it and the chain's along under a
 #: quarter of that (in 1-cell corridors the usual seed cut every corner: 3-10 % of its curve,
-#: the chain's none)
-CHAIN_SEED_ABOVE = 0.01
+#: the chain's none). 0: anywhere (1 % before: 1-cell doors cut along 0.4-0.9 % of the curve
+#: failed 3 attempts; interleaved A/B, 5 s limit, 60 pairs of 8room_000, random512-20-0,
+#: 32room_000 and maze512-4-0: 50/60 -> 60/60, time x0.67, median length the same)
+CHAIN_SEED_ABOVE = 0.0
 #: a chain seed is then pulled taut (tighten_chain): TIGHTEN_ITERATIONS rounds in which each point
 #: moves half (else a quarter) of the way to the middle of its neighbours where it keeps
 #: TIGHTEN_ROOM_CELLS beyond the margin (maze512-1-0, pairs 3 and 5: the chain's curve
