@@ -74,11 +74,14 @@ CHAIN_EVERY = 2
 #: 32room_000 and maze512-4-0: 50/60 -> 60/60, time x0.67, median length the same)
 CHAIN_SEED_ABOVE = 0.0
 #: a chain seed is then pulled taut (tighten_chain): TIGHTEN_ITERATIONS rounds in which each point
-#: moves half (else a quarter) of the way to the middle of its neighbours where it keeps
-#: TIGHTEN_ROOM_CELLS beyond the margin (maze512-1-0, pairs 3 and 5: the chain's curve
-#: 1.17 x the any-angle length, the taut chain's polyline 1.05 x; the rounds settle in 5-10)
+#: moves half (else a quarter) of the way to the middle of its neighbours where it keeps a room
+#: beyond the margin (maze512-1-0, pairs 3 and 5: the chain's curve 1.17 x the any-angle length,
+#: the taut chain's polyline 1.05 x; the rounds settle in 5-10); first with the room of
+#: TIGHTEN_ROOM_CELLS[0], then on from there with each smaller one while the seed's curve keeps
+#: the margin (0.1, 0.05, 0.03 against 0.1 alone: interleaved A/B, 5 s limit, 9 pairs of
+#: maze512-1-0, random512-40-0 and 8room_000: time x0.87, median length -0.26 %)
 TIGHTEN_ITERATIONS = 20
-TIGHTEN_ROOM_CELLS = 0.1
+TIGHTEN_ROOM_CELLS = (0.1, 0.05, 0.03)
 #: ratio of neighbouring gaps between the points graded along a grid route's legs
 GRADE = 2.5
 #: how far (in cells) grid-route seed points may move to clear the obstacles

@@ -108,12 +108,15 @@ def _route_points(scene, args, route, plan_margin, max_points):
         return x, "turns"
     if seed_shortfall(scene, chain, plan_margin, spacing) >= 0.25 * usual:
         return x, "turns"
-    # pulled taut, where its curve still keeps the margin
-    taut = tighten_chain(scene, chain, plan_margin, TIGHTEN_ROOM_CELLS * route.resolution)
+    # pulled taut, and tauter with less room, while its curve still keeps the margin
     reach = int(np.ceil(plan_margin / route.resolution)) + 1
-    if seed_clearance(scene, taut, spacing, reach) >= plan_margin:
-        return taut, "taut chain"
-    return chain, "chain"
+    best, kind = chain, "chain"
+    for room in TIGHTEN_ROOM_CELLS:
+        taut = tighten_chain(scene, best, plan_margin, room * route.resolution)
+        if seed_clearance(scene, taut, spacing, reach) < plan_margin:
+            break
+        best, kind = taut, "taut chain"
+    return best, kind
 
 
 def _samples(scene, margin, route, n_mid, on_grid) -> int:

@@ -72,7 +72,7 @@ def test_the_taut_chain_cuts_the_corners_and_keeps_the_margin():
     m = margin + _planning_slack(sc, margin)
     res = grid.resolution
     chain = chain_route_points(find_route(sc, m))
-    room = seeding.TIGHTEN_ROOM_CELLS * res
+    room = seeding.TIGHTEN_ROOM_CELLS[0] * res
     taut = tighten_chain(sc, chain, m, room)
     assert taut.shape == chain.shape
     assert _length(sc, taut) < 0.92 * _length(sc, chain)  # the corners cut
