@@ -49,8 +49,9 @@ class Size:
 
     ``grid_points`` ``(2N,)``: the middle points along a grid route (the seed), else None;
     ``seed_kind`` where they come from: ``"turns"`` (the route's turns and points graded from
-    them), ``"chain"`` (its chain of cells, :func:`~.seeding.chain_route_points`), ``"cost"``
-    (a cost-aware route's) or ``""`` (none).
+    them), ``"chain"`` (its chain of cells, :func:`~.seeding.chain_route_points`), ``"taut
+    chain"`` (that chain pulled taut, :func:`~.seeding.tighten_chain`), ``"cost"`` (a
+    cost-aware route's) or ``""`` (none).
     """
 
     n_mid: int
@@ -89,7 +90,8 @@ def _route_points(scene, args, route, plan_margin, max_points):
     Return the middle points ``(2N,)`` along a grid route and their kind (see :class:`Size`).
 
     On a plain map the chain of cells is the seed where the usual one surely violates the margin
-    along more than CHAIN_SEED_ABOVE of its curve and the chain's along under a quarter of that.
+    along more than CHAIN_SEED_ABOVE of its curve and the chain's along under a quarter of that;
+    pulled taut (with each room of TIGHTEN_ROOM_CELLS in turn) while its curve keeps the margin.
     """
     if args.cost_weight > 0:
         return cost_route_points(route, args.flank_cells / FLANK_CELLS,
