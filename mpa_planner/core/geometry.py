@@ -393,15 +393,9 @@ def _segment_pairs(kind, a, b):
     with the segments and the obstacles near each.
     """
     ends = np.concatenate([a, b])
-    grid = getattr(kind, "grid", None)
-    if grid is not None and len(a):  # a map's own squares: by its cells (as _grid_first_pass)
-        upper = float(np.min(grid.near_clearance(np.column_stack([ends.real, ends.imag]), 1)))
-        if upper < grid.resolution:
-            mid = 0.5 * (a + b)
-            pairs = grid.squares_near(np.column_stack([mid.real, mid.imag]),
-                                      upper + 0.5 * np.abs(b - a) + float(kind.outer.max()))
-            if pairs is not None:
-                return pairs
+    pairs = _cell_pairs(kind, ends, 0.5 * (a + b), 0.5 * np.abs(b - a))
+    if pairs is not None:  # a map's own squares, found by its cells
+        return pairs
     tree = kind.tree()
     _, nn = tree.query(np.column_stack([ends.real, ends.imag]), k=min(8, len(kind.obs)))
     nn = np.asarray(nn).reshape(len(ends), -1)
@@ -423,7 +417,7 @@ MAX_INTERVALS = 400_000
 def _kind_clearance(coef, breaks, kind, tol, initial, max_iter) -> Clearance:
     """Branch and bound of :func:`spline_clearance` against one kind of obstacle."""
     piece, a, b, za, zb, mid, reach = _intervals(coef, breaks, kind, initial)
-    pairs = _grid_first_pass(kind, za, zb, mid, reach)
+    pairs = _cell_pairs(kind, np.concatenate([za, zb]), mid, reach)
     if pairs is not None:  # a map's own squares, found by its cells
         ii, kk = pairs
         index, kk = np.unique(kk, return_inverse=True)
@@ -466,26 +460,27 @@ def _intervals(coef, breaks, kind, initial):
     return piece, a, b, za, zb, mid, reach
 
 
-def _grid_first_pass(kind, za, zb, mid, reach):
+def _cell_pairs(kind, ends, mid, reach):
     """
-    Return the first pass's (interval, square) pairs on a map by its cells, or None.
+    Return the (piece, square) pairs of pieces near a map's own squares, by its cells, or None.
 
-    The squares of the map's own (``kind.grid``) whose centre is within ``reach + U + outer``
-    of an interval's chord middle (the disc test of :func:`_tree_first_pass`), ``U`` the least
-    distance of the intervals' ends to the occupied cells (an upper bound of the curve's
-    clearance, :meth:`~mpa_planner.core.grid.OccupancyMap.near_clearance`). None without the
-    grid, or where the radius reaches too far for the cells (the k-d tree then).
+    Pieces ``(P,)``: every point of piece ``i`` within ``reach[i]`` of ``mid[i]``; ``ends``
+    points on the curve. The squares of ``kind.grid`` whose centre is within ``reach + U +
+    outer`` of a piece's middle (the disc test of :func:`_tree_first_pass`), ``U`` the least
+    distance of the ends to the occupied cells (an upper bound of the curve's clearance,
+    :meth:`~mpa_planner.core.grid.OccupancyMap.near_clearance`): they hold the minimum and every
+    square the curve enters. None without the grid, or where the radius reaches too far for the
+    cells (the k-d tree then).
     """
     grid = getattr(kind, "grid", None)
     if grid is None or not len(mid):
         return None
-    ends = np.concatenate([za, zb])
     # the ends' distance to the occupied cells around them: on free ends their distance to the
     # squares; 0 inside a cell, where the curve has crossed a square's edge to get there
-    upper0 = float(np.min(grid.near_clearance(np.column_stack([ends.real, ends.imag]), 1)))
-    if upper0 >= grid.resolution:  # none of them near a square: the tree's search then
+    upper = float(np.min(grid.near_clearance(np.column_stack([ends.real, ends.imag]), 1)))
+    if upper >= grid.resolution:  # none of them near a square: the tree's search then
         return None
-    radius = reach + upper0 + float(kind.outer.max())
+    radius = reach + upper + float(kind.outer.max())
     return grid.squares_near(np.column_stack([mid.real, mid.imag]), radius)
 
 
