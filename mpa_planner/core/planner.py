@@ -237,7 +237,6 @@ def _plan_once(scene, args: PlanArgs, seed, callback, routes) -> PlanResult:
                              seed_used, settings)
     cost, guess = _cost_and_guess(scene, args, size, route, plan_margin, rng)
     tell_measure(callback, cost)
-    clock = clock_of(callback)
     if clock is not None:
         clock.reserve_for(size.n_int)
     run = optimise(cost, args.algorithm, _run_options(args, route), args.num_agents,

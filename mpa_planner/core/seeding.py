@@ -371,6 +371,19 @@ def chain_route_points(route, every: int = CHAIN_EVERY) -> np.ndarray | None:
     return c[keep].ravel()
 
 
+def _seed_curve(scene, x: np.ndarray, spacing: float) -> np.ndarray:
+    """
+    Return samples ``(S,)`` complex of a seed's curve, every ``spacing`` m of its polyline.
+
+    The chord-length spline through start, ``x`` ``(2N,)`` and goal.
+    """
+    pts = np.vstack([scene.start, x.reshape(-1, 2), scene.goal])
+    knots = pts[:, 0] + 1j * pts[:, 1]
+    length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+    return whole_spline(chord_parameters(scene, x), knots)(
+        np.linspace(0.0, 1.0, max(2, int(np.ceil(length / spacing)) + 1)))
+
+
 def seed_shortfall(scene, x: np.ndarray, margin: float, spacing: float) -> float:
     """
     Return the share of a seed's curve that surely comes closer than ``margin`` to the map.
@@ -379,11 +392,7 @@ def seed_shortfall(scene, x: np.ndarray, margin: float, spacing: float) -> float
     of its points' polyline; a sample counts when even the map's upper bound on its clearance
     (:meth:`~mpa_planner.core.grid.OccupancyMap.clearance_bounds`) is below ``margin``.
     """
-    pts = np.vstack([scene.start, x.reshape(-1, 2), scene.goal])
-    knots = pts[:, 0] + 1j * pts[:, 1]
-    length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
-    z = whole_spline(chord_parameters(scene, x), knots)(
-        np.linspace(0.0, 1.0, max(2, int(np.ceil(length / spacing)) + 1)))
+    z = _seed_curve(scene, x, spacing)
     _, hi = scene.grid.clearance_bounds(np.column_stack([z.real, z.imag]))
     return float(np.mean(hi < margin))
 
@@ -433,11 +442,7 @@ def seed_clearance(scene, x: np.ndarray, spacing: float, reach: int = 2) -> floa
     m of its points' polyline; capped at ``reach`` cells
     (:meth:`~mpa_planner.core.grid.OccupancyMap.near_clearance`).
     """
-    pts = np.vstack([scene.start, x.reshape(-1, 2), scene.goal])
-    knots = pts[:, 0] + 1j * pts[:, 1]
-    length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
-    z = whole_spline(chord_parameters(scene, x), knots)(
-        np.linspace(0.0, 1.0, max(2, int(np.ceil(length / spacing)) + 1)))
+    z = _seed_curve(scene, x, spacing)
     return float(scene.grid.near_clearance(np.column_stack([z.real, z.imag]), reach).min())
 
 
