@@ -10,9 +10,10 @@ The route seed: a near-shortest collision-free polyline, and whether any exists 
   for the map's squares, centre distances for circles). Start and goal join the
   traversable cells near them that they see. If they share no 4-connected
   component, there is no route at this margin (answered in milliseconds). Else
-  Dijkstra on the 8-connected cells (diagonal steps only between two traversable
-  side neighbours) gives a route, and line-of-sight shortcuts, each segment
-  checked exactly against the obstacles, pull it taut (any-angle). On a large
+  Dijkstra on the 16-connected cells (a step only where every cell its segment
+  touches is traversable; the graph written as compressed rows directly) gives a
+  route, and line-of-sight shortcuts, each segment checked exactly against the
+  obstacles, pull it taut (any-angle). On a large
   component Dijkstra runs first on blocks of cells, then on the cells near the
   blocks' route. A map keeps the traversable cells, their components and the
   block graphs of its last few margins (:meth:`~mpa_planner.core.grid.OccupancyMap.per_margin`).
@@ -312,10 +313,10 @@ def prepare_routes(grid: OccupancyMap, margin: float, costs=None,
     """
     Build what grid routes on ``grid`` at ``margin`` need, ahead of the first query.
 
-    The traversable cells, their components and (with ``costs`` and ``cost_weight > 0``) the
-    cells' costs and the cost-weighed blocks of every large component: kept on the map (and the
-    CostField) as a query would keep them, so that a plan on a costmap that just arrived does not
-    pay for them (the node calls it on its input thread).
+    The traversable cells, their components and the graph of the blocks of every large component
+    (with ``costs`` and ``cost_weight > 0``, the cells' costs and blocks weighed by them): kept
+    on the map (and the CostField) as a query would keep them, so that a plan on a costmap that
+    just arrived does not pay for them (the node calls it on its input thread).
     """
     margin = max(float(margin), MIN_SQUARE_CLEARANCE * grid.resolution)
     grid.require_reach(margin)
@@ -326,12 +327,13 @@ def prepare_routes(grid: OccupancyMap, margin: float, costs=None,
     if cost_weight > 0 and costs is not None:
         cell_cost = costs.step_costs(grid, cost_weight)
         for label in big:
-            free.cost_blocks(int(label), costs, float(cost_weight),
-                             lambda label=label: _Blocks(free.labels == label, grid.resolution,
-                                                         cell_cost))
+            blocks = free.cost_blocks(
+                int(label), costs, float(cost_weight),
+                lambda label=label: _Blocks(free.labels == label, grid.resolution, cell_cost))
+            blocks.graph.cells_graph()
     else:
         for label in big:
-            free.blocks(int(label))
+            free.blocks(int(label)).graph.cells_graph()
 
 
 class _GridRoute:
@@ -607,24 +609,6 @@ def _block_sums(a: np.ndarray, f: int, dtype, rows=None) -> np.ndarray:
     return out
 
 
-def _both_ways(rows, cols, wts, n: int, ends=None) -> csr_matrix:
-    """
-    Return the ``(n, n)`` directed graph of the steps ``rows[k] -> cols[k]`` both ways.
-
-    ``rows``, ``cols``, ``wts``: lists of arrays (each step once); ``ends``: ``(rows, cols,
-    weights)`` of steps taken one way only (a source's joins, a target's). Searched with
-    ``directed=True``, which spares scipy the transpose that ``directed=False`` makes each call
-    (the search holds the interpreter's lock throughout: the node's callbacks wait for it).
-    """
-    r, c, w = np.concatenate(rows), np.concatenate(cols), np.concatenate(wts)
-    r, c, w = [r, c], [c, r], [w, w]
-    if ends is not None:
-        r.append(ends[0])
-        c.append(ends[1])
-        w.append(ends[2])
-    return csr_matrix((np.concatenate(w), (np.concatenate(r), np.concatenate(c))), shape=(n, n))
-
-
 #: a search over the cells' graph is first bounded to LIMIT_FIRST times the straight distance
 #: between its ends (at least LIMIT_CELLS cells), then LIMIT_GROWTH times more each time no target
 #: is reached: routes in buildings are 1.1-1.4 times the straight distance; the work of the bounded
@@ -675,21 +659,22 @@ class _GridGraph:
         self.local[self.nodes] = np.arange(len(self.nodes))
         self._cells_csr = None
 
-    def _edges(self):
-        """Return the steps between cells: ``(rows, cols, weights)`` over the node numbers."""
-        res, local = self.res, self.local
-        w = self.allowed.shape[1]
-        right, up = self.right, self.up
-        # steps (16-connected, so that routes are at most ~2.7 % longer than any-angle ones):
-        # (mask over start cells, di, dj, first column); a step is allowed when the side
-        # steps through every cell its segment crosses are
+    def _steps(self):
+        """
+        Return the kinds of step between cells: ``(mask, di, dj, shift, length)`` each.
+
+        16-connected, so that routes are at most ~2.7 % longer than any-angle ones: a step
+        from cell ``(i, j + shift)`` to ``(i + di, j + shift + dj)`` exists where ``mask[i, j]``,
+        that is where the side steps through every cell its segment crosses do.
+        """
+        res, right, up = self.res, self.right, self.up
         sq = right[:-1, :] & up[:, 1:] & up[:, :-1] & right[1:, :]  # (H-1, W-1) open squares
         knight_r = right[:-1, :-1] & up[:, 1:-1] & right[1:, 1:]  # (i,j)->(i+1,j+2)
         knight_l = right[:-1, 1:] & up[:, 1:-1] & right[1:, :-1]  # (i,j+2)->(i+1,j)
         knight_u = up[:-1, :-1] & right[1:-1, :] & up[1:, 1:]  # (i,j)->(i+2,j+1)
         knight_v = up[:-1, 1:] & right[1:-1, :] & up[1:, :-1]  # (i,j+1)->(i+2,j)
         d1, d5 = res * np.sqrt(2.0), res * np.sqrt(5.0)
-        steps = (
+        return (
             (right, 0, 1, 0, res),
             (up, 1, 0, 0, res),
             (sq, 1, 1, 0, d1),
@@ -699,18 +684,62 @@ class _GridGraph:
             (knight_u, 2, 1, 0, d5),
             (knight_v, 2, -1, 1, d5),
         )
-        rows, cols, wts = [], [], []
-        for mask, di, dj, shift, wt in steps:
-            r0, c0 = np.nonzero(mask)
-            c0 = c0 + shift
-            a, b = r0 * w + c0, (r0 + di) * w + c0 + dj
-            rows.append(local[a])
-            cols.append(local[b])
+
+    def _csr(self, sources=None, s_d=None) -> csr_matrix:
+        """
+        Return the steps between the nodes both ways as a directed graph of compressed rows.
+
+        ``(n, n)`` over the node numbers; with ``sources`` (node numbers) ``(n + 1, n + 1)``,
+        whose last node steps to ``sources`` at distances ``s_d`` (one way only). Written row
+        by row, each node's steps in a fixed order of directions: no sort (scipy's conversion
+        from coordinates sorts, and was 3/4 of a route's time on a Nav2 costmap), and memory
+        of one index and one weight per step.
+        """
+        nodes, local = self.nodes, self.local
+        h, w = self.allowed.shape
+        n = len(nodes)
+        ways = []  # (which nodes take it, offset of the flat box index, length)
+        for mask, di, dj, shift, length in self._steps():
+            mh, mw = mask.shape
+            there = np.zeros((h, w), dtype=bool)
+            there[:mh, shift:shift + mw] = mask
+            ways.append((there.ravel()[nodes], di * w + dj, length))
+            there[:] = False
+            there[di:di + mh, shift + dj:shift + dj + mw] = mask
+            ways.append((there.ravel()[nodes], -(di * w + dj), length))
+        extra = 0 if sources is None else len(sources)
+        rows = n + (sources is not None)
+        indptr = np.zeros(rows + 1, dtype=np.int64)
+        steps = np.zeros(n, dtype=np.int64)  # per node
+        for takes, _, _ in ways:
+            steps += takes
+        np.cumsum(steps, out=indptr[1:n + 1])
+        nnz = int(indptr[n])
+        indptr[n + 1:] = nnz + extra
+        indices = np.empty(nnz + extra, dtype=np.int32)
+        data = np.empty(nnz + extra)
+        at = indptr[:n].copy()  # where each node's next step goes
+        for takes, offset, length in ways:
+            idx = np.flatnonzero(takes)
+            a = nodes[idx]
+            b = a + offset
+            put = at[idx]
+            indices[put] = local[b]
             if self.cell_cost is None:
-                wts.append(np.full(len(r0), wt))
-            else:
-                wts.append(wt * 0.5 * (self.cell_cost[a] + self.cell_cost[b]))
-        return rows, cols, wts
+                data[put] = length
+            else:  # its length times the mean of its end cells' costs
+                data[put] = length * 0.5 * (self.cell_cost[a] + self.cell_cost[b])
+            at[idx] += 1
+        if extra:
+            indices[nnz:] = sources
+            data[nnz:] = np.maximum(s_d, 1e-12)  # an explicit 0 would be no step
+        return csr_matrix((data, indices, indptr), shape=(rows, rows))
+
+    def cells_graph(self) -> csr_matrix:
+        """Return the graph of the steps between the nodes (:meth:`_csr`), made once and kept."""
+        if self._cells_csr is None:
+            self._cells_csr = self._csr()
+        return self._cells_csr
 
     def shortest(self, s_idx, s_d, g_idx, g_d) -> np.ndarray | None:
         """
@@ -718,7 +747,7 @@ class _GridGraph:
 
         Sources ``s_idx`` joined at distances ``s_d``, targets ``g_idx`` at ``g_d``. When every
         join distance is 0 (the coarse graph) the graph of the cells alone is searched, and kept
-        for the next search.
+        for the next search; else it is built with one more node, joined to the sources.
         """
         if not self.allowed.size:
             return None
@@ -731,50 +760,38 @@ class _GridGraph:
             return None
         sources, targets = local[s_idx[s_ok]], local[g_idx[g_ok]]
         s_d, g_d = np.asarray(s_d, float)[s_ok], np.asarray(g_d, float)[g_ok]
-        if not s_d.any() and not g_d.any():
-            if self._cells_csr is None:
-                rows, cols, wts = self._edges()
-                n = len(nodes)
-                self._cells_csr = _both_ways(rows, cols, wts, n)
-            # searched within a distance first (LIMIT_FIRST times the ends' straight distance,
-            # then LIMIT_GROWTH times more until a target is reached): scipy's search has no
-            # early exit, and its time is one stretch under the interpreter's lock; within
-            # ``limit`` its distances are exact
-            w = self.allowed.shape[1]
-            ps, pt = (np.column_stack(np.divmod(nodes[v], w)) * self.res
-                      for v in (sources, targets))
-            spread = np.ptp(ps, axis=0).sum() + np.ptp(pt, axis=0).sum()
-            gap = np.hypot(*(ps.mean(axis=0) - pt.mean(axis=0))) - spread
-            limit = max(LIMIT_FIRST * gap, LIMIT_CELLS * self.res)
-            while True:
-                bounded = limit < self.res * len(nodes) * np.sqrt(5.0) * self.cost_scale
-                dist, pred, _ = dijkstra(self._cells_csr, directed=True, indices=sources,
-                                         return_predecessors=True, min_only=True,
-                                         limit=limit if bounded else np.inf)
-                k = int(targets[np.argmin(dist[targets])])
-                if np.isfinite(dist[k]):
-                    break
-                if not bounded:
-                    return None
-                limit *= LIMIT_GROWTH
-            chain = [k]
-            while pred[chain[-1]] >= 0:
-                chain.append(pred[chain[-1]])
+        n = len(nodes)
+        if not s_d.any():
+            graph, start = self.cells_graph(), sources
         else:
-            src, dst = len(nodes), len(nodes) + 1
-            rows, cols, wts = self._edges()
-            graph = _both_ways(rows, cols, wts, len(nodes) + 2, ends=(
-                np.r_[np.full(len(sources), src), targets],
-                np.r_[sources, np.full(len(targets), dst)],
-                np.r_[np.maximum(s_d, 1e-12), np.maximum(g_d, 1e-12)]))
-            _, pred = dijkstra(graph, directed=True, indices=src, return_predecessors=True)
-            if pred[dst] < 0:
+            graph, start = self._csr(sources, s_d), n
+        # searched within a distance first (LIMIT_FIRST times the ends' straight distance, then
+        # LIMIT_GROWTH times more until a target is reached): scipy's search has no early exit,
+        # and its time is one stretch under the interpreter's lock; within ``limit`` its
+        # distances are exact, so a target whose distance plus join is within it is the best
+        w = self.allowed.shape[1]
+        ps, pt = (np.column_stack(np.divmod(nodes[v], w)) * self.res for v in (sources, targets))
+        spread = np.ptp(ps, axis=0).sum() + np.ptp(pt, axis=0).sum()
+        gap = np.hypot(*(ps.mean(axis=0) - pt.mean(axis=0))) - spread
+        limit = max(LIMIT_FIRST * gap, LIMIT_CELLS * self.res)
+        longest = self.res * n * np.sqrt(5.0) * self.cost_scale + s_d.max() + g_d.max()
+        while True:
+            bounded = limit < longest
+            dist, pred, _ = dijkstra(graph, directed=True, indices=start,
+                                     return_predecessors=True, min_only=True,
+                                     limit=limit if bounded else np.inf)
+            total = dist[targets] + g_d
+            j = int(np.argmin(total))
+            if total[j] <= limit or (not bounded and np.isfinite(total[j])):
+                break
+            if not bounded:
                 return None
-            chain = []
-            k = pred[dst]
-            while k != src:
-                chain.append(k)
-                k = pred[k]
+            limit *= LIMIT_GROWTH
+        chain = [int(targets[j])]
+        while pred[chain[-1]] >= 0:
+            chain.append(pred[chain[-1]])
+        if chain[-1] == n:  # the sources' node
+            chain.pop()
         w = self.allowed.shape[1]
         r, c = np.divmod(nodes[np.array(chain[::-1], dtype=np.int64)], w)
         return (r + self.offset[0]) * self.full_width + c + self.offset[1]

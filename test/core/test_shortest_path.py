@@ -223,15 +223,57 @@ def test_a_goal_walled_off_on_the_map_is_unreachable_before_any_distance_field()
     assert plan(scene, margin=0.0, seed=0).success
 
 
-@pytest.mark.parametrize("seed", range(4))
+def _touched(di, dj, samples=2001):
+    """Return the cells (row, col) relative to a step's start that its closed segment touches."""
+    t = np.linspace(0.0, 1.0, samples)
+    out = set()
+    for r, c in zip(di * t, dj * t):
+        rows = {int(np.floor(r + 0.5)), int(np.ceil(r - 0.5))}  # both on a boundary
+        cols = {int(np.floor(c + 0.5)), int(np.ceil(c - 0.5))}
+        out.update(itertools.product(rows, cols))
+    return sorted(out)
+
+
+def _reference_cells_graph(allowed, res, cost=None):
+    """
+    Return the cells' graph by its definition, cell by cell: ``{(a, b): weight}`` of flat cells.
+
+    A step joins two cell centres 1, sqrt 2 or sqrt 5 cells apart (16 directions) when every
+    cell its segment touches, corners included, is allowed; it weighs its length, times the mean
+    of its end cells' costs when there are costs.
+    """
+    h, w = allowed.shape
+    steps = [(di, dj) for di in range(-2, 3) for dj in range(-2, 3)
+             if (di, dj) != (0, 0) and max(abs(di), abs(dj)) <= 2
+             and sorted((abs(di), abs(dj))) in ([0, 1], [1, 1], [1, 2])]
+    assert len(steps) == 16
+    touched = {step: _touched(*step) for step in steps}
+    out = {}
+    for (i, j) in zip(*np.nonzero(allowed)):
+        for di, dj in steps:
+            cells = [(i + a, j + b) for a, b in touched[di, dj]]
+            if all(0 <= r < h and 0 <= c < w and allowed[r, c] for r, c in cells):
+                a, b = i * w + j, (i + di) * w + j + dj
+                wt = res * np.hypot(di, dj)
+                if cost is not None:
+                    wt *= 0.5 * (cost.flat[a] + cost.flat[b])
+                out[a, b] = wt
+    return out
+
+
+@pytest.mark.parametrize("seed", range(6))
 def test_the_cells_search_bounded_by_distance_finds_the_shortest_chain(seed):
     """
-    A bounded search of the cells' graph finds what an unbounded one finds.
+    The cells' graph is the graph of its definition, and its bounded search finds a shortest chain.
 
-    The search is bounded (a few times the ends' straight distance, grown until a target is
-    reached): its chain weighs what an unbounded search of the same graph finds, on a serpentine
-    whose route is ~10 times the straight distance and on random maps.
+    The graph is built cell by cell from its definition here (:func:`_reference_cells_graph`) and
+    compared step by step; the search is bounded (a few times the ends' straight distance, grown
+    until a target is reached): its chain weighs what an unbounded search of the reference graph
+    finds, with its sources' and targets' join distances (every one of several, some repeated),
+    on a serpentine whose route is ~10 times the straight distance and on random maps.
     """
+    from scipy.sparse import coo_matrix
+
     from mpa_planner.core.route import _GridGraph
 
     rng = np.random.default_rng(seed)
@@ -241,30 +283,51 @@ def test_the_cells_search_bounded_by_distance_finds_the_shortest_chain(seed):
         for r in range(4, n - 4, 6):
             allowed[r, :] = False
             allowed[r, (1 if (r // 6) % 2 else n - 3):][:2] = True
-        src_cell, dst_cell = (1, n // 2), (n - 2, n // 2)
+        src_cells, dst_cells = [(1, n // 2)], [(n - 2, n // 2)]
     else:
         allowed = rng.random((n, n)) > 0.3
-        src_cell, dst_cell = tuple(rng.integers(n, size=2)), tuple(rng.integers(n, size=2))
-        allowed[src_cell] = allowed[dst_cell] = True
-    cost = 1.0 + rng.random((n, n)) if seed == 3 else None
+        src_cells = [tuple(rng.integers(n, size=2)) for _ in range(1 + seed % 3)]
+        dst_cells = [tuple(rng.integers(n, size=2)) for _ in range(1 + seed // 2)]
+        if seed >= 4:  # a repeated source at a nearer join
+            src_cells.append(src_cells[0])
+        for cell in src_cells + dst_cells:
+            allowed[cell] = True
+    cost = 1.0 + rng.random((n, n)) if seed in (3, 5) else None
+    joined = seed >= 2
+    s = np.array([np.ravel_multi_index(c, (n, n)) for c in src_cells])
+    g = np.array([np.ravel_multi_index(c, (n, n)) for c in dst_cells])
+    s_d = rng.uniform(0.0, 0.1, len(s)) if joined else np.zeros(len(s))
+    g_d = rng.uniform(0.0, 0.1, len(g)) if joined else np.zeros(len(g))
     graph = _GridGraph(allowed, 0.05, cell_cost=cost)
-    s, g = np.ravel_multi_index(src_cell, (n, n)), np.ravel_multi_index(dst_cell, (n, n))
-    chain = graph.shortest(np.array([s]), np.zeros(1), np.array([g]), np.zeros(1))
-    rows, cols, wts = graph._edges()
-    from scipy.sparse import csr_matrix
+    chain = graph.shortest(s, s_d, g, g_d)
 
-    m = len(graph.nodes)
-    full = csr_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
-                      shape=(m, m))
-    dist = dijkstra(full, directed=False, indices=graph.local[s])
-    best = dist[graph.local[g]]
+    ref = _reference_cells_graph(allowed, 0.05, cost)
+    built = graph.cells_graph().tocoo()
+    nodes = graph.nodes
+    got = {(int(nodes[a]), int(nodes[b])): wt
+           for a, b, wt in zip(built.row, built.col, built.data)}
+    assert got.keys() == ref.keys() and built.nnz == len(ref)
+    assert all(got[k] == pytest.approx(ref[k], rel=1e-12) for k in ref)
+
+    # the reference search: a source node joined to the sources, a target node to the targets
+    m = n * n
+    pairs = list(ref.items())
+    rows = [a for (a, _), _ in pairs] + [m] * len(s) + list(g)
+    cols = [b for (_, b), _ in pairs] + list(s) + [m + 1] * len(g)
+    wts = [wt for _, wt in pairs] + list(np.maximum(s_d, 1e-12)) + list(np.maximum(g_d, 1e-12))
+    best_by = {}
+    for r, c, wt in zip(rows, cols, wts):  # the lightest of repeated joins (COO would add them)
+        best_by[r, c] = min(wt, best_by.get((r, c), np.inf))
+    keys = list(best_by)
+    full = coo_matrix(([best_by[k] for k in keys], ([k[0] for k in keys], [k[1] for k in keys])),
+                      shape=(m + 2, m + 2)).tocsr()
+    best = dijkstra(full, directed=True, indices=m)[m + 1]
     if not np.isfinite(best):
         assert chain is None
         return
-    assert chain is not None and chain[0] == s and chain[-1] == g
-    local = graph.local[chain]
-    steps = full.maximum(full.T).tocsr()
-    weight = sum(steps[a, b] for a, b in zip(local[:-1], local[1:]))
-    assert weight == pytest.approx(best, rel=1e-12)
+    assert chain is not None and chain[0] in s and chain[-1] in g
+    weight = sum(ref[a, b] for a, b in zip(chain[:-1], chain[1:]))
+    weight += s_d[s == chain[0]].min() * joined + g_d[g == chain[-1]].min() * joined
+    assert weight == pytest.approx(best, rel=1e-9, abs=1e-11)
     if seed == 0:
-        assert best > 8 * 0.05 * np.hypot(*np.subtract(src_cell, dst_cell))
+        assert best > 8 * 0.05 * np.hypot(*np.subtract(src_cells[0], dst_cells[0]))
