@@ -15,6 +15,9 @@ __all__ = ["safe_steps", "shortcut"]
 
 #: gallop jumps of a shortcut judged by the lattice in one batch (2, 4, 8 points; then 16, 32, 64)
 GALLOP_BATCH = 3
+#: points between the last jump taken and the first refused judged in one batch (the search that
+#: follows the gallop: about log(gap) / log(SEARCH_BATCH + 1) batches)
+SEARCH_BATCH = 7
 #: a time-limited shortcut asks its clock after every SHORTCUT_CLOCK_EVERY points it keeps
 SHORTCUT_CLOCK_EVERY = 16
 
@@ -64,13 +67,21 @@ def safe_steps(grid, clearance, checker, margin: float, rows: np.ndarray, cols: 
     return np.concatenate(out_r), np.concatenate(out_c)
 
 
-def _segment_cost(costs, cost_weight: float, resolution: float, a, b) -> float:
-    """``integral of (1 + w f) ds`` (m) along the segment ``a``-``b`` (half-cell steps)."""
-    n = max(2, int(np.ceil(2.0 * np.hypot(*(b - a)) / resolution)) + 1)
-    t = np.linspace(0.0, 1.0, n)
-    x, y = a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
-    g = 1.0 + cost_weight * costs.at(x, y)
-    return float(np.hypot(*(b - a)) * (g.sum() - 0.5 * (g[0] + g[-1])) / (n - 1))
+def _segment_costs(costs, cost_weight: float, resolution: float, a, bs) -> np.ndarray:
+    """
+    ``integral of (1 + w f) ds`` (m) along each segment ``a``-``bs[k]`` ``(K, 2)``: ``(K,)``.
+
+    Trapezoids of half-cell steps (the ends included), every segment sampled in one call.
+    """
+    d = bs - a[None, :]
+    lengths = np.hypot(d[:, 0], d[:, 1])
+    ns = np.maximum(2, np.ceil(2.0 * lengths / resolution).astype(np.intp) + 1)
+    starts = np.concatenate([[0], np.cumsum(ns)[:-1]])
+    seg = np.repeat(np.arange(len(bs)), ns)
+    t = (np.arange(ns.sum()) - starts[seg]) / (ns - 1)[seg]
+    g = 1.0 + cost_weight * costs.at(a[0] + t * d[seg, 0], a[1] + t * d[seg, 1])
+    ends = g[starts] + g[starts + ns - 1]
+    return lengths * (np.add.reduceat(g, starts) - 0.5 * ends) / (ns - 1)
 
 
 def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: float = 0.0,
@@ -80,7 +91,8 @@ def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: f
 
     From each kept point, jump to the farthest later point it sees, or else the next one (a
     grid step, which keeps the margin): jumps of 2, 4, 8... points while they are taken, then
-    a binary search below the first that is not, each step an exact segment test. The tests
+    a search below the first that is not, SEARCH_BATCH points at a time; each jump judged by
+    the map's lattice bounds and, where they leave it open, an exact segment test. The tests
     are of segments about as long as the jump (work grows with the route, not with the
     map's span). With ``cost_weight`` a jump is taken only if it is no dearer, by ``costs``
     (a CostField sampled every half cell of ``resolution``), than the steps it replaces.
@@ -95,16 +107,26 @@ def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: f
         steps = np.hypot(*np.diff(pts, axis=0).T) * 0.5 * (g[:-1] + g[1:])
         upto = np.concatenate([[0.0], np.cumsum(steps)])
 
-    def cheap_enough(i, j):  # no dearer than the steps it replaces
+    def cheap_enough(i, js):  # (len(js),) bool: no dearer than the steps they replace
         if cost_weight > 0:
-            dear = _segment_cost(costs, cost_weight, resolution, pts[i], pts[j])
-            return dear <= (upto[j] - upto[i]) * (1 + 1e-9)
-        return True
+            dear = _segment_costs(costs, cost_weight, resolution, pts[i], pts[js])
+            return dear <= (upto[js] - upto[i]) * (1 + 1e-9)
+        return np.ones(len(js), dtype=bool)
 
-    def takes(i, j, verdict=-1):
-        if verdict == 0 or (verdict < 0 and checker.clearance(pts[i], pts[j], m) < m):
-            return False
-        return cheap_enough(i, j)
+    def first_refused(i, js):
+        """Index in ``js`` (ascending) of the first jump from ``i`` not taken, or len(js)."""
+        verdicts = checker.lattice_verdicts(pts[i], pts[js], m)
+        if verdicts is not None:
+            refused = np.flatnonzero(verdicts == 0)
+            if len(refused):  # the jumps after the lattice's first refusal are not asked
+                js, verdicts = js[:refused[0] + 1], verdicts[:refused[0] + 1]
+        cheap = cheap_enough(i, js)  # (the batch's costs in one call)
+        for k, j in enumerate(js):
+            verdict = -1 if verdicts is None else int(verdicts[k])
+            if verdict == 0 or not cheap[k] or (
+                    verdict < 0 and checker.clearance(pts[i], pts[j], m) < m):
+                return k
+        return len(js)
 
     while i < n - 1:
         if expired is not None and len(out) % SHORTCUT_CLOCK_EVERY == 0 and expired():
@@ -112,29 +134,28 @@ def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: f
             break
         lo, hi = i + 1, None  # lo is always seen (a grid step)
         # galloping: jumps of 2, 4, 8... points (and the rest of the chain) until one is not
-        # taken; the lattice judges them GALLOP_BATCH at a time, in order (the first failure
-        # counts)
+        # taken, judged GALLOP_BATCH at a time, in order (the first refusal counts)
         jumps = [i + k for k in 2 ** np.arange(1, max(int(np.log2(max(n - 1 - i, 1))), 1) + 1)
                  if i + k < n - 1]
         if lo < n - 1:
             jumps.append(n - 1)
         for b0 in range(0, len(jumps), GALLOP_BATCH):
-            batch = jumps[b0:b0 + GALLOP_BATCH]
-            verdicts = checker.lattice_verdicts(pts[i], pts[batch], m)
-            for k, j in enumerate(batch):
-                if takes(i, j, -1 if verdicts is None else int(verdicts[k])):
-                    lo = j
-                else:
-                    hi = j
-                    break
-            if hi is not None:
+            batch = np.array(jumps[b0:b0 + GALLOP_BATCH])
+            k = first_refused(i, batch)
+            if k > 0:
+                lo = int(batch[k - 1])
+            if k < len(batch):
+                hi = int(batch[k])
                 break
-        while hi is not None and hi - lo > 1:  # then a binary search below the failure
-            mid = (lo + hi) // 2
-            if takes(i, mid):
-                lo = mid
-            else:
-                hi = mid
+        while hi is not None and hi - lo > 1:  # then a search below the refusal, SEARCH_BATCH
+            # points between at a time (the first refusal among them is the new bound)
+            mids = np.unique(np.linspace(lo, hi, SEARCH_BATCH + 2).round().astype(np.intp))
+            mids = mids[(mids > lo) & (mids < hi)]
+            k = first_refused(i, mids)
+            if k > 0:
+                lo = int(mids[k - 1])
+            if k < len(mids):
+                hi = int(mids[k])
         out.append(pts[lo])
         i = lo
     return np.array(out)

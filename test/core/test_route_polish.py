@@ -1,0 +1,94 @@
+"""The route's line-of-sight shortcut against the map's own cells and a dense cost integral."""
+
+import numpy as np
+import pytest
+
+from mpa_planner.core.costfield import CostField
+from mpa_planner.core.grid import scene_from_grid
+from mpa_planner.core.route import SegmentChecker, find_route
+from mpa_planner.core.route_polish import shortcut
+
+from occupied_cells import cell_clearance  # test/core's helper
+
+RES, MARGIN = 0.1, 0.15
+
+
+def _scene(seed):
+    """A 60 x 60-cell map of random blocks, start and goal in opposite corners."""
+    rng = np.random.default_rng(seed)
+    data = np.zeros((60, 60), dtype=np.int8)
+    for _ in range(25):
+        r, c = rng.integers(0, 56, 2)
+        h, w = rng.integers(1, 5, 2)
+        data[r:r + h, c:c + w] = 100
+    data[:6, :6] = data[-6:, -6:] = 0
+    return scene_from_grid(data, RES, start=(0.25, 0.25), goal=(5.75, 5.75))
+
+
+def _chain(scene):
+    """The route's chain of cell centres (start and goal at its ends), repeats dropped."""
+    chain = find_route(scene, MARGIN).chain
+    keep = np.r_[True, np.any(np.diff(chain, axis=0) != 0, axis=1)]
+    return chain[keep]
+
+
+def _dense_cost(costs, weight, a, b, samples=2000):
+    """``integral of (1 + w f) ds`` along ``a``-``b`` by the midpoint rule, ``samples`` pieces."""
+    t = (np.arange(samples) + 0.5) / samples
+    x, y = a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])
+    return float(np.hypot(*(b - a)) * np.mean(1.0 + weight * costs.at(x, y)))
+
+
+def _kept_indices(chain, out):
+    """Indices in ``chain`` of the points of ``out``, which must be a subsequence of it."""
+    idx, k = [], 0
+    for p in out:
+        while not np.array_equal(chain[k], p):
+            k += 1
+        idx.append(k)
+    return np.array(idx)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_shortcut_keeps_the_margin_and_each_jump_is_as_far_as_it_sees(seed):
+    """
+    The shortcut keeps the chain's ends and some of its points, in order; every segment keeps
+    the margin from the map's occupied squares (brute force over the cells); and no kept jump
+    could have gone one point further (that jump comes closer than the margin).
+    """
+    scene = _scene(seed)
+    chain = _chain(scene)
+    checker = SegmentChecker(scene.obstacle_array, scene.square_array, scene.grid)
+    out = shortcut(chain, checker, MARGIN, resolution=RES)
+    idx = _kept_indices(chain, out)
+    assert idx[0] == 0 and idx[-1] == len(chain) - 1 and np.all(np.diff(idx) > 0)
+    assert len(out) < len(chain) / 3
+    assert cell_clearance(out, scene.grid) >= MARGIN - 1e-9
+    for a, b in zip(idx[:-1], idx[1:]):
+        if b < len(chain) - 1:
+            further = chain[[a, b + 1]]
+            assert cell_clearance(further, scene.grid) < MARGIN
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_a_cost_aware_shortcut_is_no_dearer_than_the_steps_it_replaces(seed):
+    """
+    With costs, every jump kept costs (a dense integral of ``1 + w f``) no more than the chain's
+    steps it replaces (within the half-cell sampling's error), and still keeps the margin.
+    """
+    scene = _scene(seed)
+    costs = CostField.from_distance(scene, 0.1, 0.6, 3.0)
+    weight = 3.0
+    chain = _chain(scene)
+    checker = SegmentChecker(scene.obstacle_array, scene.square_array, scene.grid)
+    out = shortcut(chain, checker, MARGIN, costs, weight, RES)
+    plain = shortcut(chain, checker, MARGIN, resolution=RES)
+    idx = _kept_indices(chain, out)
+    assert idx[0] == 0 and idx[-1] == len(chain) - 1 and np.all(np.diff(idx) > 0)
+    assert cell_clearance(out, scene.grid) >= MARGIN - 1e-9
+    for a, b in zip(idx[:-1], idx[1:]):
+        steps = sum(_dense_cost(costs, weight, chain[k], chain[k + 1]) for k in range(a, b))
+        assert _dense_cost(costs, weight, chain[a], chain[b]) <= steps * 1.01
+    dense = sum(_dense_cost(costs, weight, p, q) for p, q in zip(out[:-1], out[1:]))
+    dense_plain = sum(_dense_cost(costs, weight, p, q) for p, q in zip(plain[:-1], plain[1:]))
+    assert dense <= dense_plain * 1.01  # the cost-aware one is no dearer than the shortest
