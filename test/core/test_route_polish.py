@@ -14,7 +14,7 @@ RES, MARGIN = 0.1, 0.15
 
 
 def _scene(seed):
-    """A 60 x 60-cell map of random blocks, start and goal in opposite corners."""
+    """Return a 60 x 60-cell map of random blocks, start and goal in opposite corners."""
     rng = np.random.default_rng(seed)
     data = np.zeros((60, 60), dtype=np.int8)
     for _ in range(25):
@@ -26,7 +26,7 @@ def _scene(seed):
 
 
 def _chain(scene):
-    """The route's chain of cell centres (start and goal at its ends), repeats dropped."""
+    """Return the route's chain of cell centres (start and goal at its ends), repeats dropped."""
     chain = find_route(scene, MARGIN).chain
     keep = np.r_[True, np.any(np.diff(chain, axis=0) != 0, axis=1)]
     return chain[keep]
@@ -40,7 +40,7 @@ def _dense_cost(costs, weight, a, b, samples=2000):
 
 
 def _kept_indices(chain, out):
-    """Indices in ``chain`` of the points of ``out``, which must be a subsequence of it."""
+    """Return the indices in ``chain`` of the points of ``out`` (a subsequence of it)."""
     idx, k = [], 0
     for p in out:
         while not np.array_equal(chain[k], p):
@@ -52,6 +52,8 @@ def _kept_indices(chain, out):
 @pytest.mark.parametrize("seed", range(4))
 def test_shortcut_keeps_the_margin_and_each_jump_is_as_far_as_it_sees(seed):
     """
+    Keep the margin by the map's cells, and let no kept jump go one point further.
+
     The shortcut keeps the chain's ends and some of its points, in order; every segment keeps
     the margin from the map's occupied squares (brute force over the cells); and no kept jump
     could have gone one point further (that jump comes closer than the margin).
@@ -73,8 +75,10 @@ def test_shortcut_keeps_the_margin_and_each_jump_is_as_far_as_it_sees(seed):
 @pytest.mark.parametrize("seed", range(2))
 def test_a_cost_aware_shortcut_is_no_dearer_than_the_steps_it_replaces(seed):
     """
-    With costs, every jump kept costs (a dense integral of ``1 + w f``) no more than the chain's
-    steps it replaces (within the half-cell sampling's error), and still keeps the margin.
+    Take a jump with costs only where it is no dearer than the steps it replaces.
+
+    Every jump kept costs (a dense integral of ``1 + w f``) no more than the chain's steps it
+    replaces (within the half-cell sampling's error), and still keeps the margin.
     """
     scene = _scene(seed)
     costs = CostField.from_distance(scene, 0.1, 0.6, 3.0)
