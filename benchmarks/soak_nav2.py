@@ -350,6 +350,12 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
             p99=pct([1e3 * (g["answered"] - g["sent"]) for g in answered
                      if g["status"] == "SUCCEEDED"], 99)),
         acceptance_ms=dict(p50=pct(acc, 50), p99=pct(acc, 99), max=max(acc, default=float("nan"))),
+        slowest_acceptances=[  # (goal, s from the first goal, ms): where the tail came from
+            (g["id"], round(g["sent"] - goals[0]["sent"], 1),
+             round(1e3 * (g["accepted"] - g["sent"]), 1))
+            for g in sorted((g for g in goals if g["accepted"] is not None),
+                            key=lambda g: g["sent"] - g["accepted"])[:5]],
+        acceptances_over_ms={limit: sum(1 for a in acc if a > limit) for limit in (20, 50, 100)},
         preempted_answer_ms=dict(p50=pct(late, 50), p99=pct(late, 99),
                                  max=max(late, default=float("nan"))),
         lethal_paths=sum(1 for g in answered if g.get("lethal_hits")),
@@ -372,6 +378,10 @@ def report(r: dict) -> None:
     for name in ("latency_ms", "succeeded_latency_ms", "acceptance_ms", "preempted_answer_ms"):
         v = r[name]
         print(f"  {name:22s} " + ", ".join(f"{k} {x:.1f}" for k, x in v.items()))
+    print("  slowest acceptances (goal, s from the first goal, ms): "
+          + ", ".join(f"({i}, {t:g}, {ms:g})" for i, t, ms in r["slowest_acceptances"])
+          + "; acceptances over 20 / 50 / 100 ms: "
+          + " / ".join(str(n) for n in r["acceptances_over_ms"].values()))
     for f in r["failures"]:
         print(f"  goal {f['id']} failed, code {f['code']}: {f['message']} (start "
               f"{f['start'][0]:.3f}, {f['start'][1]:.3f}; goal {f['goal'][0]:.3f}, "

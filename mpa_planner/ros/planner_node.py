@@ -14,6 +14,7 @@ for ``nav2_lifecycle_manager``. See README.md and docs/nav2.md.
 from __future__ import annotations
 
 import ctypes
+import gc
 import itertools
 import os
 import signal
@@ -349,6 +350,20 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def _freeze_start_up_objects() -> None:
+    """
+    Keep what start-up made (modules, classes, the node) out of the cyclic collector's passes.
+
+    A full pass of Python's collector holds the interpreter's lock while it visits every tracked
+    object: with rclpy, numpy and scipy imported that is over 100k objects, 33-110 ms a pass on
+    the 2-core machine (measured in the Nav2 soak), and every goal that arrived meanwhile waited
+    to be accepted. Collected once, then frozen (``gc.freeze``): later passes visit only what came
+    since; reference counting still frees everything as before.
+    """
+    gc.collect()
+    gc.freeze()
+
+
 def _run(make_node, args=None) -> None:
     """
     Spin a node made by ``make_node()``.
@@ -368,6 +383,7 @@ def _run(make_node, args=None) -> None:
         node = make_node()
         executor = MultiThreadedExecutor(num_threads=node.executor_threads())
         executor.add_node(node)
+        _freeze_start_up_objects()
         signal.signal(signal.SIGINT, _raise_interrupt)
         signal.signal(signal.SIGTERM, _raise_interrupt)
         if deferred:
