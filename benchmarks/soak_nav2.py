@@ -9,7 +9,9 @@ client. The publisher sends a Nav2-like global costmap of a warehouse of our own
 robot 0.22 m, inflation radius 0.70 m, cost scaling 3.0) about every ``--period`` s, with a 0.3 m
 lethal square moving 0.2 m a cycle through free space. The client sends a ``ComputePathToPose``
 goal every ``--period`` s between random cells of cost < 128 (``use_start`` true), as a
-behaviour tree replans; a goal still planning is then preempted by the next.
+behaviour tree replans; a goal still planning is then preempted by the next. With
+``--preempt-every K`` every K-th goal is followed 50 ms later by another, as when a tree's goal is
+updated mid-plan, so that preemptions happen however fast the plans are.
 
 It prints goals sent / answered / succeeded / preempted / failed by code, goal-to-result and
 goal-acceptance percentiles, how late preempted goals were answered (from the newer goal's
@@ -18,7 +20,7 @@ planning processes') over time, and how the node exits on SIGINT (seconds, exit 
 traceback). ``--json FILE`` writes the figures (the CI test reads them). Asserts nothing.
 
     python benchmarks/soak_nav2.py [--duration 600] [--period 1.0] [--seed 0] [--json FILE]
-        [--warmup 60] [--node-param NAME:=VALUE ...]
+        [--warmup 60] [--preempt-every K] [--node-param NAME:=VALUE ...]
 
 Needs the build and nav2_msgs (``make setup`` builds them from ../shared/ros-extras); without
 nav2_msgs it says so in one line and exits 0.
@@ -51,6 +53,8 @@ BOX_SIDE, BOX_STEP = 0.3, 0.2
 FREE_COST, MIN_SPAN = 128, 1.0
 #: s the client waits for the last answers before it stops the node
 DRAIN = 10.0
+#: s after a goal that ``--preempt-every`` sends another (sooner than any plan on this map ends)
+PREEMPT_AFTER = 0.05
 #: s between two samples of the node's RSS (often enough that each window of the growth figure
 #: holds moments between plans, when the plan's arrays are freed)
 RSS_PERIOD = 0.1
@@ -261,11 +265,18 @@ def run(args) -> dict:
         if len(pts):
             g["lethal_hits"] = lethal_hits(pts, g.pop("values"), g.pop("res"))
 
+    regular, extra_at = 0, None
     while time.monotonic() - t0 < args.duration:
         now = time.monotonic()
         if now >= next_goal:
             send()
+            regular += 1
+            if args.preempt_every and regular % args.preempt_every == 0:
+                extra_at = now + PREEMPT_AFTER
             next_goal += args.period
+        if extra_at is not None and now >= extra_at:
+            send()  # a goal updated while the last one plans: it preempts that plan
+            extra_at = None
         if now >= next_rss:
             rss.append((now - t0, rss_mb(node_proc.pid)))
             next_rss += RSS_PERIOD
@@ -340,6 +351,7 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
     floor = float(min(after[-k:]) - min(after[:k])) if after else float("nan")
     return dict(
         duration=args.duration, period=args.period, seed=args.seed,
+        preempt_every=args.preempt_every,
         sent=len(goals), answered=len(answered),
         unanswered=[g["id"] for g in goals if g["answered"] is None],
         succeeded=by.get("SUCCEEDED", 0), preempted=len(late), outcomes=by,
@@ -371,7 +383,9 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
 
 
 def report(r: dict) -> None:
-    print(f"soak: {r['duration']:g} s, a goal every {r['period']:g} s, seed {r['seed']}")
+    print(f"soak: {r['duration']:g} s, a goal every {r['period']:g} s, seed {r['seed']}"
+          + (f", every {r['preempt_every']}th followed {1e3 * PREEMPT_AFTER:g} ms later by another"
+             if r.get("preempt_every") else ""))
     print(f"  goals sent {r['sent']}, answered {r['answered']}, succeeded {r['succeeded']}, "
           f"preempted {r['preempted']}; outcomes {r['outcomes']}; never answered "
           f"{r['unanswered'] or 'none'}")
@@ -408,6 +422,9 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=600.0, help="s of goals")
     ap.add_argument("--period", type=float, default=1.0, help="s between goals (and costmaps)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--preempt-every", type=int, default=0, metavar="K",
+                    help="after every K-th goal send another %g s later, which preempts its "
+                         "plan (0: never)" % PREEMPT_AFTER)
     ap.add_argument("--json", default="", help="write the figures here")
     ap.add_argument("--warmup", type=float, default=60.0,
                     help="s after which the RSS growth is measured (at most half the run)")

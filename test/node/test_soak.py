@@ -25,6 +25,9 @@ nav2 = pytest.importorskip("nav2_msgs.action", reason="nav2_msgs is not installe
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DURATION, WARMUP = 90.0, 30.0
+#: every K-th goal is followed 50 ms later by another, which preempts its plan (plans on this map
+#: take longer than that), so that preemptions happen however fast the plans are
+PREEMPT_EVERY = 5
 #: results kept this long (s), so that the node reaches its steady memory within the warm-up
 RESULT_TIMEOUT = 5.0
 #: MB the node's RSS floor (sampled at 10 Hz; the least RSS of the last quarter of the samples
@@ -50,6 +53,7 @@ def soak(tmp_path_factory):
     run = subprocess.run(
         [sys.executable, os.path.join(ROOT, "benchmarks", "soak_nav2.py"),
          "--duration", str(DURATION), "--warmup", str(WARMUP), "--json", str(out),
+         "--preempt-every", str(PREEMPT_EVERY),
          "--node-param", f"action_result_timeout:={RESULT_TIMEOUT}"],
         env=env, capture_output=True, text=True, timeout=DURATION + 120)
     assert run.returncode == 0, run.stdout + run.stderr
@@ -64,8 +68,8 @@ def test_every_goal_ends_and_preempted_ones_are_answered_at_once(soak):
     assert r["sent"] >= DURATION - 2, r["printout"]
     assert r["answered"] == r["sent"] and not r["unanswered"], r["printout"]
     assert r["succeeded"] > 0 and r["succeeded"] + r["preempted"] == r["answered"], r["printout"]
-    if r["preempted"]:
-        assert r["preempted_answer_ms"]["max"] <= PREEMPTED_WITHIN, r["printout"]
+    assert r["preempted"] >= DURATION / PREEMPT_EVERY / 2, r["printout"]
+    assert r["preempted_answer_ms"]["max"] <= PREEMPTED_WITHIN, r["printout"]
     assert r["lethal_paths"] == 0, r["printout"]
 
 
