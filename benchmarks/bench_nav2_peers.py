@@ -368,6 +368,17 @@ def report(r):
           f"length / Theta*'s {ours['length'] / th['length']:.3f} (<= 1); "
           f"max curvature / Theta*'s {ours['curvature'] / th['curvature']:.2f} (<= 0.33); "
           f"closest approach / Theta*'s {ours['clearance'] / th['clearance']:.2f} (>= 1)")
+    # the same ratios pair by pair (ours / Theta*'s on the same pair): the closest approaches
+    # cluster on a few values set by the cells' geometry, so a ratio of medians can swing by a
+    # cluster's step while the paths, pair by pair, keep as far from the walls
+    theirs = {x["pair"]: x for x in r["rows"]["theta"]}
+    both = [(x, theirs[x["pair"]]) for x in r["rows"]["mpa"] if x["pair"] in theirs]
+    if both:
+        print("pair by pair, median of ours / Theta*'s: " + "; ".join(
+            f"{label} {statistics.median(a[k] / max(b[k], 1e-12) for a, b in both):.3f}"
+            for label, k in (("length", "length"), ("mean cost", "cost"),
+                             ("max curvature", "curvature"), ("closest approach", "clearance")))
+            + f" ({len(both)} pairs)")
 
 
 def plot(r, out_dir):
