@@ -374,11 +374,11 @@ def report(r):
     theirs = {x["pair"]: x for x in r["rows"]["theta"]}
     both = [(x, theirs[x["pair"]]) for x in r["rows"]["mpa"] if x["pair"] in theirs]
     if both:
-        print("pair by pair, median of ours / Theta*'s: " + "; ".join(
+        ratios = "; ".join(
             f"{label} {statistics.median(a[k] / max(b[k], 1e-12) for a, b in both):.3f}"
             for label, k in (("length", "length"), ("mean cost", "cost"),
                              ("max curvature", "curvature"), ("closest approach", "clearance")))
-            + f" ({len(both)} pairs)")
+        print(f"pair by pair, median of ours / Theta*'s: {ratios} ({len(both)} pairs)")
 
 
 def plot(r, out_dir):
