@@ -17,10 +17,13 @@ It prints goals sent / answered / succeeded / preempted / failed by code, goal-t
 goal-acceptance percentiles, how late preempted goals were answered (from the newer goal's
 acceptance), paths entering a lethal cell of the costmap of their cycle, the node's RSS (with its
 planning processes') over time, and how the node exits on SIGINT (seconds, exit code,
-traceback). ``--json FILE`` writes the figures (the CI test reads them). Asserts nothing.
+traceback). With ``--in-process`` it then plans the goals that succeeded again in this
+process, each on its cycle's costmap, as the node's session and worker plan them, and prints the
+ratio of the goal-to-result p99 over DDS to theirs. ``--json FILE`` writes the figures (the CI
+test reads them). Asserts nothing.
 
     python benchmarks/soak_nav2.py [--duration 600] [--period 1.0] [--seed 0] [--json FILE]
-        [--warmup 60] [--preempt-every K] [--node-param NAME:=VALUE ...]
+        [--warmup 60] [--preempt-every K] [--in-process] [--node-param NAME:=VALUE ...]
 
 Needs the build and nav2_msgs (``make setup`` builds them from ../shared/ros-extras); without
 nav2_msgs it says so in one line and exits 0.
@@ -32,6 +35,7 @@ import argparse
 import array
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -220,6 +224,7 @@ def run(args) -> dict:
         rclpy.spin_once(client, timeout_sec=0.05)
     rng = np.random.default_rng(args.seed)
     goals, rss = [], []
+    base = occupancy_values(nav2_costs(*warehouse())) if args.in_process else None
     t0 = time.monotonic()
     next_goal = next_rss = t0
 
@@ -234,6 +239,9 @@ def run(args) -> dict:
                  status=None, code=None, message="", poses=0, lethal_hits=None, values=v,
                  res=res, ends=[[float((c[1] + 0.5) * res), float((c[0] + 0.5) * res)]
                                 for c in (a, b)])
+        if base is not None:  # (for the replay: the cells its costmap has that the bare map's
+            changed = np.flatnonzero(v.ravel() != base.ravel())  # has not, a few thousand)
+            g["changed"] = (changed, v.ravel()[changed])
         req = ComputePathToPose.Goal()
         for pose, cell in ((req.start, a), (req.goal, b)):
             pose.header.frame_id = "map"
@@ -311,7 +319,46 @@ def run(args) -> dict:
     output = log.read()
     log.close()
     os.unlink(log.name)
-    return summarise(goals, rss, exit_s, rc, output, args)
+    reference = replay(goals, base, args) if base is not None else None
+    return summarise(goals, rss, exit_s, rc, output, args, reference)
+
+
+def replay(goals, base, args) -> list:
+    """
+    Plan the goals that succeeded again in this process, as the node's session and worker plan.
+
+    Each on its own cycle's costmap (the bare map's with the cells that differed), taken as the
+    node's input thread takes it; returns ``(goal id, s)`` of each plan alone: the in-process
+    figure the goal-to-result latency over DDS is set against.
+    """
+    from bench_nav2_peers import node_settings, plan_as_node
+
+    from mpa_planner.app.costmap import Costmap
+    from mpa_planner.app.session import PlannerSession
+
+    override = {}
+    for item in args.node_param:  # NAME:=VALUE as ROS reads it: true/false, numbers, strings
+        name, _, value = item.partition(":=")
+        try:
+            override[name] = json.loads(value)
+        except ValueError:
+            override[name] = value
+    settings = node_settings(**override)
+    session = PlannerSession()
+    _, res = warehouse()
+    out = []
+    for g in goals:
+        if g["status"] != "SUCCEEDED" or "changed" not in g:
+            continue
+        idx, val = g["changed"]
+        v = base.copy()
+        v.ravel()[idx] = val
+        session.use_costmap(Costmap(v, res, (0.0, 0.0), threshold=settings.cost_threshold,
+                                    allow_unknown=settings.allow_unknown,
+                                    previous=session.costmap), settings)
+        path, dt, _ = plan_as_node(session, settings, *g["ends"])
+        out.append((g["id"], dt))
+    return out
 
 
 def lethal_hits(pts, values, res) -> int:
@@ -326,7 +373,7 @@ def lethal_hits(pts, values, res) -> int:
     return int(np.count_nonzero(values[i, j] >= 100))
 
 
-def summarise(goals, rss, exit_s, rc, output, args) -> dict:
+def summarise(goals, rss, exit_s, rc, output, args, reference=None) -> dict:
     answered = [g for g in goals if g["answered"] is not None]
     lat = [1e3 * (g["answered"] - g["sent"]) for g in answered]
     acc = [1e3 * (g["accepted"] - g["sent"]) for g in goals if g["accepted"] is not None]
@@ -334,6 +381,10 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
     for g in answered:
         key = g["status"] if g["status"] != "ABORTED" else f"ABORTED({g['code']})"
         by[key] = by.get(key, 0) + 1
+    # the core's plan time of each certified plan as the node logs it ("plan N (source): ...,
+    # X ms"): what the goal-to-result latency adds to it is the node's and DDS's own
+    planned = [float(m) for m in re.findall(r"\]: plan \d+ \([^)]*\): length .* ([0-9.]+) ms$",
+                                            output, flags=re.M)]
     # preempted: aborted with code 0 and no path while a newer goal had been accepted
     late = []
     for g, newer in zip(goals, goals[1:]):
@@ -362,6 +413,10 @@ def summarise(goals, rss, exit_s, rc, output, args) -> dict:
             p99=pct([1e3 * (g["answered"] - g["sent"]) for g in answered
                      if g["status"] == "SUCCEEDED"], 99)),
         acceptance_ms=dict(p50=pct(acc, 50), p99=pct(acc, 99), max=max(acc, default=float("nan"))),
+        node_plan_ms=dict(p50=pct(planned, 50), p99=pct(planned, 99)),
+        in_process_ms=None if reference is None else dict(
+            plans=len(reference), p50=pct([1e3 * t for _, t in reference], 50),
+            p99=pct([1e3 * t for _, t in reference], 99)),
         slowest_acceptances=[  # (goal, s from the first goal, ms): where the tail came from
             (g["id"], round(g["sent"] - goals[0]["sent"], 1),
              round(1e3 * (g["accepted"] - g["sent"]), 1))
@@ -392,6 +447,15 @@ def report(r: dict) -> None:
     for name in ("latency_ms", "succeeded_latency_ms", "acceptance_ms", "preempted_answer_ms"):
         v = r[name]
         print(f"  {name:22s} " + ", ".join(f"{k} {x:.1f}" for k, x in v.items()))
+    v = r["node_plan_ms"]
+    print(f"  node_plan_ms           p50 {v['p50']:.1f}, p99 {v['p99']:.1f} (the core's plan time "
+          "of each certified plan, from the node's log)")
+    if r.get("in_process_ms"):
+        v = r["in_process_ms"]
+        print(f"  the {v['plans']} succeeded goals planned again in-process (session and worker, "
+              f"each on its cycle's costmap): p50 {v['p50']:.1f}, p99 {v['p99']:.1f} ms; "
+              f"succeeded goal-to-result p99 / in-process p99 "
+              f"{r['succeeded_latency_ms']['p99'] / v['p99']:.2f}")
     print("  slowest acceptances (goal, s from the first goal, ms): "
           + ", ".join(f"({i}, {t:g}, {ms:g})" for i, t, ms in r["slowest_acceptances"])
           + "; acceptances over 20 / 50 / 100 ms: "
@@ -426,6 +490,9 @@ def main(argv=None) -> int:
                     help="after every K-th goal send another %g s later, which preempts its "
                          "plan (0: never)" % PREEMPT_AFTER)
     ap.add_argument("--json", default="", help="write the figures here")
+    ap.add_argument("--in-process", action="store_true",
+                    help="after the run, plan the goals that succeeded again in this process, "
+                         "each on its cycle's costmap, and print the ratio of the latencies")
     ap.add_argument("--warmup", type=float, default=60.0,
                     help="s after which the RSS growth is measured (at most half the run)")
     ap.add_argument("--node-param", action="append", default=[], metavar="NAME:=VALUE",
