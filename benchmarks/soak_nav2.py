@@ -91,6 +91,26 @@ def occupancy_values(cost: np.ndarray) -> np.ndarray:
     return out
 
 
+def with_box(base: np.ndarray, occ: np.ndarray, res: float, at, side: int) -> np.ndarray:
+    """
+    Return the OccupancyGrid values of the map with a lethal box of ``side`` cells at ``at``.
+
+    As Nav2's inflation layer updates only the bounds of what changed: the costs are
+    non-increasing in the distance to the nearest lethal cell, so with the box they are the
+    larger of the map's own (``base``, :func:`nav2_costs` of ``occ``) and the box's alone,
+    which reach INFLATION_RADIUS around it; the same values as :func:`nav2_costs` of the
+    whole map with the box, in a small part of its time.
+    """
+    k = int(np.ceil(INFLATION_RADIUS / res)) + 2
+    r0, c0 = max(at[0] - k, 0), max(at[1] - k, 0)
+    r1, c1 = min(at[0] + side + k, occ.shape[0]), min(at[1] + side + k, occ.shape[1])
+    box = np.zeros((r1 - r0, c1 - c0), dtype=bool)
+    box[at[0] - r0:at[0] - r0 + side, at[1] - c0:at[1] - c0 + side] = True
+    cost = base.copy()
+    cost[r0:r1, c0:c1] = np.maximum(cost[r0:r1, c0:c1], nav2_costs(box, res))
+    return occupancy_values(cost)
+
+
 def publish(period: float, seed: int) -> None:
     """Publish a costmap every ``period`` s with the moving square in it (the publisher)."""
     import rclpy
@@ -105,6 +125,7 @@ def publish(period: float, seed: int) -> None:
     fits[-side:, :] = False
     fits[:, -side:] = False
     spots = np.argwhere(fits)
+    base = nav2_costs(occ, res)  # the map's own inflation, once (the box's is added near it)
     rclpy.init(args=sys.argv[:1])  # (this script's own arguments are not ROS arguments)
     node = rclpy.create_node("soak_costmap_publisher")
     qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
@@ -129,9 +150,7 @@ def publish(period: float, seed: int) -> None:
                 at = spots[rng.integers(len(spots))]
         else:
             at = nxt
-        lethal = occ.copy()
-        lethal[at[0]:at[0] + side, at[1]:at[1] + side] = True
-        values = occupancy_values(nav2_costs(lethal, res))
+        values = with_box(base, occ, res, at, side)
         msg.header.stamp = node.get_clock().now().to_msg()
         msg.data = array.array("b", values.tobytes())
         pub.publish(msg)

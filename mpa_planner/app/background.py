@@ -5,27 +5,40 @@ A thread for the node's heavy input work (maps and costmaps), off the executor's
 still waiting only the newest runs (a costmap that arrives while the last is processed replaces
 any waiting one: only the latest world matters). Whatever a job raises is reported through
 ``on_error(text)`` and the thread goes on.
+
+With ``hold`` (a callable: True while a plan computes) a job waits to start while it says so,
+at most ``hold_max`` s: as Nav2's planners hold the costmap's lock while they plan, a costmap
+that arrives meanwhile is taken once the plan ends, so that its processing does not slow the plan
+down (it shares the interpreter's lock with it), and a newer one arriving meanwhile replaces it.
 """
 
 from __future__ import annotations
 
 import logging
 import threading
+import time
 import traceback
 from collections import OrderedDict
 from typing import Callable
 
-__all__ = ["BackgroundJobs"]
+__all__ = ["BackgroundJobs", "HOLD_MAX", "HOLD_POLL"]
 
 _log = logging.getLogger(__name__)
+
+#: s a job waits at most for ``hold`` to end (a long plan does not keep the world out for long)
+HOLD_MAX = 0.5
+#: s between two looks at ``hold`` while a job waits
+HOLD_POLL = 0.01
 
 
 class BackgroundJobs:
     """One daemon thread running the newest waiting job of each kind, oldest kind first."""
 
     def __init__(self, on_error: Callable[[str], None] | None = None,
-                 name: str = "mpa_planner_inputs"):
+                 name: str = "mpa_planner_inputs", hold: Callable[[], bool] | None = None,
+                 hold_max: float = HOLD_MAX):
         self._on_error = on_error or _log.error
+        self._hold, self._hold_max = hold, float(hold_max)
         self._cv = threading.Condition()
         self._waiting: OrderedDict[str, Callable[[], None]] = OrderedDict()
         self._stopping = False
@@ -48,6 +61,12 @@ class BackgroundJobs:
         with self._cv:
             return self._cv.wait_for(lambda: not self._waiting and not self.busy, timeout)
 
+    def _held(self) -> bool:
+        try:
+            return bool(self._hold())
+        except Exception:  # (a failing hold holds nothing)
+            return False
+
     def stop(self, timeout: float = 0.2) -> None:
         """Drop the waiting jobs; the running one is waited for at most ``timeout`` s."""
         with self._cv:
@@ -61,6 +80,11 @@ class BackgroundJobs:
             with self._cv:
                 while not self._waiting and not self._stopping:
                     self._cv.wait()
+                if self._hold is not None:  # (the job stays waiting: a newer one replaces it)
+                    until = time.monotonic() + self._hold_max
+                    while (not self._stopping and time.monotonic() < until
+                           and self._held()):
+                        self._cv.wait(HOLD_POLL)
                 if self._stopping:
                     return
                 _, job = self._waiting.popitem(last=False)

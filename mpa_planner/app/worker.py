@@ -177,6 +177,12 @@ class PlannerWorker:
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
         self._thread.start()
 
+    @property
+    def planning(self) -> bool:
+        """Whether a plan is computing now (a request taken by the thread and not yet done)."""
+        with self._cv:
+            return self._running is not None
+
     def submit(self, req: PlanRequest) -> None:
         """
         Queue ``req``.

@@ -181,7 +181,9 @@ class PlannerMixin(NodeInputs, NodeRequests):
     def _start_workers(self) -> None:
         """Start the input thread and the two planning threads (and their processes)."""
         s, log = self._settings, self.get_logger()
-        self._inputs = BackgroundJobs(on_error=log.error)  # maps and costmaps, off the executor
+        # maps and costmaps, off the executor; each waits while the robot's plan computes (up
+        # to HOLD_MAX s), as Nav2's planners hold the costmap while they plan
+        self._inputs = BackgroundJobs(on_error=log.error, hold=self._navigation_planning)
         # each worker's plans in a process of its own (the navigation one started now: it
         # imports the core meanwhile), or on the worker's thread
         self._runners = [PlanProcess(), PlanProcess()] if s.planning_process else [None, None]
@@ -192,6 +194,10 @@ class PlannerMixin(NodeInputs, NodeRequests):
         self._queries = PlannerWorker(self._on_plan_done, mode="queue",
                                       max_pending=s.max_queued_queries, on_error=log.error,
                                       name="mpa_planner_queries", runner=self._runners[1])
+
+    def _navigation_planning(self) -> bool:
+        nav = self._nav
+        return nav is not None and nav.planning
 
     def _log_ready(self) -> None:
         s, log = self._settings, self.get_logger()

@@ -60,6 +60,24 @@ def test_latest_request_wins_and_preempts_quickly():
     assert [r.code for r in done][-1] == Code.NONE
 
 
+def test_planning_says_whether_a_plan_computes():
+    done, on_done = _collect()
+    w = PlannerWorker(on_done)
+    assert not w.planning
+    its = []
+    long = _long_request(its)
+    w.submit(long)
+    _wait_running(its)
+    assert w.planning  # (what holds the node's costmaps back while the robot's plan computes)
+    long.cancel.set()
+    assert long.done.wait(5)
+    t0 = time.monotonic()
+    while w.planning and time.monotonic() - t0 < 5:
+        time.sleep(0.005)
+    assert not w.planning
+    w.stop()
+
+
 def test_cancel_and_stop():
     done, on_done = _collect()
     w = PlannerWorker(on_done)
