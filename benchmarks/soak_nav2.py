@@ -243,7 +243,10 @@ def run(args) -> dict:
         rclpy.spin_once(client, timeout_sec=0.05)
     rng = np.random.default_rng(args.seed)
     goals, rss = [], []
-    base = occupancy_values(nav2_costs(*warehouse())) if args.in_process else None
+    base = map_res = None  # the bare map's values and cell size, for the replay
+    if args.in_process:
+        occ, map_res = warehouse()
+        base = occupancy_values(nav2_costs(occ, map_res))
     t0 = time.monotonic()
     next_goal = next_rss = t0
 
@@ -338,11 +341,11 @@ def run(args) -> dict:
     output = log.read()
     log.close()
     os.unlink(log.name)
-    reference = replay(goals, base, args) if base is not None else None
+    reference = replay(goals, base, map_res, args) if base is not None else None
     return summarise(goals, rss, exit_s, rc, output, args, reference)
 
 
-def replay(goals, base, args) -> list:
+def replay(goals, base, res: float, args) -> list:
     """
     Plan the goals that succeeded again in this process, as the node's session and worker plan.
 
@@ -364,7 +367,6 @@ def replay(goals, base, args) -> list:
             override[name] = value
     settings = node_settings(**override)
     session = PlannerSession()
-    _, res = warehouse()
     out = []
     for g in goals:
         if g["status"] != "SUCCEEDED" or "changed" not in g:
@@ -375,7 +377,7 @@ def replay(goals, base, args) -> list:
         session.use_costmap(Costmap(v, res, (0.0, 0.0), threshold=settings.cost_threshold,
                                     allow_unknown=settings.allow_unknown,
                                     previous=session.costmap), settings)
-        path, dt, _ = plan_as_node(session, settings, *g["ends"])
+        _, dt, _ = plan_as_node(session, settings, *g["ends"])
         out.append((g["id"], dt))
     return out
 

@@ -699,9 +699,10 @@ class _GridGraph:
         h, w = self.allowed.shape
         n = len(nodes)
         ways = []  # (which nodes take it, offset of the flat box index, length)
+        there = np.empty((h, w), dtype=bool)  # (one buffer for every direction)
         for mask, di, dj, shift, length in self._steps():
             mh, mw = mask.shape
-            there = np.zeros((h, w), dtype=bool)
+            there[:] = False
             there[:mh, shift:shift + mw] = mask
             ways.append((there.ravel()[nodes], di * w + dj, length))
             there[:] = False
@@ -792,7 +793,6 @@ class _GridGraph:
             chain.append(pred[chain[-1]])
         if chain[-1] == n:  # the sources' node
             chain.pop()
-        w = self.allowed.shape[1]
         r, c = np.divmod(nodes[np.array(chain[::-1], dtype=np.int64)], w)
         return (r + self.offset[0]) * self.full_width + c + self.offset[1]
 
