@@ -8,7 +8,8 @@ goal. This starts the installed planner_node, publishes a Nav2-like costmap of t
 sends goals as the tree's ComputePathToPose node does (``planner_id`` GridBased, ``use_start``
 false), each one ``--period`` s after the last, so that most arrive while the last one is being
 planned (and preempt it). Prints the p50 / p99 / max time from sending a goal to its acceptance,
-and how the goals ended. Needs the build with ``../shared/ros-extras``: ``source .ci/env.sh``.
+and how the goals ended. Needs the build with ``../shared/ros-extras``: ``source .ci/env.sh``;
+without nav2_msgs or tf2_ros it says so in one line and exits 0.
 """
 
 from __future__ import annotations
@@ -38,8 +39,9 @@ from mpa_planner.ros.demo import start_node  # noqa: E402
 try:
     from nav2_msgs.action import ComputePathToPose
     from tf2_ros import StaticTransformBroadcaster
-except ImportError as e:
-    sys.exit(f"bench_nav2: needs nav2_msgs and tf2_ros ({e}); build ../shared/ros-extras")
+    MISSING = ""
+except ImportError as e:  # (said in one line by main, which then exits 0, as the other benchmarks)
+    MISSING = str(e)
 
 MAP = os.path.join(os.path.dirname(__file__), "..", "..", "shared", "maps",
                    "turtlebot3_world.yaml")
@@ -74,6 +76,10 @@ def main() -> int:
     ap.add_argument("--period", type=float, default=0.05, help="s between goals")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
+    if MISSING:
+        print(f"bench_nav2: needs nav2_msgs and tf2_ros ({MISSING}; make setup builds them from "
+              "../shared/ros-extras); nothing to run")
+        return 0
     values, res, origin, name = load()
     free_r, free_c = np.nonzero(values == 0)
     rng = np.random.default_rng(args.seed)
