@@ -37,6 +37,7 @@ from collections import OrderedDict
 import numpy as np
 from scipy import ndimage
 
+from .cell_update import changed_box
 from .scene import InvalidValueError, Scene
 
 __all__ = ["OccupancyMap", "scene_from_grid", "load_map_file", "map_from_grid"]
@@ -96,6 +97,17 @@ class OccupancyMap:
         #: a copy elsewhere updates its lattice from (see mpa_planner.app.plan_process)
         self.serial = next(_SERIALS)
         self.follows = self._previous.serial if self._previous is not None else None
+        #: the route structures of the map before, by margin, until this map builds its own at
+        #: that margin (patched from them where few cells changed: route.py, cell_update.py)
+        self._prior_margins = self._previous.kept_margins() if self._previous is not None else {}
+        #: the map before's occupied cells and exposed squares (if it had them), which this map's
+        #: are patched from where cells changed, until it has its own
+        self._prior_exposed = None
+        if self._previous is not None:
+            with self._previous._lock:
+                cells = self._previous._cache.get("exposed_cells")
+            if cells is not None:
+                self._prior_exposed = (self._previous.occupied, cells)
         #: lattice points recomputed by the last build (tests, benchmarks)
         self.lattice_points_built = 0
 
@@ -172,6 +184,11 @@ class OccupancyMap:
         with self._lock:
             return frozenset(self._cache)
 
+    def prior_per_margin(self, margin: float):
+        """Return what :meth:`per_margin` built at ``margin`` on the map before (once), or None."""
+        with self._lock:
+            return self._prior_margins.pop(margin, None)
+
     def kept_margins(self) -> dict:
         """Return ``{margin: what per_margin built}`` for the margins kept, oldest first."""
         with self._lock:
@@ -188,11 +205,24 @@ class OccupancyMap:
             ~self.occupied, structure=np.ones((3, 3), dtype=bool))[0])
 
     def _exposed_cells(self):
-        """Return the rows and columns ``(K,)`` of the exposed squares, in their order."""
-        occ = self.occupied
-        pad = np.pad(occ, 1, constant_values=True)  # outside the map: nothing to face
-        free_nb = ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
-        return np.nonzero(occ & free_nb)
+        """
+        Return the rows and columns ``(K,)`` of the exposed squares, row by row (kept).
+
+        Patched from the map before's where few cells changed (the cells within one of them).
+        """
+
+        def build():
+            prior, self._prior_exposed = self._prior_exposed, None
+            if prior is not None:
+                box = changed_box(self.occupied, prior[0], grow=1)
+                if box is None:
+                    return prior[1]
+                area = (box[1] - box[0]) * (box[3] - box[2])
+                if area <= LOCAL_UPDATE_FRACTION * self.occupied.size:
+                    return _patched_exposed(self.occupied, prior[1], box)
+            return _exposed(self.occupied, (0, self.height, 0, self.width))
+
+        return self._cached("exposed_cells", build)
 
     def exposed_index(self) -> np.ndarray:
         """Return ``(H, W)`` int32: each exposed square's row in :meth:`exposed_squares` or -1."""
@@ -410,6 +440,33 @@ def lattice_node_bounds(D: np.ndarray, r: np.ndarray, cap: float):
     hi += r
     hi[D >= cap * (1.0 - LATTICE_ROUNDING)] = np.inf
     return lo, hi
+
+
+def _exposed(occ: np.ndarray, box) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Return the rows and columns of the exposed squares of ``occ`` ``(H, W)`` within ``box``.
+
+    ``box`` ``(r0, r1, c0, c1)``; an exposed square: an occupied cell with a free 4-neighbour
+    inside the map (outside it there is nothing to face). Row by row.
+    """
+    r0, r1, c0, c1 = box
+    h, w = occ.shape
+    pad = np.pad(occ, 1, constant_values=True)[r0:r1 + 2, c0:c1 + 2]
+    free_nb = ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
+    rows, cols = np.nonzero(occ[r0:r1, c0:c1] & free_nb)
+    return rows + r0, cols + c0
+
+
+def _patched_exposed(occ: np.ndarray, prior, box) -> tuple[np.ndarray, np.ndarray]:
+    """Return :func:`_exposed` of ``occ``: ``prior``'s (rows, cols) outside ``box``, anew in."""
+    r0, r1, c0, c1 = box
+    rows, cols = prior
+    outside = (rows < r0) | (rows >= r1) | (cols < c0) | (cols >= c1)
+    w = occ.shape[1]
+    flat = np.concatenate([rows[outside] * w + cols[outside],
+                           np.ravel_multi_index(_exposed(occ, box), occ.shape)])
+    flat.sort()
+    return np.divmod(flat, w)
 
 
 def _lattice(occ: np.ndarray, resolution: float, cap: float) -> np.ndarray:

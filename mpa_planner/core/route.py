@@ -37,6 +37,7 @@ from scipy.spatial import cKDTree
 
 from .geometry import segment_box_distances, segment_distances
 from .grid import OccupancyMap
+from .cell_update import block_arrays, changed_box, patch_block_arrays, relabel
 from .route_polish import safe_steps, shortcut
 from .shortest_path import shortest_path
 from .spatial import disc_box_cells
@@ -321,19 +322,19 @@ def prepare_routes(grid: OccupancyMap, margin: float, costs=None,
     margin = max(float(margin), MIN_SQUARE_CLEARANCE * grid.resolution)
     grid.require_reach(margin)
     clr = grid.centre_clearance()
-    free = grid.per_margin(margin, lambda: _FreeCells(clr >= margin, grid.resolution))
+    free = grid.per_margin(margin, lambda: _FreeCells(clr >= margin, grid.resolution,
+                                                      grid.prior_per_margin(margin)))
     big = np.flatnonzero(free.sizes > COARSE_ABOVE_CELLS)
     big = big[big > 0]
     if cost_weight > 0 and costs is not None:
         cell_cost = costs.step_costs(grid, cost_weight)
         for label in big:
-            blocks = free.cost_blocks(
-                int(label), costs, float(cost_weight),
-                lambda label=label: _Blocks(free.labels == label, grid.resolution, cell_cost))
+            blocks = free.cost_blocks(int(label), costs, float(cost_weight), cell_cost)
             blocks.graph.cells_graph()
     else:
         for label in big:
             free.blocks(int(label)).graph.cells_graph()
+    free.forget_prior()  # (built: the map before is not needed any more)
 
 
 class _GridRoute:
@@ -360,9 +361,8 @@ class _GridRoute:
             self.free = _FreeCells(clr >= self.margin, grid.resolution)
         else:  # the map alone: the same for every route at this margin
             clr = grid.centre_clearance()
-            self.free = grid.per_margin(
-                self.margin, lambda: _FreeCells(clr >= self.margin, grid.resolution)
-            )
+            self.free = grid.per_margin(self.margin, lambda: _FreeCells(
+                clr >= self.margin, grid.resolution, grid.prior_per_margin(self.margin)))
         self.clearance = clr
         self.traversable = self.free.traversable
         self.checker = SegmentChecker(self.circles, self.squares, scene.grid)
@@ -484,9 +484,8 @@ class _GridRoute:
         if self.cell_cost is None:
             blocks = self.free.blocks(label)
         else:  # the blocks' route by cost too (their mean cell cost)
-            blocks = self.free.cost_blocks(
-                label, self.scene.costs, self.cost_weight,
-                lambda: _Blocks(self.free.labels == label, self.grid.resolution, self.cell_cost))
+            blocks = self.free.cost_blocks(label, self.scene.costs, self.cost_weight,
+                                           self.cell_cost)
         f, (hb, wb) = blocks.f, blocks.shape
         src = np.unique((np.column_stack(np.divmod(s_idx, w)) // f) @ [wb, 1])
         dst = np.unique((np.column_stack(np.divmod(g_idx, w)) // f) @ [wb, 1])
@@ -522,13 +521,35 @@ class _FreeCells:
     The traversable cells ``(H, W)`` of a grid at one margin and their 4-connected components.
 
     ``labels`` ``(H, W)`` (0: not traversable), ``sizes`` cells per label; the blocks of a large
-    component (:meth:`blocks`) are made when first asked for and kept.
+    component (:meth:`blocks`) are made when first asked for and kept. ``prior``: those of the
+    map before (a costmap's last cycle) at the same margin: where few cells changed, the labels
+    and then the blocks are patched from its (:mod:`~.cell_update`) instead of built whole.
     """
 
-    def __init__(self, traversable: np.ndarray, res: float):
+    def __init__(self, traversable: np.ndarray, res: float, prior: "_FreeCells | None" = None):
         self.traversable, self.res = traversable, res
         self._blocks: dict = {}
-        self._cost_blocks: dict = {}  # (label, weight) -> (the CostField, its blocks)
+        self._cost_blocks: dict = {}  # (label, weight) -> (the CostField, its cell costs, blocks)
+        self._prior = None  # (the cells before, the box where they differ) while blocks may follow
+        if prior is not None and "labels" in prior.__dict__:
+            self._follow(prior)
+
+    def _follow(self, prior: "_FreeCells") -> None:
+        """Take ``prior``'s labels where they hold (patched in the box of the changed cells)."""
+        prior._prior = None  # (one map before is kept, not a chain of them)
+        box = changed_box(self.traversable, prior.traversable, grow=1)
+        if box is None:
+            self.__dict__["labels"], self.__dict__["sizes"] = prior.labels, prior.sizes
+        else:
+            got = relabel(prior.labels, prior.sizes, self.traversable, box)
+            if got is None:  # components may have joined or split: built whole, numbered anew
+                return
+            self.__dict__["labels"], self.__dict__["sizes"] = got
+        self._prior = (prior, box)
+
+    def forget_prior(self) -> None:
+        """Drop the cells before (their blocks are patched from only until this is called)."""
+        self._prior = None
 
     @cached_property
     def labels(self) -> np.ndarray:
@@ -541,7 +562,14 @@ class _FreeCells:
     def blocks(self, label: int) -> "_Blocks":
         got = self._blocks.get(label)
         if got is None:
-            got = self._blocks[label] = _Blocks(self.labels == label, self.res)
+            before, prior = None, self._prior  # (read once: another thread may drop it)
+            if prior is not None and prior[0]._blocks.get(label) is not None:
+                before = (prior[0]._blocks[label], prior[1])
+            if before is not None and before[1] is None:  # the same cells: the same blocks
+                got = before[0]
+            else:
+                got = _Blocks(self.labels == label, self.res, prior=before)
+            self._blocks[label] = got
         return got
 
     @property
@@ -549,15 +577,45 @@ class _FreeCells:
         """How many blocks weighed by costs are kept (see :meth:`cost_blocks`)."""
         return len(self._cost_blocks)
 
-    def cost_blocks(self, label: int, costs, weight: float, build) -> "_Blocks":
-        """Return the blocks of ``label`` weighed by ``costs`` at ``weight`` (kept, a few)."""
+    def cost_blocks(self, label: int, costs, weight: float, cell_cost: np.ndarray) -> "_Blocks":
+        """
+        Return the blocks of ``label`` weighed by ``costs`` at ``weight`` (kept, a few).
+
+        ``cell_cost`` ``(H, W)``: ``costs``' step costs on the grid's cells at ``weight``.
+        """
         key = (label, weight)
         got = self._cost_blocks.get(key)
         if got is None or got[0] is not costs:
             if len(self._cost_blocks) >= 4:
                 self._cost_blocks.pop(next(iter(self._cost_blocks)))
-            got = self._cost_blocks[key] = (costs, build())
-        return got[1]
+            before = self._prior_cost_blocks(key, cell_cost)
+            if before is not None and before[1] is None:  # the same cells and costs
+                blocks = before[0]
+            else:
+                blocks = _Blocks(self.labels == label, self.res, cell_cost, prior=before)
+            got = self._cost_blocks[key] = (costs, cell_cost, blocks)
+        return got[2]
+
+    def _prior_cost_blocks(self, key, cell_cost):
+        """
+        Return ``(blocks, box)`` of the cells before to patch ``key``'s from, or None.
+
+        ``box`` None: the same cells and costs.
+        """
+        prior = self._prior  # (read once: another thread may drop it)
+        kept = None if prior is None else prior[0]._cost_blocks.get(key)
+        if kept is None:
+            return None
+        _, before, blocks = kept
+        box = prior[1]
+        if before.shape != cell_cost.shape:
+            return None
+        moved = changed_box(cell_cost, before)
+        boxes = [b for b in (box, moved) if b is not None]
+        if not boxes:
+            return blocks, None
+        return blocks, (min(b[0] for b in boxes), max(b[1] for b in boxes),
+                        min(b[2] for b in boxes), max(b[3] for b in boxes))
 
 
 class _Blocks:
@@ -568,45 +626,30 @@ class _Blocks:
     of their cells facing each other across the shared edge are in ``comp`` (diagonal steps when
     both side steps are joined). Blocks may join cells that are not joined inside them, so the
     fine search falls back to the whole component when the corridor does not connect.
+    ``prior``: ``(blocks, box)``, the blocks of a component that differs from ``comp`` (and
+    whose ``cell_cost`` differs) only in the cells ``box`` (r0, r1, c0, c1): patched from them
+    there (:func:`~.cell_update.patch_block_arrays`) when their side ``f`` is the same.
     """
 
-    def __init__(self, comp: np.ndarray, res: float, cell_cost=None):
-        h, w = comp.shape
-        f = self.f = max(2, int(np.ceil(np.sqrt(np.count_nonzero(comp) / COARSE_TARGET_CELLS))))
-        hb, wb = self.shape = -(-h // f), -(-w // f)
-        n = _block_sums(comp, f, np.int32)  # component cells per block
-        open_ = n > 0
-        # the cells either side of each block edge: a column (row) of every f-th
-        right = np.zeros((hb, wb - 1), dtype=bool)
-        across = comp[:, f - 1:-1:f] & comp[:, f::f]  # (h, edges)
-        right[:, :across.shape[1]] = _block_sums(across, 1, bool, rows=f)
-        up = np.zeros((hb - 1, wb), dtype=bool)
-        across = comp[f - 1:-1:f, :] & comp[f::f, :]  # (edges, w)
-        up[:across.shape[0]] = _block_sums(across, f, bool, rows=1)
-        block_cost = None
-        if cell_cost is not None:  # a block's cost: the mean of its component cells' costs
-            block_cost = _block_sums(np.where(comp, cell_cost, 0.0), f, float) / np.maximum(n, 1)
-        self.graph = _GridGraph(open_, f * res, right=right, up=up, cell_cost=block_cost)
+    def __init__(self, comp: np.ndarray, res: float, cell_cost=None, prior=None):
+        f = self.f = _block_side(int(np.count_nonzero(comp)))
+        region = None
+        if prior is not None and prior[0].f == f and prior[0].arrays[0].shape == (
+                -(-comp.shape[0] // f), -(-comp.shape[1] // f)):
+            self.arrays, region = patch_block_arrays(prior[0].arrays, comp, f, prior[1],
+                                                     cell_cost)
+        else:
+            self.arrays = block_arrays(comp, f, cell_cost)
+        n, right, up, block_cost = self.arrays  # (cells per block, edges, mean cell cost)
+        self.shape = n.shape
+        self.graph = _GridGraph(n > 0, f * res, right=right, up=up, cell_cost=block_cost)
+        if region is not None:  # its steps too, where they may differ
+            self.graph.follow(prior[0].graph, region)
 
 
-def _block_sums(a: np.ndarray, f: int, dtype, rows=None) -> np.ndarray:
-    """
-    Return the sums ``(ceil(H / rows), ceil(W / f))`` of ``a`` ``(H, W)`` over rows x f blocks.
-
-    ``rows`` defaults to ``f``; the last blocks may be partial. ``dtype`` bool: whether any cell
-    of a block is set. Strided adds, one per row and column of a block.
-    """
-    rows = f if rows is None else rows
-    h, w = a.shape
-    cols = np.zeros((h, -(-w // f)), dtype=dtype)
-    for j in range(f):
-        part = a[:, j::f]
-        cols[:, :part.shape[1]] += part
-    out = np.zeros((-(-h // rows), cols.shape[1]), dtype=dtype)
-    for i in range(rows):
-        part = cols[i::rows]
-        out[:part.shape[0]] += part
-    return out
+def _block_side(cells: int) -> int:
+    """Return the side (cells) of the blocks of a component of ``cells`` cells."""
+    return max(2, int(np.ceil(np.sqrt(cells / COARSE_TARGET_CELLS))))
 
 
 #: a search over the cells' graph is first bounded to LIMIT_FIRST times the straight distance
@@ -691,13 +734,30 @@ class _GridGraph:
 
         ``(n, n)`` over the node numbers; with ``sources`` (node numbers) ``(n + 1, n + 1)``,
         whose last node steps to ``sources`` at distances ``s_d`` (one way only). Written row
-        by row, each node's steps in a fixed order of directions: no sort (scipy's conversion
-        from coordinates sorts, and was 3/4 of a route's time on a Nav2 costmap), and memory
-        of one index and one weight per step.
+        by row (:meth:`_row_steps`): no sort (scipy's conversion from coordinates sorts, and was
+        3/4 of a route's time on a Nav2 costmap), and memory of one index and one weight per step.
         """
-        nodes, local = self.nodes, self.local
+        n = len(self.nodes)
+        counts, indices, data = self._row_steps(slice(None))
+        extra = 0 if sources is None else len(sources)
+        rows = n + (sources is not None)
+        indptr = np.zeros(rows + 1, dtype=np.int64)
+        np.cumsum(counts, out=indptr[1:n + 1])
+        indptr[n + 1:] = indptr[n] + extra
+        if extra:
+            indices = np.concatenate([indices, np.asarray(sources, np.int32)])
+            data = np.concatenate([data, np.maximum(s_d, 1e-12)])  # an explicit 0: no step
+        return csr_matrix((data, indices, indptr), shape=(rows, rows))
+
+    def _row_steps(self, which):
+        """
+        Return ``(counts, indices, data)``: the steps of nodes ``which`` (node numbers, sorted).
+
+        Their rows of the compressed graph: steps per node, and each step's end node and weight,
+        row after row, each node's steps in a fixed order of directions.
+        """
+        nodes, local = self.nodes[which], self.local
         h, w = self.allowed.shape
-        n = len(nodes)
         ways = []  # (which nodes take it, offset of the flat box index, length)
         there = np.empty((h, w), dtype=bool)  # (one buffer for every direction)
         for mask, di, dj, shift, length in self._steps():
@@ -708,18 +768,14 @@ class _GridGraph:
             there[:] = False
             there[di:di + mh, shift + dj:shift + dj + mw] = mask
             ways.append((there.ravel()[nodes], -(di * w + dj), length))
-        extra = 0 if sources is None else len(sources)
-        rows = n + (sources is not None)
-        indptr = np.zeros(rows + 1, dtype=np.int64)
-        steps = np.zeros(n, dtype=np.int64)  # per node
+        counts = np.zeros(len(nodes), dtype=np.int64)
         for takes, _, _ in ways:
-            steps += takes
-        np.cumsum(steps, out=indptr[1:n + 1])
-        nnz = int(indptr[n])
-        indptr[n + 1:] = nnz + extra
-        indices = np.empty(nnz + extra, dtype=np.int32)
-        data = np.empty(nnz + extra)
-        at = indptr[:n].copy()  # where each node's next step goes
+            counts += takes
+        at = np.zeros(len(nodes), dtype=np.int64)  # where each node's next step goes
+        np.cumsum(counts[:-1], out=at[1:])
+        nnz = int(counts.sum())
+        indices = np.empty(nnz, dtype=np.int32)
+        data = np.empty(nnz)
         for takes, offset, length in ways:
             idx = np.flatnonzero(takes)
             a = nodes[idx]
@@ -731,10 +787,62 @@ class _GridGraph:
             else:  # its length times the mean of its end cells' costs
                 data[put] = length * 0.5 * (self.cell_cost[a] + self.cell_cost[b])
             at[idx] += 1
-        if extra:
-            indices[nnz:] = sources
-            data[nnz:] = np.maximum(s_d, 1e-12)  # an explicit 0 would be no step
-        return csr_matrix((data, indices, indptr), shape=(rows, rows))
+        return counts, indices, data
+
+    def follow(self, prior: "_GridGraph", region) -> None:
+        """
+        Take the graph of the cells ``prior`` (the same box) patched where they may differ.
+
+        ``region`` ``(r0, r1, c0, c1)``: the cells (of the full grid) outside which cells, steps
+        and costs are the same as ``prior``'s. The rows of the nodes within two cells of it (the
+        longest step) are written anew (:meth:`_row_steps`), the others copied with their ends
+        renumbered. Nothing is taken when the boxes differ or ``prior`` has no graph built.
+        """
+        graph = prior._cells_csr
+        same_box = prior.offset == self.offset and prior.allowed.shape == self.allowed.shape
+        if graph is None or not same_box:
+            return
+        h, w = self.allowed.shape
+        o0, o1 = self.offset
+        r0, r1 = max(region[0] - o0 - 2, 0), min(region[1] - o0 + 2, h)
+        c0, c1 = max(region[2] - o1 - 2, 0), min(region[3] - o1 + 2, w)
+        if r0 >= r1 or c0 >= c1:
+            self._cells_csr = graph
+            return
+        starts = np.arange(r0, r1) * w  # the runs of nodes of each row of the rectangle
+        edges = np.column_stack([starts + c0, starts + c1]).ravel()
+        old = np.searchsorted(prior.nodes, edges)  # [run starts, run ends] interleaved
+        new = np.searchsorted(self.nodes, edges)
+        dirty = np.concatenate([np.arange(a, b) for a, b in new.reshape(-1, 2)])
+        counts, indices, data = self._row_steps(dirty)
+        renumber = self.local[prior.nodes]  # an old node's new number (-1: gone)
+        ptr0 = graph.indptr
+        run_ends = np.cumsum(np.diff(new.reshape(-1, 2), axis=1).ravel())
+        sub_ptr = np.concatenate([[0], np.cumsum(counts)])
+        pieces_i, pieces_d = [], []
+        prev_old, prev_run = 0, 0
+        for k in range(r1 - r0):
+            a, b = old[2 * k], old[2 * k + 1]
+            pieces_i.append(renumber[graph.indices[ptr0[prev_old]:ptr0[a]]].astype(np.int32))
+            pieces_d.append(graph.data[ptr0[prev_old]:ptr0[a]])
+            e0, e1 = sub_ptr[prev_run], sub_ptr[run_ends[k]]
+            pieces_i.append(indices[e0:e1])
+            pieces_d.append(data[e0:e1])
+            prev_old, prev_run = b, run_ends[k]
+        pieces_i.append(renumber[graph.indices[ptr0[prev_old]:]].astype(np.int32))
+        pieces_d.append(graph.data[ptr0[prev_old]:])
+        n = len(self.nodes)
+        row_counts = np.empty(n, dtype=np.int64)
+        clean = np.ones(n, dtype=bool)
+        clean[dirty] = False
+        old_clean = np.ones(len(prior.nodes), dtype=bool)
+        old_clean[np.concatenate([np.arange(a, b) for a, b in old.reshape(-1, 2)])] = False
+        row_counts[clean] = np.diff(ptr0)[:len(prior.nodes)][old_clean]
+        row_counts[dirty] = counts
+        indptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(row_counts, out=indptr[1:])
+        self._cells_csr = csr_matrix((np.concatenate(pieces_d), np.concatenate(pieces_i), indptr),
+                                     shape=(n, n))
 
     def cells_graph(self) -> csr_matrix:
         """Return the graph of the steps between the nodes (:meth:`_csr`), made once and kept."""
