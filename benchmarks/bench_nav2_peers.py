@@ -265,8 +265,10 @@ def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
     radius = costmaps.JAZZY_BRINGUP["robot_radius"]
     s = node_settings(**args.override)
     session = PlannerSession()
+    t0 = time.perf_counter()
     first = Costmap(values, res, origin, threshold=s.cost_threshold, allow_unknown=s.allow_unknown)
     session.use_costmap(first, s)  # (prepared and taken as the node's input thread does)
+    whole = time.perf_counter() - t0  # the first costmap: everything built whole
     # --changing: before every plan a new costmap, a 6-cell lethal box moved by a cell in the most
     # open spot of the map (as Nav2's obstacle layer changes it every cycle), taken as the node's
     # input thread takes it (a Costmap after the last one, prepared); its time is "input"
@@ -327,7 +329,7 @@ def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
                 plots[:] = [(span, found)]
     return dict(name=name, shape=cost.shape, rows=rows, kinds=kinds, too_close=too_close,
                 failed=failed_connected, cost=cost, res=res, origin=origin, plots=plots,
-                pairs=args.pairs, inputs=inputs)
+                pairs=args.pairs, inputs=inputs, whole=whole)
 
 
 def report(r):
@@ -359,7 +361,9 @@ def report(r):
             f"{names[p]} {a:.0f} / {b:.0f}" for p, (a, b) in q.items())
             + f"; ours / Theta*'s median {q['mpa'][0] / max(q['theta'][0], 1e-9):.0f}x"
             + (f"; input thread per changed costmap (convert, lattice, costs, routes) median "
-               f"{1000 * float(np.median(r['inputs'])):.0f} ms" if r["inputs"] else ""))
+               f"{1000 * float(np.median(r['inputs'])):.0f} ms, "
+               f"{100 * float(np.median(r['inputs'])) / r['whole']:.0f} % of the first costmap's "
+               f"whole build ({1000 * r['whole']:.0f} ms)" if r["inputs"] else ""))
     solved_connected = k["connected"] - len(r["failed"])
     print(f"targets: success on connected pairs {solved_connected}/{k['connected']}"
           f"{' (failed: ' + '; '.join(f'pair {i}: {m}' for i, m in r['failed']) + ')' if r['failed'] else ''}; "  # noqa: E501
