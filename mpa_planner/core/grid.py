@@ -326,9 +326,8 @@ class OccupancyMap:
             old = prev._cache.get("lattice")
         if old is None:
             return None
-        changed = self.occupied ^ prev.occupied
-        rows, cols = np.flatnonzero(changed.any(axis=1)), np.flatnonzero(changed.any(axis=0))
-        if not len(rows):
+        changed = changed_box(self.occupied, prev.occupied)
+        if changed is None:
             return old  # (read-only: shared)
         if not np.isfinite(self.lattice_cap):
             return None
@@ -336,8 +335,8 @@ class OccupancyMap:
         k = int(np.ceil(self.lattice_cap / self.resolution)) + 1  # cells within the cap
         # the values to recompute: within the cap of a changed cell; the input of their
         # transform: every cell within the cap of those
-        r0, r1 = max(rows[0] - k, 0), min(rows[-1] + 1 + k, h)
-        c0, c1 = max(cols[0] - k, 0), min(cols[-1] + 1 + k, w)
+        r0, r1 = max(changed[0] - k, 0), min(changed[1] + k, h)
+        c0, c1 = max(changed[2] - k, 0), min(changed[3] + k, w)
         a0, a1, b0, b1 = max(r0 - k, 0), min(r1 + k, h), max(c0 - k, 0), min(c1 + k, w)
         if (a1 - a0) * (b1 - b0) > LOCAL_UPDATE_FRACTION * h * w:
             return None
