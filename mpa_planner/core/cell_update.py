@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
-__all__ = ["changed_box", "relabel", "block_arrays", "patch_block_arrays"]
+__all__ = ["changed_box", "grown", "relabel", "block_arrays", "patch_block_arrays"]
 
 
 def changed_box(a: np.ndarray, b: np.ndarray, grow: int = 0):
@@ -27,9 +27,15 @@ def changed_box(a: np.ndarray, b: np.ndarray, grow: int = 0):
     rows, cols = np.flatnonzero(diff.any(axis=1)), np.flatnonzero(diff.any(axis=0))
     if not len(rows):
         return None
-    h, w = a.shape
-    return (max(int(rows[0]) - grow, 0), min(int(rows[-1]) + 1 + grow, h),
-            max(int(cols[0]) - grow, 0), min(int(cols[-1]) + 1 + grow, w))
+    box = (int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1)
+    return grown(box, grow, a.shape)
+
+
+def grown(box, cells: int, shape) -> tuple[int, int, int, int]:
+    """Return ``box`` ``(r0, r1, c0, c1)`` grown by ``cells`` each side, clipped to ``shape``."""
+    r0, r1, c0, c1 = box
+    h, w = shape
+    return max(r0 - cells, 0), min(r1 + cells, h), max(c0 - cells, 0), min(c1 + cells, w)
 
 
 def relabel(prior_labels: np.ndarray, prior_sizes: np.ndarray, traversable: np.ndarray, box):

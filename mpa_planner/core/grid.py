@@ -37,7 +37,7 @@ from collections import OrderedDict
 import numpy as np
 from scipy import ndimage
 
-from .cell_update import changed_box
+from .cell_update import changed_box, grown
 from .scene import InvalidValueError, Scene
 
 __all__ = ["OccupancyMap", "scene_from_grid", "load_map_file", "map_from_grid"]
@@ -100,14 +100,14 @@ class OccupancyMap:
         #: the route structures of the map before, by margin, until this map builds its own at
         #: that margin (patched from them where few cells changed: route.py, cell_update.py)
         self._prior_margins = self._previous.kept_margins() if self._previous is not None else {}
-        #: the map before's occupied cells and exposed squares (if it had them), which this map's
-        #: are patched from where cells changed, until it has its own
+        #: the map before's occupied cells (the lattice and the exposed squares are patched where
+        #: they changed: :meth:`_changed_cells`) and exposed squares (if it had them, until this
+        #: map has its own)
+        self._prior_occupied = self._previous.occupied if self._previous is not None else None
         self._prior_exposed = None
         if self._previous is not None:
             with self._previous._lock:
-                cells = self._previous._cache.get("exposed_cells")
-            if cells is not None:
-                self._prior_exposed = (self._previous.occupied, cells)
+                self._prior_exposed = self._previous._cache.get("exposed_cells")
         #: lattice points recomputed by the last build (tests, benchmarks)
         self.lattice_points_built = 0
 
@@ -214,15 +214,30 @@ class OccupancyMap:
         def build():
             prior, self._prior_exposed = self._prior_exposed, None
             if prior is not None:
-                box = changed_box(self.occupied, prior[0], grow=1)
-                if box is None:
-                    return prior[1]
+                changed = self._changed_cells()
+                if changed is None:
+                    return prior
+                box = grown(changed, 1, self.occupied.shape)  # (their 4-neighbours too)
                 area = (box[1] - box[0]) * (box[3] - box[2])
                 if area <= LOCAL_UPDATE_FRACTION * self.occupied.size:
-                    return _patched_exposed(self.occupied, prior[1], box)
+                    return _patched_exposed(self.occupied, prior, box)
             return _exposed(self.occupied, (0, self.height, 0, self.width))
 
         return self._cached("exposed_cells", build)
+
+    def _changed_cells(self):
+        """
+        Return the box ``(r0, r1, c0, c1)`` of the cells that differ from the map before's (kept).
+
+        None when none differ; only for a map made after another (``previous``).
+        """
+
+        def build():
+            box = changed_box(self.occupied, self._prior_occupied)
+            self._prior_occupied = None  # (the box is kept instead)
+            return box
+
+        return self._cached("changed_cells", build)
 
     def exposed_index(self) -> np.ndarray:
         """Return ``(H, W)`` int32: each exposed square's row in :meth:`exposed_squares` or -1."""
@@ -326,7 +341,7 @@ class OccupancyMap:
             old = prev._cache.get("lattice")
         if old is None:
             return None
-        changed = changed_box(self.occupied, prev.occupied)
+        changed = self._changed_cells()
         if changed is None:
             return old  # (read-only: shared)
         if not np.isfinite(self.lattice_cap):
@@ -335,9 +350,8 @@ class OccupancyMap:
         k = int(np.ceil(self.lattice_cap / self.resolution)) + 1  # cells within the cap
         # the values to recompute: within the cap of a changed cell; the input of their
         # transform: every cell within the cap of those
-        r0, r1 = max(changed[0] - k, 0), min(changed[1] + k, h)
-        c0, c1 = max(changed[2] - k, 0), min(changed[3] + k, w)
-        a0, a1, b0, b1 = max(r0 - k, 0), min(r1 + k, h), max(c0 - k, 0), min(c1 + k, w)
+        r0, r1, c0, c1 = grown(changed, k, (h, w))
+        a0, a1, b0, b1 = grown((r0, r1, c0, c1), k, (h, w))
         if (a1 - a0) * (b1 - b0) > LOCAL_UPDATE_FRACTION * h * w:
             return None
         part = _lattice(self.occupied[a0:a1, b0:b1], self.resolution, self.lattice_cap)
@@ -449,7 +463,6 @@ def _exposed(occ: np.ndarray, box) -> tuple[np.ndarray, np.ndarray]:
     inside the map (outside it there is nothing to face). Row by row.
     """
     r0, r1, c0, c1 = box
-    h, w = occ.shape
     pad = np.pad(occ, 1, constant_values=True)[r0:r1 + 2, c0:c1 + 2]
     free_nb = ~(pad[:-2, 1:-1] & pad[2:, 1:-1] & pad[1:-1, :-2] & pad[1:-1, 2:])
     rows, cols = np.nonzero(occ[r0:r1, c0:c1] & free_nb)
