@@ -171,6 +171,22 @@ class Client:
             client.remove_pending_request(future)
             assert time.monotonic() < deadline, "timed out waiting for a response"
 
+    def send_goal(self, action, goal, timeout=15.0, resend_after=3.0):
+        """
+        Send ``goal`` through ``action`` (an ActionClient); return its goal handle.
+
+        Sent again every ``resend_after`` s while unanswered: a goal request is a service call,
+        and one sent just after the server was discovered may be lost as in :meth:`call` (only
+        for a goal whose repeat does no harm: a fresh server's first one).
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            future = action.send_goal_async(goal)
+            wait = min(resend_after, deadline - time.monotonic())
+            if self.spin_until(future.done, max(wait, 0.0)):
+                return future.result()
+            assert time.monotonic() < deadline, "timed out waiting for a response"
+
     def close(self):
         self.node.destroy_node()
         self.executor.shutdown()

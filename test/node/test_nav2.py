@@ -424,7 +424,7 @@ def test_without_the_extras_the_node_runs_and_says_what_is_off():
         action = ActionClient(c.node, ComputePath, "/bare/compute_path")
         assert action.wait_for_server(timeout_sec=15)
         goal = ComputePath.Goal(goal=pose(4.0, 6.0))
-        handle = c.wait_future(action.send_goal_async(goal))
+        handle = c.send_goal(action, goal)  # (the node just started: see Client.send_goal)
         res = c.wait_future(handle.get_result_async(), 30)
         assert res.status == GoalStatus.STATUS_SUCCEEDED
         nav2 = ActionClient(c.node, ComputePathToPose, "/bare/compute_path_to_pose")
