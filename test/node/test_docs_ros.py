@@ -110,9 +110,13 @@ def test_readme_ros_sequence_in_a_workspace_of_its_own(tmp_path):
         try:
             _until(source + "ros2 topic info /plan_status --no-daemon",
                    r"Subscription count: [1-9]", env)  # the echo listens
-            run = _bash(source + _doc_command(r"ros2 topic pub --once"), env, timeout=60)
-            assert run.returncode == 0, run.stdout + run.stderr
-            echo.wait_for(r"success: \w+", 30)
+            # the goal again, as a user would, while no status came: the graph may show the
+            # echo before the node's status publisher has matched it (a status then is lost)
+            for _ in range(3):
+                run = _bash(source + _doc_command(r"ros2 topic pub --once"), env, timeout=60)
+                assert run.returncode == 0, run.stdout + run.stderr
+                if echo.wait_for(r"success: \w+", 20):
+                    break
         finally:
             _, _, printed = echo.stop()
         assert re.search(r"success: true", printed), printed
