@@ -99,10 +99,14 @@ class WindowShares:
         self.clock, self.count, self.stopped = clock, count, False
         self.cut = 0  # windows whose share ended their optimiser or refinement
 
-    def begin(self, k: int, callback):
-        """Return window ``k``'s ``(optimiser, refinement)`` callbacks, each over ``callback``."""
+    def begin(self, k: int, callback, size: int = 1):
+        """
+        Return window ``k``'s ``(optimiser, refinement)`` callbacks, each over ``callback``.
+
+        ``size``: windows ``k .. k + size - 1`` run together (a stack): their shares at once.
+        """
         now = time.perf_counter()
-        share = max(self.clock.left(), 0.0) / (self.count - k)
+        share = max(self.clock.left(), 0.0) * size / (self.count - k)
         return self._until(now + WINDOW_MPA_SHARE * share, callback), \
             self._until(now + share, callback)
 

@@ -227,6 +227,26 @@ class PathCost:
 
     def _terms(self, X: np.ndarray) -> CostTerms:
         n = X.shape[0]
+        w, length = self._linear(X)
+        if self.num_obstacles == 0 and not self.certified:
+            zero = np.zeros(n)
+            return self._finish(length, zero, zero.astype(bool))
+        if self.certified:
+            dev, e = self._deviation(w)
+            if self.use_pairs:
+                return self._grid_terms(
+                    w.A, w.ll, dev, e, length, np.maximum(w.box, 0.0).sum(axis=0)
+                )
+            np.subtract(w.qq_m, w.ll, out=w.qq_m)
+            w.dev_m[...] = dev
+        elif self.use_pairs:
+            return self._grid_terms(w.A, None, None, None, length, None)
+        violation, inside = self._dense.terms(w)
+        return self._finish(length, violation, inside)
+
+    def _linear(self, X: np.ndarray):
+        """Return ``(workspace, length (n,))`` after the linear maps of ``X`` ``(n, 2N)``."""
+        n = X.shape[0]
         self.evaluations += n
         w = self._workspace(n)
         nm = self.num_middle_points
@@ -240,29 +260,50 @@ class PathCost:
         length = self._twos @ w.es
         if self.costs is not None:
             self._traversal = self._traversal_terms(w, n)
-        if self.num_obstacles == 0 and not self.certified:
-            zero = np.zeros(n)
-            return self._finish(length, zero, zero.astype(bool))
-        if self.certified:
-            # deviation bound of the curve from its chords: h^2/8 max|c''|; c'' is
-            # piecewise linear in t, so its norm peaks at a knot
-            e2 = np.maximum.reduce(w.c2, axis=0)  # (n,) e^2
-            dev = np.sqrt(e2)
-            e = dev.copy() if self.num_squares else None
-            # (r + e)^2 <= r^2 + 2 r e' for every r >= r_min, with e' = e + e^2 / (2 r_min)
-            e2 *= self._circles.half_inv_r_min
-            dev += e2
-            np.maximum(w.e_lo, w.e_hi, out=w.ll)  # (M, n) (longer half chord)^2
-            if self.use_pairs:
-                return self._grid_terms(
-                    w.A, w.ll, dev, e, length, np.maximum(w.box, 0.0).sum(axis=0)
-                )
-            np.subtract(w.qq_m, w.ll, out=w.qq_m)
-            w.dev_m[...] = dev
-        elif self.use_pairs:
-            return self._grid_terms(w.A, None, None, None, length, None)
-        violation, inside = self._dense.terms(w)
-        return self._finish(length, violation, inside)
+        return w, length
+
+    def _deviation(self, w):
+        """
+        Return ``(e' (n,), e (n,) or None)`` of the certified objective; ``w.ll`` filled.
+
+        The deviation bound of the curve from its chords is ``h^2/8 max|c''|``; ``c''`` is
+        piecewise linear in t, so its norm peaks at a knot. ``(r + e)^2 <= r^2 + 2 r e'`` for
+        every ``r >= r_min``, with ``e' = e + e^2 / (2 r_min)``; ``e`` is returned with squares.
+        """
+        e2 = np.maximum.reduce(w.c2, axis=0)  # (n,) e^2
+        dev = np.sqrt(e2)
+        e = dev.copy() if self.num_squares else None
+        e2 *= self._circles.half_inv_r_min
+        dev += e2
+        np.maximum(w.e_lo, w.e_hi, out=w.ll)  # (M, n) (longer half chord)^2
+        return dev, e
+
+    def square_inputs(self, X: np.ndarray):
+        """
+        Return what the map's squares' terms of ``X`` ``(n, 2N)`` need, for a stack of costs.
+
+        ``(z, ll, e, length, bounds_v)``: ``z`` ``(M n + N n,)`` centred complex (samples, then
+        middle points; index = point * n + agent), ``ll`` ``(M, n)`` squared longer half chords,
+        ``e`` ``(n,)`` deviation bounds, ``length`` and ``bounds_v`` ``(n,)``; buffers of this
+        cost, valid until its next call. Only for :attr:`stackable` costs.
+        """
+        w, length = self._linear(X)
+        _, e = self._deviation(w)
+        lay = self.layout
+        z = np.empty(w.A[lay.qx].size, dtype=complex)
+        z.real, z.imag = w.A[lay.qx].ravel(), w.A[lay.qy].ravel()
+        return z, w.ll, e, length, np.maximum(w.box, 0.0).sum(axis=0)
+
+    @property
+    def stackable(self) -> bool:
+        """Whether :meth:`square_inputs` and :meth:`finish` give its terms (no circles)."""
+        return self.certified and self.use_pairs and self._paired is None
+
+    def finish(self, X, length, violation, inside) -> CostTerms:
+        """Return the terms of ``X`` ``(n, 2N)`` from a stack's parts, offered to :attr:`best`."""
+        t = self._finish(length, violation, inside)
+        self.best.offer(X, t)
+        return t
 
     def _workspace(self, n: int) -> Workspace:
         """Return this thread's buffers for ``n`` agents (a few sizes kept)."""

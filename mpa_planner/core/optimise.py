@@ -17,7 +17,7 @@ from .optimizers.common import initial_population
 from .refine import refine_population
 from .result import PlanStatus
 
-__all__ = ["Run", "optimise", "GRID_STALL_ITERATIONS"]
+__all__ = ["Run", "optimise", "optimise_stack", "GRID_STALL_ITERATIONS"]
 
 #: initial step of the final refinement, as a fraction of the bounds
 REFINE_SIGMA = 0.002
@@ -86,6 +86,54 @@ def optimise(cost, algorithm, opts, agents, iterations, rng, guess, on_grid, ref
         if ref.status == 1:
             status = PlanStatus.STOPPED
     return Run(x, history, nfev, status, res.message, opts)
+
+
+def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, refine, callback,
+                   stall=None, refine_callback=None, stall_tol=None) -> Run:
+    """
+    :func:`optimise` of a :class:`~mpa_planner.core.window_stack.WindowStack`'s windows at once.
+
+    One population a window (``guesses`` ``(S, d)``, each seeded as :func:`optimise` seeds a
+    grid route's), one optimiser run with ``independent`` populations, then one refinement of
+    all windows' best agents. ``Run.x`` is ``(S, d)``: each window's best; the history and the
+    callbacks' costs are the sum of the windows' costs. ``algorithm`` must take ``independent``
+    (:attr:`~mpa_planner.core.optimizers.Optimizer.independent`).
+    """
+    spec = OPTIMIZERS[algorithm]
+    if not spec.independent:
+        raise ValueError(f"algorithm={algorithm!r}: cannot optimise a stack of windows")
+    opts = dict(opts)
+    stall_tol = GRID_STALL_TOL if stall_tol is None else stall_tol
+    S = len(stack)
+    guesses = np.asarray(guesses, float)
+    init = np.empty((S, agents, stack.dim))
+    for s in range(S):
+        noise = rng.normal(0.0, GRID_SEED_NOISE, (agents - 1, stack.dim))
+        init[s, 0] = guesses[s]
+        init[s, 1:] = np.clip(guesses[s] + noise * (stack.upper - stack.lower),
+                              stack.lower, stack.upper)
+    run_opts = dict(opts, num_populations=S, independent=True, init=init.reshape(S * agents, -1))
+    if spec.stalls and stall is not None:
+        run_opts.update(stall_iterations=stall, stall_tol=stall_tol)
+    res = spec.minimize(stack, stack.lower, stack.upper, num_agents=agents,
+                        max_iterations=iterations, seed=rng, callback=callback, **run_opts)
+    x, f = np.array(res.x), np.array(res.fun)
+    history, nfev = res.history, res.nfev
+    status = PlanStatus.STOPPED if res.status == 1 else PlanStatus.OK
+    if refine and (status == PlanStatus.OK or refine_callback is not None):
+        ref = refine_population(
+            stack, x, rng, iterations=refine,
+            callback=callback if refine_callback is None else refine_callback,
+            iteration_offset=res.nit, sigma0=REFINE_SIGMA, stall_iterations=stall,
+            stall_tol=stall_tol, independent=True,
+        )
+        better = ref.fun < f
+        x[better] = ref.x[better]
+        history = np.concatenate([history, np.minimum(ref.history, np.sum(f))])
+        nfev += ref.nfev
+        if ref.status == 1:
+            status = PlanStatus.STOPPED
+    return Run(x, history, nfev, status, res.message, dict(opts, num_populations=1))
 
 
 def _seeded_population(cost, algorithm, opts, agents, rng, guess, on_grid) -> np.ndarray:

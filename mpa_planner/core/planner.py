@@ -20,7 +20,7 @@ from .certify import build_result, curve_result
 from .deadline import Deadline, WindowShares, clock_of
 from .objective import PathCost
 from .observer import Offset, tell_measure
-from .optimise import GRID_STALL_ITERATIONS, optimise
+from .optimise import GRID_STALL_ITERATIONS, optimise, optimise_stack
 from .optimizers import OPTIMIZERS
 from .plan_args import (ALGORITHMS, PlanArgs, check_positive, resolve, seeded,
                         with_costs)
@@ -31,7 +31,8 @@ from .scene import InvalidValueError, Scene, points_array
 from .seeding import (FLANK_CELLS, chord_parameters, clearance_estimate, route_guess,
                       seed_points)
 from .sizing import MIN_SAMPLES_PER_PIECE, Size, size_for
-from .windows import Pinned, Sweep, WholeCurve, whole_spline, windows_for
+from .window_stack import WindowStack
+from .windows import Pinned, Sweep, WholeCurve, whole_spline, window_stacks, windows_for
 
 __all__ = ["plan", "plan_through", "evaluate", "prepare", "PlanResult", "PlanStatus", "PRESETS",
            "ALGORITHMS", "DEFAULT_COST_WEIGHT"]
@@ -474,25 +475,92 @@ def _plan_windows(scene, args: PlanArgs, size: Size, route, plan_margin, rng, ca
     shares = WindowShares(clock, len(wins)) if clock is not None else None
     run, opts = _SweepRun(), _run_options(args, route, windowed=True)
     run.options = opts
-    for k, w in enumerate(wins):
+    stacked = OPTIMIZERS[args.algorithm].independent
+    done = 0
+    for group in (window_stacks(len(wins)) if stacked else ([k] for k in range(len(wins)))):
         if clock is not None and clock.expired():  # the rest keep their seed
             run.status = PlanStatus.STOPPED
             break
-        _run_window(scene, args, sweep, w, k, len(wins), plan_margin, opts, rng, route, refine_w,
-                    callback, shares, run)
+        if len(group) == 1:
+            _run_window(scene, args, sweep, wins[group[0]], done, len(wins), plan_margin, opts,
+                        rng, route, refine_w, callback, shares, run)
+        else:
+            _run_stack(scene, args, sweep, [wins[k] for k in group], done, len(wins),
+                       plan_margin, opts, rng, route, refine_w, callback, shares, run)
+        done += len(group)
         if run.status != PlanStatus.OK:
             break
     return _sweep_result(scene, args, sweep, size, run, t0, seed, settings, len(wins), clock)
 
 
-def _run_window(scene, args, sweep, w, k, count, plan_margin, opts, rng, route, refine_w,
-                callback, shares, run: _SweepRun) -> None:
-    """Optimise window ``w`` (number ``k`` of ``count``) of ``sweep``; add its work to ``run``."""
+def _window_cost(scene, args, sweep, w, plan_margin):
+    """Return ``(PathCost, Pinned, x)`` of window ``w``'s sub-problem (``x`` its points now)."""
     sc, sub_t, m_w, tangents, xw, fixed = sweep.problem(w, MIN_SAMPLES_PER_PIECE)
     cost = PathCost(sc, len(xw) // 2, m_w, penalty=args.penalty, margin=plan_margin,
                     knots_t=sub_t, end_tangents=tangents, costs=scene.costs,
                     cost_weight=args.cost_weight)
-    sub = Pinned(cost, xw, fixed)
+    return cost, Pinned(cost, xw, fixed), xw
+
+
+def _run_stack(scene, args, sweep, ws, done, count, plan_margin, opts, rng, route, refine_w,
+               callback, shares, run: _SweepRun) -> None:
+    """
+    Optimise windows ``ws`` (disjoint, none another's context) of ``sweep`` at once.
+
+    One :class:`~mpa_planner.core.window_stack.WindowStack` of their sub-problems, one optimiser
+    run of one population a window and one refinement of them all (``optimise_stack``); then
+    each window as :func:`_run_window` ends one. ``done``: windows of the sweep run before.
+    """
+    made = [_window_cost(scene, args, sweep, w, plan_margin) for w in ws]
+    stack = WindowStack([sub for _, sub, _ in made])
+    offset = run.iterations
+
+    def whole(it, total, X):
+        x = sweep.x.copy()  # the caller sees the whole curve's middle points
+        for w, (_, sub, _), xs in zip(ws, made, stack.unpad(X)):
+            x[2 * w.lo:2 * (w.hi - 1)] = sub.full(xs)
+        return callback(offset + it, total, x)
+
+    mpa_cb, refine_cb = (None if callback is None else whole), None
+    if shares is not None:
+        mpa_cb, refine_cb = shares.begin(done, whole, size=len(ws))
+    guesses = stack.pad([sub.free(xw) for _, sub, xw in made])
+    r = optimise_stack(stack, args.algorithm, opts, args.num_agents, args.max_iterations, rng,
+                       guesses, refine_w, mpa_cb, stall=_stall(args, route),
+                       refine_callback=refine_cb, stall_tol=WINDOW_STALL_TOL)
+    for w, (cost, sub, _), xs in zip(ws, made, stack.unpad(r.x)):
+        _accept_window(args, sweep, w, cost, sub.full(xs), run)
+    _ended(run, r, shares, count)
+
+
+def _accept_window(args, sweep, w, cost, x, run: _SweepRun) -> None:
+    """Put window ``w``'s points ``x`` into ``sweep`` (its best certified where ``x`` is not)."""
+    t = cost.terms(x[None, :])
+    if args.safeguards and cost.best.x is not None and not _certified(t):
+        x = cost.best.x  # (see _best_certified)
+        t = cost.terms(x[None, :])
+    sweep.accept(w, x)
+    run.violation += float(t.violation[0])
+    run.finite &= bool(np.isfinite(t.cost[0]))
+
+
+def _ended(run: _SweepRun, r, shares, count) -> None:
+    """Add an optimiser run ``r`` of one window or a stack to ``run``: work, status, message."""
+    status, message = r.status, r.message
+    if shares is not None:
+        status = PlanStatus.STOPPED if shares.stopped else PlanStatus.OK
+        if shares.cut:
+            message = (f"time-limited: each of {count} windows had its share of the time "
+                       f"left ({shares.cut} runs ended by it)")
+    run.history.append(r.history)
+    run.nfev += r.nfev
+    run.status, run.message, run.options = status, message, r.options
+
+
+def _run_window(scene, args, sweep, w, k, count, plan_margin, opts, rng, route, refine_w,
+                callback, shares, run: _SweepRun) -> None:
+    """Optimise window ``w`` (``k`` windows of ``count`` ran before); add its work to ``run``."""
+    cost, sub, xw = _window_cost(scene, args, sweep, w, plan_margin)
     done = run.iterations
 
     def whole(it, best_cost, best_x):
@@ -506,23 +574,8 @@ def _run_window(scene, args, sweep, w, k, count, plan_margin, opts, rng, route, 
     r = optimise(sub, args.algorithm, opts, args.num_agents, args.max_iterations, rng,
                  sub.free(xw), route.on_grid, refine_w, mpa_cb, stall=_stall(args, route),
                  refine_callback=refine_cb, stall_tol=WINDOW_STALL_TOL)
-    status, message = r.status, r.message
-    if shares is not None:
-        status = PlanStatus.STOPPED if shares.stopped else PlanStatus.OK
-        if shares.cut:
-            message = (f"time-limited: each of {count} windows had its share of the time "
-                       f"left ({shares.cut} runs ended by it)")
-    x = sub.full(r.x)
-    t = cost.terms(x[None, :])
-    if args.safeguards and cost.best.x is not None and not _certified(t):
-        x = cost.best.x  # (see _best_certified)
-        t = cost.terms(x[None, :])
-    sweep.accept(w, x)
-    run.violation += float(t.violation[0])
-    run.finite &= bool(np.isfinite(t.cost[0]))
-    run.history.append(r.history)
-    run.nfev += r.nfev
-    run.status, run.message, run.options = status, message, r.options
+    _accept_window(args, sweep, w, cost, sub.full(r.x), run)
+    _ended(run, r, shares, count)
 
 
 def _sweep_result(scene, args, sweep, size, run: _SweepRun, t0, seed, settings, count, clock):

@@ -36,16 +36,24 @@ def refine_population(
     iteration_offset: int = 0,
     stall_iterations: int | None = None,
     stall_tol: float = 1e-4,
+    independent: bool = False,
 ) -> OptimizeResult:
     """
     Refine ``starts`` ``(S, d)`` under ``fun(X (n, d)) -> (n,)`` within ``fun.lower/upper``.
 
     ``sigma0`` is the initial step as a fraction of each variable's range. ``stall_iterations``:
     when given, it ends once the best cost has improved by at most ``stall_tol`` of itself over
-    that many iterations.
+    that many iterations. ``independent``: each start is its own problem, ``fun(X, which)``
+    evaluating rows ``s k .. s k + k - 1`` by start ``which[s]``'s problem (e.g. a
+    :class:`~mpa_planner.core.window_stack.WindowStack`); each start ends once it has stalled,
+    the history and the callback follow the sum of the starts' costs, the callback gets all of
+    them ``(S, d)``, and ``x`` / ``fun`` are those ``(S, d)`` / ``(S,)``.
     Returns ``OptimizeResult`` with ``x``, ``fun``, ``nfev``, ``nit``, ``history``, ``status``.
     """
     x = np.array(starts, dtype=float, ndmin=2)
+    if independent:
+        return _refine_each(fun, x, rng, iterations, lam, sigma0, callback, iteration_offset,
+                            stall_iterations, stall_tol)
     lower, upper = fun.lower, fun.upper
     S, d = x.shape
     f = np.asarray(fun(x), dtype=float)
@@ -55,22 +63,10 @@ def refine_population(
     history = np.empty(iterations)
     status, it = 0, -1
     for it in range(iterations):
-        z = rng.standard_normal((S, lam, d))
-        if d > 2 * WINDOW_POINTS:  # a run of points each
-            first = 2 * rng.integers(0, d // 2 - WINDOW_POINTS + 1, size=(S, lam, 1))
-            col = np.arange(d)[None, None, :]
-            z *= (col >= first) & (col < first + 2 * WINDOW_POINTS)
-        cand = x[:, None, :] + (sigma[:, None, None] * span) * z
-        np.clip(cand, lower, upper, out=cand)
+        cand = _candidates(x, sigma, span, lower, upper, lam, rng)
         fc = np.asarray(fun(cand.reshape(S * lam, d)), dtype=float).reshape(S, lam)
         nfev += S * lam
-        j = np.argmin(fc, axis=1)
-        fj = fc[np.arange(S), j]
-        better = fj < f
-        x[better] = cand[np.arange(S)[better], j[better]]
-        f[better] = fj[better]
-        sigma = np.where(better, sigma * 1.5, sigma * 0.6)
-        sigma = np.clip(sigma, 1e-9, 0.5)
+        _keep_best(x, f, sigma, cand, fc, np.arange(S))
         b = int(np.argmin(f))
         history[it] = f[b]
         if callback is not None and callback(iteration_offset + it, float(f[b]), x[b].copy()):
@@ -87,3 +83,67 @@ def refine_population(
         history=history[: it + 1].copy(),
         status=status,
     )
+
+
+def _refine_each(fun, x, rng, iterations, lam, sigma0, callback, iteration_offset,
+                 stall_iterations, stall_tol) -> OptimizeResult:
+    """
+    :func:`refine_population` of ``independent`` starts: each ends once it has stalled.
+
+    ``fun(X (s k, d), which (s,)) -> (s k,)`` evaluates the rows of starts ``which`` (``k`` each);
+    a start that has stalled is no longer perturbed nor evaluated.
+    """
+    lower, upper = fun.lower, fun.upper
+    S, d = x.shape
+    f = np.asarray(fun(x, np.arange(S)), dtype=float)
+    nfev = S
+    sigma = np.full(S, float(sigma0))
+    span = upper - lower
+    history = np.empty(iterations)
+    per = np.empty((iterations, S))  # each start's cost after each iteration
+    live = np.arange(S)
+    status, it = 0, -1
+    for it in range(iterations):
+        xl = x[live]
+        cand = _candidates(xl, sigma[live], span, lower, upper, lam, rng)
+        fc = np.asarray(fun(cand.reshape(len(live) * lam, d), live),
+                        dtype=float).reshape(len(live), lam)
+        nfev += len(live) * lam
+        _keep_best(x, f, sigma, cand, fc, live)
+        per[it] = f
+        history[it] = f.sum()
+        if callback is not None and callback(iteration_offset + it, float(history[it]),
+                                             x.copy()):
+            status = 1
+            break
+        if stall_iterations is not None and it >= stall_iterations:
+            now, then = f[live], per[it - stall_iterations, live]
+            done = np.isfinite(now) & (then - now <= stall_tol * np.abs(now))
+            live = live[~done]
+            if not len(live):
+                break
+    return OptimizeResult(x=x.copy(), fun=f.copy(), nfev=nfev, nit=it + 1,
+                          history=history[: it + 1].copy(), status=status)
+
+
+def _candidates(x, sigma, span, lower, upper, lam, rng):
+    """Return ``lam`` Gaussian perturbations ``(S, lam, d)`` of each start of ``x`` ``(S, d)``."""
+    S, d = x.shape
+    z = rng.standard_normal((S, lam, d))
+    if d > 2 * WINDOW_POINTS:  # a run of points each
+        first = 2 * rng.integers(0, d // 2 - WINDOW_POINTS + 1, size=(S, lam, 1))
+        col = np.arange(d)[None, None, :]
+        z *= (col >= first) & (col < first + 2 * WINDOW_POINTS)
+    cand = x[:, None, :] + (sigma[:, None, None] * span) * z
+    np.clip(cand, lower, upper, out=cand)
+    return cand
+
+
+def _keep_best(x, f, sigma, cand, fc, rows) -> None:
+    """Move starts ``rows`` of ``x`` / ``f`` to their best candidate where it is better; steps."""
+    j = np.argmin(fc, axis=1)
+    fj = fc[np.arange(len(rows)), j]
+    better = fj < f[rows]
+    x[rows[better]] = cand[np.arange(len(rows))[better], j[better]]
+    f[rows[better]] = fj[better]
+    sigma[rows] = np.clip(np.where(better, sigma[rows] * 1.5, sigma[rows] * 0.6), 1e-9, 0.5)

@@ -63,6 +63,37 @@ class SquareTerms:
         np.add(ll, ((mm + e) ** 2)[None, :], out=t)
         np.sqrt(t, out=t)
         need[ms:] = mm
+        d = self.distances(z, need)
+        inside = np.zeros(n, dtype=bool)
+        inside[np.flatnonzero(d[ms:] < mm) % n] = True
+        ds, ts = d[:ms], need[:ms]
+        bad = np.flatnonzero(ds < ts)
+        v = (np.square(ts.take(bad)) - np.square(np.maximum(ds.take(bad), 0.0))) * self.inv_s2
+        return np.bincount(bad % n, weights=v, minlength=n), inside
+
+    def stacked_terms(self, z, need, owner, sample, count):
+        """
+        Per-owner V ``(count,)`` and middle point inside ``(count,)`` of points of many costs.
+
+        The terms of :meth:`terms` for points ``z`` ``(P,)`` (centred) gathered from several
+        costs (a stack of windows, :mod:`~mpa_planner.core.window_stack`): ``need`` ``(P,)``
+        each sample's ``T`` (the margin at a middle point), ``owner`` ``(P,)`` the agent (of all
+        costs) each point belongs to, ``sample`` ``(P,)`` bool, True at samples.
+        """
+        d = self.distances(z, need)
+        inside = np.zeros(count, dtype=bool)
+        inside[owner[~sample & (d < self.margin)]] = True
+        bad = np.flatnonzero(sample & (d < need))
+        v = (np.square(need.take(bad)) - np.square(np.maximum(d.take(bad), 0.0))) * self.inv_s2
+        return np.bincount(owner.take(bad), weights=v, minlength=count), inside
+
+    def distances(self, z, need):
+        """
+        Return the distance ``(P,)`` from points ``z`` (centred) to the squares' union, or a bound.
+
+        Exact where the lattice bounds straddle ``need`` ``(P,)``; elsewhere the lattice's
+        upper bound (below ``need``) or a value at least ``need``.
+        """
         lo, d = self._lattice_bounds(z, need)
         amb = np.flatnonzero((lo < need) & (d >= need))  # only these need the squares
         if len(amb):
@@ -70,12 +101,7 @@ class SquareTerms:
             reach = int(np.ceil(float(na.max()) / self.res))
             d[amb] = (self._cell_distance(za, reach) if reach <= CELL_SEARCH_MAX
                       else self._distance(za, na))
-        inside = np.zeros(n, dtype=bool)
-        inside[np.flatnonzero(d[ms:] < mm) % n] = True
-        ds, ts = d[:ms], need[:ms]
-        bad = np.flatnonzero(ds < ts)
-        v = (np.square(ts.take(bad)) - np.square(np.maximum(ds.take(bad), 0.0))) * self.inv_s2
-        return np.bincount(bad % n, weights=v, minlength=n), inside
+        return d
 
     def _distance(self, z, need):
         """

@@ -4,7 +4,10 @@ Windowed optimisation of a long route's spline: bounded sub-problems, one C2 cur
 A winding grid route pins its spline with hundreds of middle points. One population method over
 all of them costs far more than the route grows (an evaluation is ``M x N``, and the iterations
 needed grow with ``N``). Here the middle points are optimised at most :data:`WINDOW_CORE` at a
-time, window after window from start to goal, so work and memory grow with the route.
+time, window after window from start to goal, so work and memory grow with the route. Windows
+that share no point (every other one) are optimised side by side, up to :data:`STACK_WINDOWS` at
+once (:func:`window_stacks`, :mod:`~mpa_planner.core.window_stack`): one evaluation of all of
+them instead of one each.
 
 There are no joins: the curve is always the one not-a-knot cubic spline through start, every
 middle point and goal over the route's chord-length knots (C2 everywhere by construction). A
@@ -25,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-__all__ = ["WINDOW_CORE", "WINDOW_CONTEXT", "Window", "windows_for", "whole_spline", "Sweep",
-           "WholeCurve", "Pinned"]
+__all__ = ["WINDOW_CORE", "WINDOW_CONTEXT", "STACK_WINDOWS", "Window", "windows_for",
+           "window_stacks", "whole_spline", "Sweep", "WholeCurve", "Pinned"]
 
 #: middle points a window moves; routes with at most WINDOWED_ABOVE are optimised whole
 WINDOW_CORE = 12
@@ -35,6 +38,8 @@ WINDOW_CORE = 12
 WINDOW_CONTEXT = 4
 #: routes pinned by more middle points than this are optimised in windows
 WINDOWED_ABOVE = 24
+#: windows optimised at once (:func:`window_stacks`) at most
+STACK_WINDOWS = 32
 
 
 @dataclass(frozen=True)
@@ -59,6 +64,23 @@ def windows_for(num_middle_points: int, core: int = WINDOW_CORE,
     edges = np.linspace(1, n + 1, count + 1).round().astype(int)  # even sizes
     return [Window(max(0, int(a) - context), int(a), int(b), min(n + 1, int(b) - 1 + context))
             for a, b in zip(edges[:-1], edges[1:])]
+
+
+def window_stacks(count: int, size: int = STACK_WINDOWS) -> list[list[int]]:
+    """
+    Return the order in which ``count`` windows run: groups of window indices run at once.
+
+    Every other window of a run of ``2 size`` consecutive ones, then the ones between them: the
+    windows of a group move disjoint points, and none of them is in another's context (a
+    window's context reaches WINDOW_CONTEXT < WINDOW_CORE knots beyond its points). Each run of
+    windows is done before the next starts, so a sweep stopped by its clock has optimised the
+    route from the start on.
+    """
+    out = []
+    for a in range(0, int(count), 2 * size):
+        b = min(int(count), a + 2 * size)
+        out += [g for g in (list(range(a, b, 2)), list(range(a + 1, b, 2))) if g]
+    return out
 
 
 def whole_spline(knots_t: np.ndarray, knots: np.ndarray) -> CubicSpline:

@@ -290,3 +290,51 @@ def test_the_registry_names_options_that_its_optimisers_take():
         assert opt.options <= set(params), (name, opt.options - set(params))
         assert ("num_populations" in params) == opt.populations, name
         assert ("stall_iterations" in params and "stall_tol" in params) == opt.stalls, name
+
+
+class _Shifted:
+    """``S`` separate spheres, centre ``c_s``: rows ``s k .. s k + k - 1`` are sphere ``s``'s."""
+
+    def __init__(self, centres, lower, upper):
+        self.centres = np.asarray(centres, float)
+        self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
+        self.rows = np.zeros(len(self.centres), int)  # rows evaluated per problem
+
+    def __call__(self, X, which=None):
+        which = np.arange(len(self.centres)) if which is None else np.asarray(which)
+        k = len(X) // len(which)
+        c = np.repeat(self.centres[which], k, axis=0)
+        np.add.at(self.rows, which, k)
+        return np.sum((X - c) ** 2, axis=1)
+
+
+def test_mpa_independent_populations_solve_their_own_problems():
+    centres = [[1.5, -2.0, 3.0], [-4.0, 0.5, 2.0], [7.0, 7.0, -7.0]]
+    fun = _Shifted(centres, -10 * np.ones(3), 10 * np.ones(3))
+    res = minimize_mpa(fun, fun.lower, fun.upper, num_agents=10, max_iterations=150, seed=4,
+                       num_populations=3, independent=True)
+    assert res.x.shape == (3, 3) and res.fun.shape == (3,)
+    np.testing.assert_allclose(res.x, centres, atol=1e-2)
+    assert res.history[-1] == pytest.approx(res.fun.sum())
+    # a stall (every population's) ends the run as converged
+    easy = minimize_mpa(_Shifted(centres[:2], fun.lower, fun.upper), fun.lower, fun.upper,
+                        num_agents=10, max_iterations=150, seed=4, num_populations=2,
+                        independent=True, stall_iterations=5, stall_tol=1e-3)
+    assert easy.nit < 150 and "converged" in easy.message
+
+
+def test_refine_of_independent_starts_stops_each_once_stalled():
+    from mpa_planner.core.refine import refine_population
+
+    centres = np.array([[1.0, 2.0, 3.0, 4.0], [-3.0, 0.0, 1.0, 2.0]])
+    fun = _Shifted(centres, -10 * np.ones(4), 10 * np.ones(4))
+    starts = centres + np.array([[0.0] * 4, [2.0, -1.0, 1.0, 0.5]])  # the first at its optimum
+    res = refine_population(fun, starts, np.random.default_rng(0), iterations=200, lam=8,
+                            sigma0=0.05, stall_iterations=5, stall_tol=1e-6, independent=True)
+    assert res.x.shape == (2, 4) and res.fun.shape == (2,)
+    np.testing.assert_array_equal(res.x[0], starts[0])  # never worse than its start
+    assert res.fun[1] < 1e-4 * fun(starts[1:2], [1])[0]
+    # the first start stalled after 5 iterations and was not evaluated again
+    assert fun.rows[0] == 1 + 8 * 6
+    assert fun.rows[1] > fun.rows[0] and res.nfev == fun.rows.sum() - 1
+    assert res.history[-1] == pytest.approx(res.fun.sum())

@@ -10,7 +10,8 @@ from mpa_planner.core import PlanObserver, PlanStatus, Scene, map_from_grid, pla
 from mpa_planner.core import synthetic_maps as synthetic
 from mpa_planner.core.geometry import spline_clearance
 from mpa_planner.core.objective import PathCost
-from mpa_planner.core.windows import WINDOW_CORE, Sweep, windows_for
+from mpa_planner.core.window_stack import WindowStack
+from mpa_planner.core.windows import WINDOW_CORE, Pinned, Sweep, window_stacks, windows_for
 from occupied_cells import cell_clearance  # test/core's helper
 
 
@@ -178,3 +179,75 @@ def test_the_callback_sees_the_whole_curve_and_counts_iterations_across_windows(
 def test_an_explicit_refine_is_kept_by_a_windowed_plan():
     sc, _, margin = _maze_pair()
     assert plan(sc, margin=margin, seed=0, refine=7).settings["refine"] == 7
+
+
+def _sweep_windows(sc, margin):
+    """Return a sweep of ``sc``'s windowed plan's route and its windows' ``(PathCost, Pinned)``."""
+    res = plan(sc, margin=margin, seed=0)
+    x = res.middle_points.ravel()
+    sweep = Sweep(sc, x, res.knots_t, res.settings["num_interpolation_points"])
+    made = []
+    for w in windows_for(len(x) // 2):
+        _, sub_t, m, tangents, xw, fixed = sweep.problem(w, 4)
+        scw = sc.with_ends((sweep.knots[w.lo].real, sweep.knots[w.lo].imag),
+                           (sweep.knots[w.hi].real, sweep.knots[w.hi].imag))
+        cost = PathCost(scw, len(xw) // 2, m, margin=margin, knots_t=sub_t,
+                        end_tangents=tangents)
+        made.append((cost, Pinned(cost, xw, fixed)))
+    return sweep, made
+
+
+def test_a_stack_of_windows_gives_each_window_its_own_cost():
+    # the stack's one pass over the map's squares against each window's own PathCost, on
+    # candidates near the route (clear), across walls (violations) and in walls (inf)
+    sc, _, margin = _maze_pair()
+    _, made = _sweep_windows(sc, margin)
+    group = window_stacks(len(made))[0]
+    subs = [made[k][1] for k in group]
+    stack = WindowStack(subs)
+    assert stack.stacked and len(stack) == len(group) > 1
+    rng = np.random.default_rng(1)
+    guesses = stack.pad([s.free(s._x) for s in subs])
+    for k, spread in ((1, 0.0), (6, 0.02), (6, 0.3), (3, 2.0)):
+        X = np.repeat(guesses, k, axis=0) + rng.normal(0, spread, (len(subs) * k, stack.dim))
+        got = stack(X)
+        want = np.concatenate([s(X[i * k:(i + 1) * k, :s.dim]) for i, s in enumerate(subs)])
+        np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
+        fin = np.isfinite(want)
+        np.testing.assert_allclose(got[fin], want[fin], rtol=1e-12, atol=1e-12)
+        # a subset of the windows: rows by the windows named
+        which = np.arange(len(subs))[::2]
+        part = stack(np.vstack([X[i * k:(i + 1) * k] for i in which]), which)
+        np.testing.assert_allclose(part, np.concatenate([got[i * k:(i + 1) * k] for i in which]))
+    assert any(np.isinf(stack(np.repeat(guesses, 3, axis=0)
+                              + rng.normal(0, 2.0, (3 * len(subs), stack.dim)))))
+
+
+def test_window_stacks_group_windows_that_share_no_point():
+    for count in (1, 2, 3, 7, 64, 65, 200):
+        groups = window_stacks(count, size=8)
+        assert sorted(k for g in groups for k in g) == list(range(count))
+        for g in groups:
+            assert len(g) <= 8 and all(b - a >= 2 for a, b in zip(g, g[1:]))
+    # windows two apart touch no point of each other: moving points and contexts disjoint
+    wins = windows_for(300)
+    for w, v in zip(wins, wins[2:]):
+        assert w.hi < v.lo
+
+
+def test_a_stacked_sweep_plans_what_a_window_by_window_sweep_plans(monkeypatch):
+    # the same maze with windows optimised side by side (MPA's independent populations) and
+    # one at a time: both certified against the cells, lengths within a percent
+    import dataclasses
+
+    from mpa_planner.core import optimizers
+
+    sc, grid, margin = _maze_pair()
+    stacked = plan(sc, margin=margin, seed=2)
+    monkeypatch.setitem(optimizers.OPTIMIZERS, "mpa",
+                        dataclasses.replace(optimizers.OPTIMIZERS["mpa"], independent=False))
+    alone = plan(sc, margin=margin, seed=2)
+    for r in (stacked, alone):
+        assert r.success and cell_clearance(r.path, grid) >= margin - 1e-9
+    assert stacked.length == pytest.approx(alone.length, rel=0.01)
+    assert not np.array_equal(stacked.middle_points, alone.middle_points)

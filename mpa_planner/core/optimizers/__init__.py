@@ -67,6 +67,8 @@ class Optimizer:
     checks: dict
     populations: bool
     stalls: bool
+    #: takes ``independent=True``: its populations are separate problems (a stack of windows)
+    independent: bool = False
 
     @property
     def options(self) -> frozenset:
@@ -84,7 +86,7 @@ OPTIMIZERS = {
         "levy_beta": _real(0.0, 2.0, low_open=True, high_open=True),
         "levy_scale": _real(0.0, low_open=True), "variant": _one_of("original", "simplified"),
         "num_populations": _integer(1), "init": _init,
-    }, populations=True, stalls=True),
+    }, populations=True, stalls=True, independent=True),
     "pso": Optimizer(minimize_pso, {
         "inertia": _real(), "inertia_damping": _real(0.0, 1.0, low_open=True),
         "c1": _real(0.0), "c2": _real(0.0), "alpha": _real(0.0, low_open=True), "init": _init,

@@ -61,8 +61,12 @@ def stalled(history, it: int, stall: int | None, tol: float) -> bool:
     Tell whether the best cost ``history[it]`` improved by at most ``tol`` of itself in ``stall``.
 
     ``stall`` None: never. While the best cost is not finite (every agent infeasible) it has not
-    stalled: there is no progress to measure yet.
+    stalled: there is no progress to measure yet. ``history`` ``(T, S)``: the best costs of ``S``
+    separate problems, stalled once every one of them is.
     """
-    if stall is None or it < stall or not np.isfinite(history[it]):
+    if stall is None or it < stall:
         return False
-    return bool(history[it - stall] - history[it] <= tol * abs(history[it]))
+    now, then = history[it], history[it - stall]
+    if not np.all(np.isfinite(now)):
+        return False
+    return bool(np.all(then - now <= tol * np.abs(now)))

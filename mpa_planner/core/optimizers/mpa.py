@@ -138,6 +138,7 @@ def minimize_mpa(
     levy_scale: float = 0.05,
     variant: str = "original",
     num_populations: int = 1,
+    independent: bool = False,
     init="uniform",
     callback=None,
     stall_iterations: int | None = None,
@@ -147,6 +148,12 @@ def minimize_mpa(
     Minimise a vectorised ``fun(X (n, d)) -> (n,)`` over the box ``[lower, upper]``.
 
     ``seed``: int, ``None`` (fresh entropy, recorded) or a ``numpy.random.Generator``.
+    ``independent``: each of the ``num_populations`` populations is its own problem (``fun``'s
+    rows ``s n .. s n + n - 1`` are population ``s``'s agents, e.g. a
+    :class:`~mpa_planner.core.window_stack.WindowStack`): the history, the stall and the
+    callback follow the sum of the populations' best costs, the callback gets their best
+    positions ``(S, d)``, and ``x`` / ``fun`` are those ``(S, d)`` / ``(S,)``; it has stalled
+    once every population has.
     ``init``: ``"uniform"`` (paper Eq. 3), ``"lhs"`` (see
     :func:`initial_population`) or an array ``(num_populations * num_agents, d)``.
     ``callback(it, best_fun, best_x)`` is called after every iteration; a true
@@ -182,6 +189,7 @@ def minimize_mpa(
     top_pos = prey[:, 0, :].copy()
     elite = top_pos[:, None, :]  # (S, 1, d) view
     history = np.empty(T)
+    per = np.empty((T, S)) if independent else None  # independent: each population's best
     rows = np.arange(S)
     offsets = (rows * n)[:, None]  # flat index of each population's agent 0
     by_matmul = n <= _EDDY_MATMUL_MAX
@@ -289,12 +297,18 @@ def minimize_mpa(
                     for s_, k in jump_at[j]:
                         prey[s_] += jump_v[k]
             done = it + 1
-            best = int(np.argmin(top_fit)) if S > 1 else 0
-            history[it] = top_fit[best]
-            if callback is not None and callback(it, float(top_fit[best]), top_pos[best].copy()):
+            if independent:
+                per[it] = top_fit
+                history[it] = top_fit.sum()
+                seen = top_pos.copy()
+            else:
+                best = int(np.argmin(top_fit)) if S > 1 else 0
+                history[it] = top_fit[best]
+                seen = top_pos[best].copy()
+            if callback is not None and callback(it, float(history[it]), seen):
                 status, message, stop = 1, "stopped by callback", True
                 break
-            if stalled(history, it, stall, stall_tol):
+            if stalled(per if independent else history, it, stall, stall_tol):
                 message = (f"converged: the best cost improved by at most {stall_tol:g} of itself "
                            f"in {stall} iterations")
                 stop = True
@@ -305,15 +319,15 @@ def minimize_mpa(
     nit = it + 1
     best = int(np.argmin(top_fit))
     return OptimizeResult(
-        x=top_pos[best].copy(),
-        fun=float(top_fit[best]),
+        x=top_pos.copy() if independent else top_pos[best].copy(),
+        fun=top_fit.copy() if independent else float(top_fit[best]),
         nit=nit,
         nfev=nfev,
         history=history[:nit].copy(),
         seed=seed_used,
         status=status,
         message=message,
-        success=bool(np.isfinite(top_fit[best])),
+        success=bool(np.isfinite(top_fit).all() if independent else np.isfinite(top_fit[best])),
         population=prey.reshape(S * n, d),
         population_best=top_pos.copy(),
         population_best_fun=top_fit.copy(),
