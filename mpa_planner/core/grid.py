@@ -423,17 +423,23 @@ def near_cell_distance(occupied: np.ndarray, u: np.ndarray, v: np.ndarray, reach
     spans ``[j, j + 1) x [i, i + 1)``). The nearest of the occupied cells within ``reach`` rows
     and columns of each point's own: exact where the distance is at most ``reach`` (a cell
     farther away is more than ``reach`` from the point), else some value above it (inf when
-    none is near). One array of ``(2 reach + 1)^2`` cells a point: no loop, no tree.
+    none is near). One array of ``(2 reach + 1)^2`` cells a point: no loop, no tree; the gaps
+    to a cell's columns and rows are found once a point (``2 reach + 1`` each) and summed.
     """
     h, w = occupied.shape
     side = np.arange(-reach, reach + 1)
-    i = np.floor(v).astype(np.intp)[:, None] + np.repeat(side, len(side))[None, :]
-    j = np.floor(u).astype(np.intp)[:, None] + np.tile(side, len(side))[None, :]
-    hit = (i >= 0) & (i < h) & (j >= 0) & (j < w)
-    hit &= occupied.reshape(-1).take(np.where(hit, i * w + j, 0))
-    gap_u = np.maximum(np.maximum(j - u[:, None], u[:, None] - (j + 1)), 0.0)
+    i = np.floor(v).astype(np.intp)[:, None] + side[None, :]  # (P, s) rows around each point
+    j = np.floor(u).astype(np.intp)[:, None] + side[None, :]
     gap_v = np.maximum(np.maximum(i - v[:, None], v[:, None] - (i + 1)), 0.0)
-    return np.where(hit, np.hypot(gap_u, gap_v), np.inf).min(axis=1)
+    gap_u = np.maximum(np.maximum(j - u[:, None], u[:, None] - (j + 1)), 0.0)
+    d2 = np.square(gap_v)[:, :, None] + np.square(gap_u)[:, None, :]  # (P, s, s)
+    row_in, col_in = (i >= 0) & (i < h), (j >= 0) & (j < w)
+    cell = np.clip(i, 0, h - 1)[:, :, None] * w + np.clip(j, 0, w - 1)[:, None, :]
+    hit = occupied.reshape(-1).take(cell)
+    hit &= row_in[:, :, None]
+    hit &= col_in[:, None, :]
+    d2[~hit] = np.inf
+    return np.sqrt(d2.reshape(len(d2), -1).min(axis=1))
 
 
 def lattice_node_bounds(D: np.ndarray, r: np.ndarray, cap: float):

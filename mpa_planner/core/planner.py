@@ -493,9 +493,13 @@ def _plan_windows(scene, args: PlanArgs, size: Size, route, plan_margin, rng, ca
     return _sweep_result(scene, args, sweep, size, run, t0, seed, settings, len(wins), clock)
 
 
-def _window_cost(scene, args, sweep, w, plan_margin):
-    """Return ``(PathCost, Pinned, x)`` of window ``w``'s sub-problem (``x`` its points now)."""
-    sc, sub_t, m_w, tangents, xw, fixed = sweep.problem(w, MIN_SAMPLES_PER_PIECE)
+def _window_cost(scene, args, sweep, w, plan_margin, spline=None):
+    """
+    Return ``(PathCost, Pinned, x)`` of window ``w``'s sub-problem (``x`` its points now).
+
+    ``spline``: the sweep's whole spline now (:meth:`~mpa_planner.core.windows.Sweep.spline`).
+    """
+    sc, sub_t, m_w, tangents, xw, fixed = sweep.problem(w, MIN_SAMPLES_PER_PIECE, spline)
     cost = PathCost(sc, len(xw) // 2, m_w, penalty=args.penalty, margin=plan_margin,
                     knots_t=sub_t, end_tangents=tangents, costs=scene.costs,
                     cost_weight=args.cost_weight)
@@ -511,7 +515,8 @@ def _run_stack(scene, args, sweep, ws, done, count, plan_margin, opts, rng, rout
     run of one population a window and one refinement of them all (``optimise_stack``); then
     each window as :func:`_run_window` ends one. ``done``: windows of the sweep run before.
     """
-    made = [_window_cost(scene, args, sweep, w, plan_margin) for w in ws]
+    spline = sweep.spline()
+    made = [_window_cost(scene, args, sweep, w, plan_margin, spline) for w in ws]
     stack = WindowStack([sub for _, sub, _ in made])
     offset = run.iterations
 

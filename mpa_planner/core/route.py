@@ -36,7 +36,7 @@ from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
 from .geometry import segment_box_distances, segment_distances
-from .grid import OccupancyMap
+from .grid import OccupancyMap, near_cell_distance
 from .cell_update import block_arrays, changed_box, patch_block_arrays, relabel
 from .route_polish import safe_steps, shortcut
 from .shortest_path import shortest_path
@@ -56,6 +56,9 @@ __all__ = [
 
 #: circle scenes up to this many circles get the exact tangent-graph route (O(K^3))
 EXACT_ROUTE_MAX_CIRCLES = 30
+#: a segment the lattice leaves open is judged by its points' distances to the cells around them
+#: when those reach at most this many cells (else by the k-d tree's exact test)
+NEAR_CELLS_MAX = 2
 #: turns of a tangent-graph route: its simplification may stray this fraction of its length
 TANGENT_TURN_TOLERANCE = 0.01
 #: turns of a grid route (taut already): its simplification may stray this many cells
@@ -167,9 +170,11 @@ class SegmentChecker:
     def __init__(self, circles: np.ndarray, squares: np.ndarray, grid=None):
         self.circles, self.squares, self.grid = circles, squares, grid
         self._ct = cKDTree(circles[:, :2]) if len(circles) else None
+        #: the squares are the map's occupied cells' (then points' distances come from the cells)
+        self._cells = grid is not None and len(squares) and squares is grid.exposed_squares()
         if not len(squares):
             self._st = None
-        elif grid is not None and squares is grid.exposed_squares():
+        elif self._cells:
             self._st = grid.square_tree()  # (kept on the map: a query need not rebuild it)
         else:
             self._st = cKDTree(squares[:, :2])
@@ -208,7 +213,57 @@ class SegmentChecker:
         out = np.full(len(qs), -1, dtype=np.int8)
         out[lo_s >= within] = 1
         out[hi_s < within] = 0
+        open_ = np.flatnonzero(out < 0)
+        if len(open_) and self._cells and within > 0:
+            out[open_] = self._cell_verdicts(p, qs[open_], within)
         return out
+
+    def _cell_verdicts(self, p, qs, within: float) -> np.ndarray:
+        """
+        Judge segments ``p -> qs[k]`` by the exact distances of points along them to the cells.
+
+        ``(K,)`` int8 as :meth:`lattice_verdicts`, from :meth:`_cell_nearest`: a segment whose
+        points all keep ``within^2 + l^2`` keeps ``within``; one with a point nearer than
+        ``within`` does not; the rest stay open (-1).
+        """
+        out = np.full(len(qs), -1, dtype=np.int8)
+        near = self._cell_nearest(p, qs, within)
+        if near is not None:
+            least, need2 = near
+            out[least < within] = 0
+            out[np.square(least) >= need2] = 1
+        return out
+
+    def _cell_nearest(self, p, qs, within: float):
+        """
+        Return ``(least (K,), need2 (K,))`` of segments ``p -> qs[k]``, or None (reach too far).
+
+        ``least``: the exact distance to the occupied cells of the nearest of points every quarter
+        cell along each segment (the ends included), where it is below ``sqrt(need2)``;
+        ``need2 = within^2 + l^2``, ``l`` half the points' spacing. Along a piece between two
+        points the squared distance to a union of convex sets (the occupied squares) drops at
+        most by ``l^2`` below its smaller end value, so ``least^2 >= need2`` proves the segment
+        keeps ``within``. A point's distance is the nearest of the occupied cells around it
+        (:func:`~mpa_planner.core.grid.near_cell_distance`, exact up to the reach searched):
+        None when that reach would pass NEAR_CELLS_MAX cells.
+        """
+        res = self.grid.resolution
+        d = qs - p[None, :]
+        lengths = np.hypot(d[:, 0], d[:, 1])
+        ns = np.ceil(lengths / (0.25 * res)).astype(np.intp) + 1
+        need2 = within * within + np.square(0.5 * lengths / np.maximum(ns - 1, 1))
+        reach = int(np.ceil(np.sqrt(float(need2.max())) / res))
+        if reach > NEAR_CELLS_MAX:
+            return None
+        starts = np.concatenate([[0], np.cumsum(ns)[:-1]])
+        seg = np.repeat(np.arange(len(qs)), ns)
+        t = (np.arange(ns.sum()) - starts[seg]) * (1.0 / np.maximum(ns - 1, 1))[seg]
+        t[starts + ns - 1] = 1.0
+        g = self.grid
+        x = (p[0] + t * d[seg, 0] - g.origin[0]) / res
+        y = (p[1] + t * d[seg, 1] - g.origin[1]) / res
+        dist = near_cell_distance(g.occupied, x, y, reach) * res
+        return np.minimum.reduceat(dist, starts), need2
 
     def clearance(self, p: np.ndarray, q: np.ndarray, within: float) -> float:
         """
@@ -224,6 +279,12 @@ class SegmentChecker:
                 return hi
             if lo >= within:
                 squares_done = lo
+            elif self._cells and within > 0:
+                near = self._cell_nearest(p, q[None, :], within)
+                if near is not None and near[0][0] < within:
+                    return float(near[0][0])  # a point of the segment that near a cell
+                if near is not None and near[0][0] ** 2 >= near[1][0]:
+                    squares_done = within
         length = float(np.hypot(*(q - p)))
         step = max(length / 64.0, 1e-9)
         n = int(np.ceil(length / step)) + 1

@@ -127,20 +127,21 @@ class Sweep:
         mid = self.knots[1:-1]
         return np.column_stack([mid.real, mid.imag]).ravel()
 
-    def problem(self, w: Window, min_per_piece: int):
+    def problem(self, w: Window, min_per_piece: int, spline=None):
         """
         Return ``(scene, knots_t, samples, tangents, x, fixed)`` of window ``w``'s sub-problem.
 
         ``scene`` the scene with the stretch's ends as start and goal; ``knots_t`` from 0 to 1;
         ``samples`` its M; ``tangents`` dc/dt at its two ends (None: not-a-knot there);
         ``x`` ``(2 (hi - lo - 1),)`` its middle points now; ``fixed`` a mask of ``x``'s entries
-        that stay (the context knots).
+        that stay (the context knots). ``spline``: :meth:`spline` of the knots now, when the
+        caller has it (windows of one stack share it).
         """
         t0, t1 = self.knots_t[w.lo], self.knots_t[w.hi]
         span = t1 - t0
         sub_t = (self.knots_t[w.lo:w.hi + 1] - t0) / span
         sub_t[0], sub_t[-1] = 0.0, 1.0
-        spline = whole_spline(self.knots_t, self.knots)
+        spline = self.spline() if spline is None else spline
         last = len(self.knots) - 1
         tangents = (None if w.lo == 0 else complex(spline(t0, 1)) * span,
                     None if w.hi == last else complex(spline(t1, 1)) * span)
@@ -155,6 +156,10 @@ class Sweep:
             (self.knots[w.hi].real, self.knots[w.hi].imag),
         )
         return sc, sub_t, samples, tangents, x, fixed
+
+    def spline(self) -> CubicSpline:
+        """Return the whole spline through the knots now."""
+        return whole_spline(self.knots_t, self.knots)
 
     def accept(self, w: Window, x: np.ndarray) -> None:
         """Take window ``w``'s middle points ``x`` (its layout of :meth:`problem`)."""

@@ -96,21 +96,25 @@ def test_an_unchanged_map_shares_the_lattice_and_another_frame_builds_it_whole()
     assert moved.lattice_points_built == lat.size
 
 
-def test_the_batched_segment_verdicts_never_contradict_the_exact_clearance():
-    """Shortcut tests judged by the lattice in batches: 1 only if clear, 0 only if not (#17)."""
+@pytest.mark.parametrize("res, margins, fill, spread", [
+    (0.05, (0.0, 0.05, 0.12), 0.03, 1.5),  # reaches of 3+ cells: lattice, then the k-d tree
+    (1.0, (0.25, 0.5, 0.9), 0.25, 6.0),  # 1-2 cells: open segments judged by the cells
+])
+def test_the_batched_segment_verdicts_never_contradict_the_exact_clearance(res, margins, fill,
+                                                                           spread):
+    """Shortcut tests judged in batches: 1 only if clear, 0 only if not (#17); clearance too."""
     from mpa_planner.core.route import SegmentChecker
 
-    occ = _random_map(fill=0.03, seed=4)
-    res = 0.05
+    occ = _random_map(fill=fill, seed=4)
     g = OccupancyMap(occ, res, (0.0, 0.0))
     checker = SegmentChecker(np.zeros((0, 3)), g.exposed_squares(), g)
     rng = np.random.default_rng(5)
     seen = set()
     for _ in range(20):
         p = rng.uniform((0.0, 0.0), (160 * res, 120 * res))
-        qs = p + rng.normal(0.0, 1.5, (5, 2))
+        qs = p + rng.normal(0.0, spread * res / 0.05 if res < 1 else spread, (5, 2))
         qs = np.clip(qs, 0.0, (160 * res - 1e-6, 120 * res - 1e-6))
-        for m in (0.0, 0.05, 0.12):
+        for m in margins:
             verdicts = checker.lattice_verdicts(p, qs, m)
             for q, v in zip(qs, verdicts):
                 t = np.linspace(0.0, 1.0, 400)[:, None]
@@ -122,7 +126,12 @@ def test_the_batched_segment_verdicts_never_contradict_the_exact_clearance():
                 elif v == 0:
                     assert exact - spacing / 2 < m, (p, q, m, exact)
                 seen.add(int(v))
-    assert seen == {-1, 0, 1}
+                c = checker.clearance(p, q, m)  # below m exactly when the segment comes closer
+                if c < m:
+                    assert exact - spacing / 2 < m, (p, q, m, exact, c)
+                else:
+                    assert exact >= m - 1e-9
+    assert seen == {-1, 0, 1} if res < 1 else {0, 1} <= seen
 
 
 def test_lattice_bounds_bracket_the_exact_distance_to_float64_rounding():
@@ -153,3 +162,21 @@ def test_lattice_bounds_bracket_the_exact_distance_to_float64_rounding():
     # the float32 lattice alone, without its allowance, overstates the distance at some nodes
     truth = _brute_force(occ, res, nodes)
     assert np.any(lat[a.ravel(), b.ravel()].astype(np.float64) > truth + 100 * EPS)
+
+
+def test_a_segment_that_dips_between_its_points_is_not_judged_clear():
+    # a segment passes a cell's corner 0.24 away, the corner's foot midway between two of its
+    # points a quarter cell apart (each 0.2717 from the corner): at margin 0.25 it is not clear
+    # (closed form), though every point keeps the margin
+    from mpa_planner.core.route import SegmentChecker
+
+    occ = np.zeros((10, 10), bool)
+    occ[5, 5] = True  # the square [5, 6] x [5, 6]
+    g = OccupancyMap(occ, 1.0, (0.0, 0.0))
+    checker = SegmentChecker(np.zeros((0, 3)), g.exposed_squares(), g)
+    u = np.array([1.0, -1.0]) / np.sqrt(2.0)
+    foot = np.array([6.0, 6.0]) + 0.24 * np.array([1.0, 1.0]) / np.sqrt(2.0)
+    p, q = foot - 0.875 * u, foot + 0.875 * u  # 1.75 long: 8 points, the foot between two
+    assert checker.lattice_verdicts(p, q[None, :], 0.25)[0] != 1
+    assert checker.clearance(p, q, 0.25) < 0.25
+    assert checker.lattice_verdicts(p, q[None, :], 0.2)[0] == 1  # 0.24 keeps 0.2
