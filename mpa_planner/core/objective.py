@@ -278,32 +278,15 @@ class PathCost:
         np.maximum(w.e_lo, w.e_hi, out=w.ll)  # (M, n) (longer half chord)^2
         return dev, e
 
-    def square_inputs(self, X: np.ndarray):
-        """
-        Return what the map's squares' terms of ``X`` ``(n, 2N)`` need, for a stack of costs.
-
-        ``(z, ll, e, length, bounds_v)``: ``z`` ``(M n + N n,)`` centred complex (samples, then
-        middle points; index = point * n + agent), ``ll`` ``(M, n)`` squared longer half chords,
-        ``e`` ``(n,)`` deviation bounds, ``length`` and ``bounds_v`` ``(n,)``; buffers of this
-        cost, valid until its next call. Only for :attr:`stackable` costs.
-        """
-        w, length = self._linear(X)
-        _, e = self._deviation(w)
-        lay = self.layout
-        z = np.empty(w.A[lay.qx].size, dtype=complex)
-        z.real, z.imag = w.A[lay.qx].ravel(), w.A[lay.qy].ravel()
-        return z, w.ll, e, length, np.maximum(w.box, 0.0).sum(axis=0)
-
     @property
     def stackable(self) -> bool:
-        """Whether :meth:`square_inputs` and :meth:`finish` give its terms (no circles)."""
-        return self.certified and self.use_pairs and self._paired is None
+        """
+        Whether a :class:`~mpa_planner.core.window_stack.WindowStack` may evaluate it.
 
-    def finish(self, X, length, violation, inside) -> CostTerms:
-        """Return the terms of ``X`` ``(n, 2N)`` from a stack's parts, offered to :attr:`best`."""
-        t = self._finish(length, violation, inside)
-        self.best.offer(X, t)
-        return t
+        Certified, by pairs, and without circles: its terms are its linear maps and the map's
+        squares (:class:`~mpa_planner.core.square_terms.SquareTerms`) only.
+        """
+        return self.certified and self.use_pairs and self._paired is None
 
     def _workspace(self, n: int) -> Workspace:
         """Return this thread's buffers for ``n`` agents (a few sizes kept)."""

@@ -4,11 +4,17 @@ Several windows' sub-problems evaluated as one: a stack of independent costs.
 The windows of one colour (every other window of a sweep, :mod:`~mpa_planner.core.windows`)
 move disjoint middle points and none of them is another's context, so they can be optimised
 side by side. One evaluation of a window's few candidates costs mostly its fixed overhead
-(~0.15 ms against ~10 us a candidate, measured on a 24-variable window of a 512 x 512 maze), and
-the map's squares' terms dominate it; :class:`WindowStack` maps every window's candidates through
-its own spline and evaluates all their points against the map in one call
+(~0.15 ms against ~10 us a candidate, measured on a 24-variable window of a 512 x 512 maze);
+:class:`WindowStack` maps every window's candidates through its own spline and evaluates all
+their points against the map in one call
 (:meth:`~mpa_planner.core.square_terms.SquareTerms.stacked_terms`). The values are those each
 window's cost gives alone.
+
+Each window's linear maps (samples, half chords, curvatures at the knots and the Bezier control
+points' excursions, :func:`~mpa_planner.core.cost_layout.linear_maps`) are folded with its pinned
+points into one matrix of its free entries and a constant column, and the windows' matrices are
+padded to the stack's largest (zero rows and columns) and stacked: one batched product maps every
+window's candidates, and padded rows are left out of the squares' terms.
 
 The optimisers see one problem of ``S`` populations (MPA's ``num_populations`` with
 ``independent=True``, the refinement's starts): rows ``s k .. (s + 1) k - 1`` of a call belong to
@@ -29,6 +35,8 @@ class WindowStack:
 
     ``subs``: :class:`~mpa_planner.core.windows.Pinned` costs of one map, their free entries
     ``d_s <= d``; ``lower``, ``upper`` ``(d,)`` (the workspace box, x and y alternating).
+    :attr:`stacked`: evaluated together (certified costs of one map without circles, one
+    margin, one centre); else window by window.
     """
 
     def __init__(self, subs):
@@ -41,11 +49,15 @@ class WindowStack:
         self.lower = np.array(self.subs[widest].lower, float)
         self.upper = np.array(self.subs[widest].upper, float)
         costs = [s.cost for s in self.subs]
-        self._squares = costs[0]._squares
-        self.stacked = all(c.stackable for c in costs) and all(
-            c._squares is not None and c._squares.margin == self._squares.margin
-            and c.scene.grid is costs[0].scene.grid for c in costs)
-        self._owners = {}  # rows per window -> (owner, sample) of the gathered points
+        first = costs[0]
+        self._squares = first._squares
+        self.stacked = all(
+            c.stackable and c._squares is not None and c._squares.margin == first._squares.margin
+            and c.scene.grid is first.scene.grid and np.array_equal(c._centre, first._centre)
+            and (c.costs is None) == (first.costs is None) for c in costs)
+        self._points = {}  # (rows per window, windows) -> their maps and gathered points
+        if self.stacked:
+            self._build_maps(costs)
 
     def __len__(self) -> int:
         return len(self.subs)
@@ -76,48 +88,136 @@ class WindowStack:
         if not self.stacked:
             return np.concatenate([self.subs[s](X[i * k:(i + 1) * k, :self.dims[s]])
                                    for i, s in enumerate(which.tolist())])
-        return self._stacked(X, k, which.tolist())
+        return self._stacked(X.reshape(S, k, self.dim), which)
 
-    def _stacked(self, X, k, which):
-        """Return the costs of ``X`` ``(S k, d)`` (``S = len(which)``), the squares at once."""
-        parts, wholes = [], []
-        for i, s in enumerate(which):
-            sub = self.subs[s]
-            whole = sub._whole(X[i * k:(i + 1) * k, :self.dims[s]])
-            wholes.append(whole)
-            parts.append(sub.cost.square_inputs(whole))
+    # ------------------------------------------------------------------ the stacked maps
+    def _build_maps(self, costs) -> None:
+        """
+        Fold each window's linear maps and pinned points into ``F`` ``(S, R, d)`` and ``C``.
+
+        Rows (padded to the stack's ``M`` samples and ``N`` middle points): for x then y, the
+        ``M + N`` query points (samples, then middle points), the ``M + 1`` half chords, the
+        ``N + 2`` scaled second derivatives at the knots; then the ``8 (N + 1)`` excursions
+        of the control points out of the bounds. Padded rows are zero.
+        """
+        Ms = [c.num_interpolation_points for c in costs]
+        Ns = [c.num_middle_points for c in costs]
+        M, N = max(Ms), max(Ns)
+        self.M, self.N = M, N
+        comp_rows = 2 * M + 2 * N + 3
+        R = 2 * comp_rows + 8 * (N + 1)
+        S = len(costs)
+        F = np.zeros((S, R, self.dim))
+        C = np.zeros((S, R))
+        valid = np.zeros((S, M + N), dtype=bool)  # the query points that are a window's
+        sample_valid = np.zeros((S, M), dtype=bool)
+        for s, (sub, cost) in enumerate(zip(self.subs, costs)):
+            m, n = cost.num_interpolation_points, cost.num_middle_points
+            lay = cost.layout
+            full = np.zeros((lay.rows - lay.linear, 2 * n + 1))
+            for rows, comp, Wc in cost._W_runs:
+                full[rows, comp:2 * n:2] = Wc[:, :n]
+                full[rows, 2 * n] = Wc[:, n]
+            nq, B = m + n, lay.block
+            src = []  # (rows of full, rows of the stack)
+            for comp in (0, 1):
+                base, out = comp * B, comp * comp_rows
+                src += [(np.arange(base, base + m), out + np.arange(m)),
+                        (np.arange(base + m, base + nq), out + M + np.arange(n)),
+                        (np.arange(base + nq, base + nq + m + 1), out + M + N + np.arange(m + 1)),
+                        (np.arange(base + nq + m + 1, base + B), out + 2 * M + N + 1
+                         + np.arange(n + 2))]
+            nbox = lay.rows - lay.linear - 2 * B
+            src.append((np.arange(2 * B, 2 * B + nbox), 2 * comp_rows + np.arange(nbox)))
+            frm = np.concatenate([a for a, _ in src])
+            to = np.concatenate([b for _, b in src])
+            free = sub._free
+            pinned = np.setdiff1d(np.arange(2 * n), free)
+            F[s, to, :len(free)] = full[frm][:, free]
+            C[s, to] = full[frm][:, pinned] @ sub._x[pinned] + full[frm, 2 * n]
+            valid[s, :m] = True
+            valid[s, M:M + n] = True
+            sample_valid[s, :m] = True
+        self._F, self._C = F, C
+        self._valid, self._sample_valid = valid, sample_valid
+        self._rows = comp_rows
+        first = costs[0]
+        self._penalty = np.array([c.penalty for c in costs])
+        self._weight = np.array([c.cost_weight for c in costs])
+        self._costs, self._centre = first.costs, first._centre
+
+    def _stacked(self, X, which):
+        """Return the costs ``(S k,)`` of ``X`` ``(S, k, d)`` of windows ``which`` at once."""
+        S, k, _ = X.shape
+        M, N, cr = self.M, self.N, self._rows
+        F, C, idx, owner, sample = self._part(k, which)
+        A = np.matmul(F, X.transpose(0, 2, 1))  # (S, R, k)
+        A += C[:, :, None]
+        qx, qy = A[:, :M + N], A[:, cr:cr + M + N]
+        hx, hy = A[:, M + N:2 * M + N + 1], A[:, cr + M + N:cr + 2 * M + N + 1]
+        cx, cy = A[:, 2 * M + N + 1:cr], A[:, cr + 2 * M + N + 1:2 * cr]
+        e = hx * hx
+        e += hy * hy  # (S, M + 1, k) squared half chords
+        es = np.sqrt(e)
+        length = 2.0 * es.sum(axis=1)  # (S, k)
+        c2 = cx * cx
+        c2 += cy * cy
+        dev = np.sqrt(c2.max(axis=1))  # (S, k) the curve's deviation bound from its chords
+        bounds_v = np.maximum(A[:, 2 * cr:], 0.0).sum(axis=1)
         mm = self._squares.margin
-        zs, needs = [], []
-        for z, ll, e, _, _ in parts:
-            t = np.sqrt(ll + ((mm + e) ** 2)[None, :]).ravel()
-            need = np.full(len(z), mm)
-            need[:len(t)] = t
-            zs.append(z)
-            needs.append(need)
-        owner, sample = self._owners_of(k, which, [len(z) for z in zs],
-                                        [p[1].size for p in parts])
-        n = len(which) * k
-        v, inside = self._squares.stacked_terms(np.concatenate(zs), np.concatenate(needs),
-                                                owner, sample, n)
-        out = np.empty(n)
-        for i, (s, whole, (_, _, _, length, bounds_v)) in enumerate(zip(which, wholes, parts)):
-            rows = slice(i * k, (i + 1) * k)
-            out[rows] = self.subs[s].cost.finish(whole, length, bounds_v + v[rows],
-                                                 inside[rows]).cost
-        return out
+        need = np.full((S, M + N, k), mm)
+        t = need[:, :M]
+        np.maximum(e[:, :-1], e[:, 1:], out=t)  # the longer half chord at each sample
+        t += np.square(mm + dev)[:, None, :]
+        np.sqrt(t, out=t)
+        z = np.empty(qx.shape, dtype=complex)
+        z.real, z.imag = qx, qy
+        v, inside = self._squares.stacked_terms(z.reshape(-1).take(idx),
+                                                need.reshape(-1).take(idx), owner, sample, S * k)
+        v = v.reshape(S, k) + bounds_v
+        cost = v * self._penalty[which][:, None]
+        cost += 1.0
+        cost *= length
+        if self._costs is not None:
+            f = self._costs.at(qx[:, :M] + self._centre[0], qy[:, :M] + self._centre[1])
+            wgt = np.where(self._sample_valid[which][:, :, None], es[:, :-1] + es[:, 1:], 0.0)
+            cost += self._weight[which][:, None] * np.einsum("smk,smk->sk", f, wgt)
+        cost[inside.reshape(S, k)] = np.inf
+        self._offer(X, which, v, cost, length)
+        return cost.reshape(-1)
 
-    def _owners_of(self, k, which, points, samples):
-        """Return ``(owner, sample)`` of the gathered points, ``k`` rows a window (cached)."""
-        key = (k, tuple(which))
-        got = self._owners.get(key)
+    def _offer(self, X, which, v, cost, length) -> None:
+        """Count the evaluations and offer each window's cheapest certified candidate."""
+        ok = (v == 0.0) & np.isfinite(cost)
+        best = np.where(ok, cost, np.inf).argmin(axis=1)
+        for i, s in enumerate(which.tolist()):
+            c = self.subs[s].cost
+            c.evaluations += X.shape[1]
+            j = int(best[i])
+            if ok[i, j] and cost[i, j] < c.best.cost:
+                c.best.cost = float(cost[i, j])
+                c.best.x = self.subs[s].full(X[i, j, :self.dims[s]])
+
+    def _part(self, k, which):
+        """
+        Return the maps of windows ``which`` and their points with ``k`` rows a window (kept).
+
+        ``(F, C, index, owner, sample)``: the windows' maps, and of the gathered points (their
+        windows' query points, padding left out) the flat index into ``(S, M + N, k)``, the row
+        of ``X`` each belongs to and whether it is a sample.
+        """
+        key = (k, tuple(which.tolist()))
+        got = self._points.get(key)
         if got is None:
-            owner, sample = [], []
-            for i, (p, ms) in enumerate(zip(points, samples)):
-                owner.append(i * k + np.arange(p) % k)
-                mask = np.zeros(p, dtype=bool)
-                mask[:ms] = True
-                sample.append(mask)
-            if len(self._owners) >= 8:
-                self._owners.clear()
-            got = self._owners[key] = (np.concatenate(owner), np.concatenate(sample))
+            S, Q = len(which), self.M + self.N
+            whole = S == len(self.subs) and bool(np.all(which == np.arange(S)))
+            F, C = (self._F, self._C) if whole else (self._F[which], self._C[which])
+            keep = np.broadcast_to(self._valid[which][:, :, None], (S, Q, k))
+            idx = np.flatnonzero(keep)
+            s_of, rest = np.divmod(idx, Q * k)
+            q_of, j_of = np.divmod(rest, k)
+            got = (F, C, idx, s_of * k + j_of, q_of < self.M)
+            if len(self._points) >= 8:
+                self._points.clear()
+            self._points[key] = got
         return got

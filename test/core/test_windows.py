@@ -181,8 +181,12 @@ def test_an_explicit_refine_is_kept_by_a_windowed_plan():
     assert plan(sc, margin=margin, seed=0, refine=7).settings["refine"] == 7
 
 
-def _sweep_windows(sc, margin):
-    """Return a sweep of ``sc``'s windowed plan's route and its windows' ``(PathCost, Pinned)``."""
+def _sweep_windows(sc, margin, costs=None):
+    """
+    Return a sweep of ``sc``'s windowed plan's route and its windows' ``(PathCost, Pinned)``.
+
+    Each window twice: the stack's costs and their twins, evaluated alone.
+    """
     res = plan(sc, margin=margin, seed=0)
     x = res.middle_points.ravel()
     sweep = Sweep(sc, x, res.knots_t, res.settings["num_interpolation_points"])
@@ -191,36 +195,50 @@ def _sweep_windows(sc, margin):
         _, sub_t, m, tangents, xw, fixed = sweep.problem(w, 4)
         scw = sc.with_ends((sweep.knots[w.lo].real, sweep.knots[w.lo].imag),
                            (sweep.knots[w.hi].real, sweep.knots[w.hi].imag))
-        cost = PathCost(scw, len(xw) // 2, m, margin=margin, knots_t=sub_t,
-                        end_tangents=tangents)
-        made.append((cost, Pinned(cost, xw, fixed)))
+        pair = [PathCost(scw, len(xw) // 2, m, margin=margin, knots_t=sub_t,
+                         end_tangents=tangents, costs=costs, cost_weight=0.0 if costs is None
+                         else 1.5) for _ in range(2)]
+        made.append(tuple((c, Pinned(c, xw, fixed)) for c in pair))
     return sweep, made
 
 
-def test_a_stack_of_windows_gives_each_window_its_own_cost():
-    # the stack's one pass over the map's squares against each window's own PathCost, on
-    # candidates near the route (clear), across walls (violations) and in walls (inf)
+@pytest.mark.parametrize("with_costs", [False, True])
+def test_a_stack_of_windows_gives_each_window_its_own_cost(with_costs):
+    # the stack's batched maps and one pass over the map's squares against each window's own
+    # PathCost (windows of different sizes), on candidates near the route (clear), across walls
+    # (violations) and in walls (inf), with and without a cost term; the same evaluations
+    # counted and the same cheapest certified candidate kept
+    from mpa_planner.core.costfield import CostField
+
     sc, _, margin = _maze_pair()
-    _, made = _sweep_windows(sc, margin)
+    costs = CostField.from_distance(sc, margin) if with_costs else None
+    _, made = _sweep_windows(sc, margin, costs)
     group = window_stacks(len(made))[0]
-    subs = [made[k][1] for k in group]
+    subs = [made[k][0][1] for k in group]
+    alone = [made[k][1][1] for k in group]
     stack = WindowStack(subs)
     assert stack.stacked and len(stack) == len(group) > 1
+    assert len({s.cost.num_interpolation_points for s in subs}) > 1  # padded to the largest
     rng = np.random.default_rng(1)
     guesses = stack.pad([s.free(s._x) for s in subs])
     for k, spread in ((1, 0.0), (6, 0.02), (6, 0.3), (3, 2.0)):
         X = np.repeat(guesses, k, axis=0) + rng.normal(0, spread, (len(subs) * k, stack.dim))
         got = stack(X)
-        want = np.concatenate([s(X[i * k:(i + 1) * k, :s.dim]) for i, s in enumerate(subs)])
+        want = np.concatenate([s(X[i * k:(i + 1) * k, :s.dim]) for i, s in enumerate(alone)])
         np.testing.assert_array_equal(np.isinf(got), np.isinf(want))
         fin = np.isfinite(want)
-        np.testing.assert_allclose(got[fin], want[fin], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(got[fin], want[fin], rtol=1e-9)
+        assert fin.all() if spread <= 0.02 else (fin.any() if spread < 1 else not fin.all())
         # a subset of the windows: rows by the windows named
         which = np.arange(len(subs))[::2]
         part = stack(np.vstack([X[i * k:(i + 1) * k] for i in which]), which)
         np.testing.assert_allclose(part, np.concatenate([got[i * k:(i + 1) * k] for i in which]))
-    assert any(np.isinf(stack(np.repeat(guesses, 3, axis=0)
-                              + rng.normal(0, 2.0, (3 * len(subs), stack.dim)))))
+        for i in which:  # the twins see what the part saw
+            alone[i](X[i * k:(i + 1) * k, :alone[i].dim])
+    for s, a in zip(subs, alone):
+        assert s.cost.evaluations == a.cost.evaluations
+        assert s.cost.best.cost == pytest.approx(a.cost.best.cost, rel=1e-9)
+        np.testing.assert_array_equal(s.cost.best.x, a.cost.best.x)
 
 
 def test_window_stacks_group_windows_that_share_no_point():
