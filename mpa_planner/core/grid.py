@@ -376,6 +376,11 @@ class OccupancyMap:
         i = np.clip(np.rint(v), 0, lat.shape[0] - 1).astype(np.intp)
         return lattice_node_bounds(lat[i, j], step * np.hypot(u - j, v - i), self.lattice_cap)
 
+    def padded_occupied(self, reach: int) -> np.ndarray:
+        """Return the occupied cells with ``reach`` free cells on every side (kept a reach)."""
+        return self._cached(("padded_occupied", int(reach)),
+                            lambda: np.pad(self.occupied, int(reach)))
+
     def near_clearance(self, pts: np.ndarray, reach: int = 2) -> np.ndarray:
         """
         Return the exact distance ``(P,)`` (m) from points ``(P, 2)`` to the occupied cells.
@@ -385,7 +390,7 @@ class OccupancyMap:
         """
         u = (pts[:, 0] - self.origin[0]) / self.resolution
         v = (pts[:, 1] - self.origin[1]) / self.resolution
-        d = near_cell_distance(self.occupied, u, v, reach)
+        d = near_cell_distance(self.occupied, u, v, reach, self.padded_occupied(reach))
         return np.minimum(d, reach) * self.resolution
 
     def centre_clearance(self) -> np.ndarray:
@@ -415,7 +420,8 @@ def _near_pairs(index, u, v, r2, di, dj):
     return pi, k[pi, pk]
 
 
-def near_cell_distance(occupied: np.ndarray, u: np.ndarray, v: np.ndarray, reach: int):
+def near_cell_distance(occupied: np.ndarray, u: np.ndarray, v: np.ndarray, reach: int,
+                       padded: np.ndarray | None = None):
     """
     Return the exact distance ``(P,)`` (cells) from points to the occupied cells near them.
 
@@ -425,20 +431,26 @@ def near_cell_distance(occupied: np.ndarray, u: np.ndarray, v: np.ndarray, reach
     farther away is more than ``reach`` from the point), else some value above it (inf when
     none is near). One array of ``(2 reach + 1)^2`` cells a point: no loop, no tree; the gaps
     to a cell's columns and rows are found once a point (``2 reach + 1`` each) and summed.
+    ``padded``: ``occupied`` with ``p >= reach`` free cells on every side
+    (:meth:`OccupancyMap.padded_occupied`), which saves the bounds tests.
     """
     h, w = occupied.shape
     side = np.arange(-reach, reach + 1)
-    i = np.floor(v).astype(np.intp)[:, None] + side[None, :]  # (P, s) rows around each point
-    j = np.floor(u).astype(np.intp)[:, None] + side[None, :]
+    if padded is None:
+        padded = np.pad(occupied, reach)
+    p = (padded.shape[0] - h) // 2
+    wp = padded.shape[1]
+    # a point's own cell, kept within the padding (one farther off is more than reach away)
+    i0 = np.clip(np.floor(v), reach - p - 0.0, h - 1 + p - reach).astype(np.intp)
+    j0 = np.clip(np.floor(u), reach - p - 0.0, w - 1 + p - reach).astype(np.intp)
+    i = i0[:, None] + side[None, :]  # (P, s) rows around each point
+    j = j0[:, None] + side[None, :]
     gap_v = np.maximum(np.maximum(i - v[:, None], v[:, None] - (i + 1)), 0.0)
     gap_u = np.maximum(np.maximum(j - u[:, None], u[:, None] - (j + 1)), 0.0)
     d2 = np.square(gap_v)[:, :, None] + np.square(gap_u)[:, None, :]  # (P, s, s)
-    row_in, col_in = (i >= 0) & (i < h), (j >= 0) & (j < w)
-    cell = np.clip(i, 0, h - 1)[:, :, None] * w + np.clip(j, 0, w - 1)[:, None, :]
-    hit = occupied.reshape(-1).take(cell)
-    hit &= row_in[:, :, None]
-    hit &= col_in[:, None, :]
-    d2[~hit] = np.inf
+    cell = ((i + p) * wp)[:, :, None] + (j + p)[:, None, :]
+    free = ~padded.reshape(-1).take(cell)
+    np.copyto(d2, np.inf, where=free)
     return np.sqrt(d2.reshape(len(d2), -1).min(axis=1))
 
 

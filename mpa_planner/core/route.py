@@ -262,7 +262,7 @@ class SegmentChecker:
         g = self.grid
         x = (p[0] + t * d[seg, 0] - g.origin[0]) / res
         y = (p[1] + t * d[seg, 1] - g.origin[1]) / res
-        dist = near_cell_distance(g.occupied, x, y, reach) * res
+        dist = near_cell_distance(g.occupied, x, y, reach, g.padded_occupied(reach)) * res
         return np.minimum.reduceat(dist, starts), need2
 
     def clearance(self, p: np.ndarray, q: np.ndarray, within: float) -> float:

@@ -38,6 +38,7 @@ class SquareTerms:
         self.inv_s2 = 1.0 / (0.5 * grid.resolution + margin) ** 2
         self.tree = grid.square_tree()
         self.occupied = grid.occupied
+        self.grid = grid
         self.res = grid.resolution
 
     def terms(self, z, ll, e, ms, n, m):
@@ -145,7 +146,7 @@ class SquareTerms:
         """
         res = self.res
         d = near_cell_distance(self.occupied, (z.real - self.x0) / res, (z.imag - self.y0) / res,
-                               reach)
+                               reach, self.grid.padded_occupied(reach))
         d *= res
         return d
 

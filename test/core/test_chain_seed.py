@@ -53,7 +53,8 @@ def test_near_clearance_is_the_exact_distance_to_the_cells():
     rng = np.random.default_rng(3)
     occ = rng.random((30, 40)) < 0.3
     grid = map_from_grid(np.where(occ, 100, 0).astype(np.int8), 0.2, (-1.3, 2.1))
-    pts = rng.uniform((-1.5, 1.9), (-1.3 + 8.2, 2.1 + 6.2), (3000, 2))
+    # on the map and up to 8 cells off it (the search's window is clamped there)
+    pts = rng.uniform((-2.9, 0.5), (-1.3 + 8.0 + 1.6, 2.1 + 6.0 + 1.6), (4000, 2))
     rows, cols = np.nonzero(occ)
     centres = grid.cell_centres(rows, cols)
     # brute force: every occupied cell's square (half side 0.1 m), the closed-form box distance
