@@ -118,7 +118,8 @@ def _refine_each(fun, x, rng, iterations, lam, sigma0, callback, iteration_offse
             break
         if stall_iterations is not None and it >= stall_iterations:
             now, then = f[live], per[it - stall_iterations, live]
-            done = np.isfinite(now) & (then - now <= stall_tol * np.abs(now))
+            with np.errstate(invalid="ignore"):  # (inf - inf where a start is still infeasible)
+                done = np.isfinite(now) & (then - now <= stall_tol * np.abs(now))
             live = live[~done]
             if not len(live):
                 break
