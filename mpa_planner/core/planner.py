@@ -32,7 +32,8 @@ from .seeding import (FLANK_CELLS, chord_parameters, clearance_estimate, route_g
                       seed_points)
 from .sizing import MIN_SAMPLES_PER_PIECE, Size, size_for
 from .window_stack import WindowStack
-from .windows import Pinned, Sweep, WholeCurve, whole_spline, window_stacks, windows_for
+from .windows import (STACKED_FROM, Pinned, Sweep, WholeCurve, whole_spline, window_stacks,
+                      windows_for)
 
 __all__ = ["plan", "plan_through", "evaluate", "prepare", "PlanResult", "PlanStatus", "PRESETS",
            "ALGORITHMS", "DEFAULT_COST_WEIGHT"]
@@ -475,7 +476,7 @@ def _plan_windows(scene, args: PlanArgs, size: Size, route, plan_margin, rng, ca
     shares = WindowShares(clock, len(wins)) if clock is not None else None
     run, opts = _SweepRun(), _run_options(args, route, windowed=True)
     run.options = opts
-    stacked = OPTIMIZERS[args.algorithm].independent
+    stacked = OPTIMIZERS[args.algorithm].independent and len(wins) >= STACKED_FROM
     done = 0
     for group in (window_stacks(len(wins)) if stacked else ([k] for k in range(len(wins)))):
         if clock is not None and clock.expired():  # the rest keep their seed

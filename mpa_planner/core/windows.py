@@ -5,9 +5,9 @@ A winding grid route pins its spline with hundreds of middle points. One populat
 all of them costs far more than the route grows (an evaluation is ``M x N``, and the iterations
 needed grow with ``N``). Here the middle points are optimised at most :data:`WINDOW_CORE` at a
 time, window after window from start to goal, so work and memory grow with the route. Windows
-that share no point (every other one) are optimised side by side, up to :data:`STACK_WINDOWS` at
-once (:func:`window_stacks`, :mod:`~mpa_planner.core.window_stack`): one evaluation of all of
-them instead of one each.
+that share no point (every other one) are optimised side by side on routes of at least
+:data:`STACKED_FROM` windows, up to :data:`STACK_WINDOWS` at once (:func:`window_stacks`,
+:mod:`~mpa_planner.core.window_stack`): one evaluation of all of them instead of one each.
 
 There are no joins: the curve is always the one not-a-knot cubic spline through start, every
 middle point and goal over the route's chord-length knots (C2 everywhere by construction). A
@@ -28,8 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-__all__ = ["WINDOW_CORE", "WINDOW_CONTEXT", "STACK_WINDOWS", "Window", "windows_for",
-           "window_stacks", "whole_spline", "Sweep", "WholeCurve", "Pinned"]
+__all__ = ["WINDOW_CORE", "WINDOW_CONTEXT", "STACK_WINDOWS", "STACKED_FROM", "Window",
+           "windows_for", "window_stacks", "whole_spline", "Sweep", "WholeCurve", "Pinned"]
 
 #: middle points a window moves; routes with at most WINDOWED_ABOVE are optimised whole
 WINDOW_CORE = 12
@@ -40,6 +40,11 @@ WINDOW_CONTEXT = 4
 WINDOWED_ABOVE = 24
 #: windows optimised at once (:func:`window_stacks`) at most
 STACK_WINDOWS = 32
+#: a route of fewer windows runs them one at a time: stacks of 2-3 windows (a Nav2 warehouse
+#: costmap's routes have 3-6) saved nothing in-process, and in the node under the Nav2 soak's
+#: load they had a longer tail (10 minutes each, back to back: goal-to-result p99 1.64x against
+#: 1.50x the same plans in-process, 85 against 0 goal acceptances over 20 ms; why is not known)
+STACKED_FROM = 8
 
 
 @dataclass(frozen=True)

@@ -265,6 +265,13 @@ def test_a_stacked_sweep_plans_what_a_window_by_window_sweep_plans(monkeypatch):
     monkeypatch.setitem(optimizers.OPTIMIZERS, "mpa",
                         dataclasses.replace(optimizers.OPTIMIZERS["mpa"], independent=False))
     alone = plan(sc, margin=margin, seed=2)
+    # a route of fewer windows than STACKED_FROM runs them one at a time, as without stacks
+    from mpa_planner.core import planner
+
+    monkeypatch.undo()
+    monkeypatch.setattr(planner, "STACKED_FROM", stacked.settings["windows"] + 1)
+    np.testing.assert_array_equal(plan(sc, margin=margin, seed=2).middle_points,
+                                  alone.middle_points)
     for r in (stacked, alone):
         assert r.success and cell_clearance(r.path, grid) >= margin - 1e-9
     assert stacked.length == pytest.approx(alone.length, rel=0.01)
