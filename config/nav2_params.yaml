@@ -8,7 +8,7 @@
     transform_tolerance: 0.1                 # s
     costmap_topic: /global_costmap/costmap   # Nav2's global costmap, and its _updates (map_msgs)
     cost_threshold: 100                      # lethal cells are the obstacles, kept robot_radius away
-    cost_weight: 1.2                         # the costmap's cost in the path's cost (0: shortest path)
+    cost_weight: 2.0                         # the costmap's cost in the path's cost (0: shortest path)
     allow_unknown: true                      # as Nav2's planners by default
     planner_ids: [GridBased]                 # what Nav2's default behaviour trees send
     robot_radius: 0.22                       # m, as nav2_bringup (a footprint: its inscribed radius)

@@ -26,7 +26,7 @@ planner_node:
     robot_pose_type: odometry      # read-only; odometry | pose_stamped | pose_with_covariance_stamped
     costmap_topic: global_costmap/costmap   # read-only; Nav2's costmap (OccupancyGrid); replaces the map; "" for none
     cost_threshold: 100            # costmap cells with cost >= this are obstacles (100 lethal), kept robot_radius away
-    cost_weight: 1.2               # the costmap's cost in the path's cost: L + w * integral of c/252 ds (0: shortest)
+    cost_weight: 2.0               # the costmap's cost in the path's cost: L + w * integral of (c/252)^2 ds (0: shortest)
     costs_on_maps: false           # without a costmap, cost the map and circles by Nav2's inflation formula
     inflation_radius: 0.70         # m, costs_on_maps: Nav2's inflation_radius
     cost_scaling_factor: 3.0       # 1/m, costs_on_maps: Nav2's cost_scaling_factor

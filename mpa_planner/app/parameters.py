@@ -143,8 +143,8 @@ PARAMETERS: dict[str, Spec] = {
         "safety_distance away (100: the lethal ones; 99 adds the inscribed ones)", 1, 100
     ),
     "cost_weight": Spec(
-        1.2, float, "weight of the ground's cost in the path's cost: L + cost_weight * "
-        "integral of c / 252 ds over the costmap's costs c (on maps and circles only with "
+        2.0, float, "weight of the ground's cost in the path's cost: L + cost_weight * "
+        "integral of (c / 252)^2 ds over the costmap's costs c (on maps and circles only with "
         "costs_on_maps); 0: the shortest certified path", 0.0, 1e6
     ),
     "costs_on_maps": Spec(

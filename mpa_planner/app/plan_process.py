@@ -105,7 +105,7 @@ def _recipe(obj, token_of_held):
     """Return what ``obj`` (an OccupancyMap or CostField) is made from, to send it."""
     OccupancyMap, CostField = _kinds()
     if isinstance(obj, CostField):
-        return ("costs", obj.values, obj.resolution, obj.origin)
+        return ("costs", obj.values, obj.resolution, obj.origin, obj.power)
     return ("grid", obj.occupied, obj.resolution, obj.origin, obj.lattice_cap,
             None if obj.follows is None else token_of_held(obj.follows))
 
@@ -114,8 +114,8 @@ def _build(recipe, held):
     """Return the object of a recipe (in the child); ``held(token)``: a kept one, or None."""
     OccupancyMap, CostField = _kinds()
     if recipe[0] == "costs":
-        _, values, res, origin = recipe
-        return CostField(values, res, origin)
+        _, values, res, origin, power = recipe
+        return CostField(values, res, origin, power)
     _, occupied, res, origin, cap, previous = recipe
     grid = OccupancyMap(occupied, res, origin,
                         previous=None if previous is None else held(previous))

@@ -400,8 +400,9 @@ def _plan_args(p) -> None:
     """Add the ``plan`` command's arguments."""
     _scene_args(p)
     p.add_argument(
-        "--cost-weight", type=float, help="add cost_weight * integral of the ground's cost along "
-        "the path (Nav2's inflation formula on the exact distance field; 0: shortest path)")
+        "--cost-weight", type=float, help="add cost_weight * integral of the ground's cost "
+        "squared along the path (Nav2's inflation formula on the exact distance field; 0: "
+        "shortest path)")
     p.add_argument("--inflation-radius", type=float,
                    help="m, how far from an obstacle the cost reaches (default 0.70)")
     p.add_argument("--cost-scaling-factor", type=float,

@@ -10,13 +10,15 @@ with Nav2's inflation formula (:meth:`CostField.from_distance`):
 the inscribed radius and 0 beyond the inflation radius (``nav2_costmap_2d``'s inflation layer,
 ``k`` its ``cost_scaling_factor``), ``d`` the distance to the nearest obstacle.
 
-The path cost term is ``w * integral of f(s) ds`` along the curve (m): a metre along an inscribed
-edge costs ``w`` metres more, a metre beyond the inflation radius nothing. It is the continuous
-form of NavFn's search, which adds a cell's cost linearly to the step through it (Theta* adds its
-square), and of the figure Nav2 users judge a path by, its mean cost; the square was measured to
-trade length for cost unevenly across maps (turtlebot3_world against a warehouse). Nav2's
-exponential makes ``f(d1) + f(d2)`` convex between two walls, so the cheapest line keeps to the
-middle of a corridor or a door, and a path cuts a corner only where the length saved pays for it.
+The path cost term is ``w * integral of f(s)^2 ds`` along the curve (m), :data:`COST_POWER` the
+exponent: a metre along an inscribed edge costs ``w`` metres more, a metre at the inflation
+radius ``w (e^(-k (r_inflation - r_inscribed)))^2`` (0.056 w with Nav2's defaults), beyond it
+nothing. The square is what Nav2's Theta* adds a cell (NavFn adds the cost itself): it charges the
+last few centimetres to a wall far more than the wide low-cost band of the inflation zone, so a
+path keeps off walls and corners without paying length to leave every aisle's faint cost (the
+linear form was measured too: README, *Beside Nav2's planners*). Nav2's exponential makes
+``f(d1)^2 + f(d2)^2`` convex between two walls, so the cheapest line keeps to the middle of a
+corridor or a door, and a path cuts a corner only where the length saved pays for it.
 It shapes paths only: safety is the certificate's (the robot's disc against the obstacles),
 whatever the cost says.
 """
@@ -27,10 +29,12 @@ import numpy as np
 
 from .scene import InvalidValueError
 
-__all__ = ["CostField", "NAV2_INFLATION", "nav2_costmap_cost"]
+__all__ = ["CostField", "NAV2_INFLATION", "COST_POWER", "nav2_costmap_cost"]
 
 #: nav2_bringup's Jazzy inflation layer: (inflation_radius m, cost_scaling_factor 1/m)
 NAV2_INFLATION = (0.70, 3.0)
+#: the exponent of the normalised cost in the cost term's integrand (see the module)
+COST_POWER = 2
 #: cells along the longer side of the raster of a scene without a map (circles only)
 RASTER_CELLS = 400
 
@@ -63,13 +67,15 @@ _NAV2_COST_TABLE = _nav2_cost(np.arange(-1.0, 101.0))
 
 class CostField:
     """
-    Normalised costs ``values`` ``(H, W)`` in [0, 1] at cell centres, interpolated bilinearly.
+    Normalised costs ``values`` ``(H, W)`` in [0, 1] at cell centres; the cost term's integrand.
 
-    ``resolution`` m per cell; ``origin`` (x, y) of the lower-left corner of cell (0, 0)
-    (row 0 at ``y = origin[1]``). Outside the grid the nearest edge cell's value holds.
+    The integrand is ``values ** power`` (:data:`COST_POWER`) at the cell centres, interpolated
+    bilinearly (:meth:`at`). ``resolution`` m per cell; ``origin`` (x, y) of the lower-left corner
+    of cell (0, 0) (row 0 at ``y = origin[1]``). Outside the grid the nearest edge cell's value
+    holds.
     """
 
-    def __init__(self, values, resolution: float, origin=(0.0, 0.0)):
+    def __init__(self, values, resolution: float, origin=(0.0, 0.0), power: float = COST_POWER):
         v = np.asarray(values, dtype=float)
         if v.ndim != 2 or v.size == 0:
             raise InvalidValueError("costs", v.shape, "must be a non-empty 2-D array")
@@ -79,18 +85,24 @@ class CostField:
         res = float(resolution)
         if not np.isfinite(res) or res <= 0:
             raise InvalidValueError("resolution", resolution, "must be finite and > 0")
+        if not np.isfinite(power) or power <= 0:
+            raise InvalidValueError("power", power, "must be finite and > 0")
+        self.power = float(power)
         self.values = v
         self.values.setflags(write=False)
-        self._flat = np.ascontiguousarray(v).ravel()
+        self.integrand = v if self.power == 1.0 else v ** self.power  # (H, W)
+        self.integrand.setflags(write=False)
+        self._flat = np.ascontiguousarray(self.integrand).ravel()
         self.resolution = res
         self.origin = (float(origin[0]), float(origin[1]))
         self._at_cells = {}  # grid geometry -> f at its cell centres (see at_cells)
         self._step_costs = None  # (grid geometry, weight), 1 + weight f (see step_costs)
 
     @classmethod
-    def from_occupancy_values(cls, values, resolution: float, origin=(0.0, 0.0)) -> "CostField":
+    def from_occupancy_values(cls, values, resolution: float, origin=(0.0, 0.0),
+                              power: float = COST_POWER) -> "CostField":
         """From a Nav2 costmap as published (0-100, -1): see :func:`nav2_costmap_cost`."""
-        return cls(nav2_costmap_cost(values), resolution, origin)
+        return cls(nav2_costmap_cost(values), resolution, origin, power)
 
     @classmethod
     def from_distance(cls, scene, inscribed_radius: float,
@@ -135,7 +147,7 @@ class CostField:
         return cls(f, res, origin)
 
     def at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """``f`` bilinear at points ``x``, ``y`` (any equal shapes, m): the term's integrand."""
+        """Return the integrand ``f^power`` bilinear at points ``x``, ``y`` (equal shapes, m)."""
         res = self.resolution
         h, w = self.values.shape
         u = (np.asarray(x, float) - self.origin[0]) / res - 0.5
@@ -154,15 +166,15 @@ class CostField:
 
     def at_cells(self, grid) -> np.ndarray:
         """
-        ``(H, W)`` ``f`` at the cell centres of ``grid`` (an OccupancyMap), read-only, kept.
+        ``(H, W)`` integrand at the cell centres of ``grid`` (an OccupancyMap), read-only, kept.
 
-        The values themselves when the grids coincide (a costmap's costs on its own cells).
+        :attr:`integrand` itself when the grids coincide (a costmap's costs on its own cells).
         """
         key = (grid.occupied.shape, grid.resolution, grid.origin)
         got = self._at_cells.get(key)
         if got is None:
             if key == (self.values.shape, self.resolution, self.origin):
-                got = self.values
+                got = self.integrand
             else:
                 rows, cols = np.indices(grid.occupied.shape)
                 c = grid.cell_centres(rows.ravel(), cols.ravel())
@@ -175,7 +187,7 @@ class CostField:
 
     def step_costs(self, grid, weight: float) -> np.ndarray:
         """
-        ``(H, W)`` ``1 + weight f`` at the cell centres of ``grid``: a grid route's cost per metre.
+        ``(H, W)`` ``1 + weight f^power`` at ``grid``'s cell centres: a grid route's cost a metre.
 
         Read-only, kept for the last weight asked (a robot plans at one).
         """
@@ -188,7 +200,7 @@ class CostField:
         return got[1]
 
     def integral(self, path: np.ndarray) -> float:
-        """``integral of f ds`` (m) along the polyline ``path`` ``(K, 2)`` (trapezoids)."""
+        """``integral of f^power ds`` (m) along the polyline ``path`` ``(K, 2)`` (trapezoids)."""
         p = np.asarray(path, float).reshape(-1, 2)
         if len(p) < 2:
             return 0.0

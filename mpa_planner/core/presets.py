@@ -39,5 +39,6 @@ PRESETS: dict[str, dict] = {
 }
 
 #: the cost term's weight when the scene has costs (a Nav2 costmap's) and none is given: a metre
-#: along an inscribed edge costs this many metres more (see costfield.py)
-DEFAULT_COST_WEIGHT = 1.2
+#: along an inscribed edge costs this many metres more (see costfield.py; measured in README,
+#: *Beside Nav2's planners*)
+DEFAULT_COST_WEIGHT = 2.0

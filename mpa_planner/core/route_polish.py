@@ -69,7 +69,9 @@ def safe_steps(grid, clearance, checker, margin: float, rows: np.ndarray, cols: 
 
 def _segment_costs(costs, cost_weight: float, resolution: float, a, bs) -> np.ndarray:
     """
-    ``integral of (1 + w f) ds`` (m) along each segment ``a``-``bs[k]`` ``(K, 2)``: ``(K,)``.
+    ``integral of (1 + w f^2) ds`` (m) along each segment ``a``-``bs[k]`` ``(K, 2)``: ``(K,)``.
+
+    ``f^2``: the CostField's integrand (:meth:`~mpa_planner.core.costfield.CostField.at`).
 
     Trapezoids of half-cell steps (the ends included), every segment sampled in one call.
     """

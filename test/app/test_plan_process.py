@@ -121,16 +121,24 @@ def test_the_worker_plans_there_with_feedback_lengths_and_preemption(proc):
     done = []
     worker = PlannerWorker(done.append, runner=proc)
     try:
-        lengths = []
+        lengths, costs = [], []
+
+        def feedback(it, cost, x):
+            lengths.append(req.cost.length_of(np.array(x)))
+            costs.append(cost)
+
         req = PlanRequest(scenes.get("1c"), dict(s.plan_kwargs(), seed=4), feedback_every=5)
-        req.feedback = lambda it, cost, x: lengths.append(req.cost.length_of(np.array(x)))
+        req.feedback = feedback
         worker.submit(req)
         assert req.done.wait(60)
         assert req.code == 0 and req.result.success
         here = plan(scenes.get("1c"), **dict(s.plan_kwargs(), seed=4))
         np.testing.assert_array_equal(req.result.path, here.path)
         assert lengths and all(np.isfinite(v) for v in lengths)
-        assert lengths[-1] >= here.length - 1e-9  # the last reported is no shorter than the end
+        # the last reported is no better than the end (by the cost minimised: with the ground's
+        # cost in it, a path of lower cost may be a little longer), and near it
+        assert costs[-1] >= here.cost - 1e-9, (costs[-1], here.cost)
+        assert abs(lengths[-1] - here.length) <= 0.01 * here.length
         long = PlanRequest(scenes.get("4c"), dict(preset="paper", seed=1, max_iterations=100000))
         worker.submit(long)
         time.sleep(0.5)

@@ -28,8 +28,12 @@ def test_the_distance_field_costs_follow_nav2s_inflation_formula():
     want = np.where(d <= 0.2, 1.0, np.exp(-3.0 * (d - 0.2)))
     want[d > 1.5] = 0.0
     assert np.allclose(f.values, want, atol=1e-12)
-    # bilinear at the cell centres gives the values back
-    assert np.allclose(f.at(x, y), want, atol=1e-12)
+    # the integrand is the square of the cost (COST_POWER), bilinear: the squares at the centres
+    assert np.allclose(f.at(x, y), want ** 2, atol=1e-12)
+    linear = CostField(f.values, res, f.origin, power=1)
+    assert np.allclose(linear.at(x, y), want, atol=1e-12)
+    with pytest.raises(InvalidValueError, match="power"):
+        CostField(f.values, res, f.origin, power=0)
 
 
 def test_the_cost_term_is_the_integral_of_the_cost_along_the_samples():
@@ -39,8 +43,8 @@ def test_the_cost_term_is_the_integral_of_the_cost_along_the_samples():
     cost = PathCost(sc.with_costs(f), 1, 50, costs=f, cost_weight=3.0)
     t = cost.terms(np.array([[5.0, 5.0]]))  # the straight segment, 8 m
     assert t.length[0] == pytest.approx(8.0)
-    assert t.cost[0] == pytest.approx(8.0 + 3.0 * 0.5 * 8.0)
-    assert cost.traversal_of([5.0, 5.0]) == pytest.approx(0.5 * 8.0)
+    assert t.cost[0] == pytest.approx(8.0 + 3.0 * 0.5 ** 2 * 8.0)  # w * integral of f^2 ds
+    assert cost.traversal_of([5.0, 5.0]) == pytest.approx(0.5 ** 2 * 8.0)
     with pytest.raises(InvalidValueError, match="cost_weight"):
         PathCost(sc, 1, 50, costs=f, cost_weight=-1.0)
     with pytest.raises(InvalidValueError, match="costs"):
