@@ -67,10 +67,8 @@ class SquareTerms:
         d = self.distances(z, need)
         inside = np.zeros(n, dtype=bool)
         inside[np.flatnonzero(d[ms:] < mm) % n] = True
-        ds, ts = d[:ms], need[:ms]
-        bad = np.flatnonzero(ds < ts)
-        v = (np.square(ts.take(bad)) - np.square(np.maximum(ds.take(bad), 0.0))) * self.inv_s2
-        return np.bincount(bad % n, weights=v, minlength=n), inside
+        bad = np.flatnonzero(d[:ms] < need[:ms])
+        return np.bincount(bad % n, weights=self._excess(d, need, bad), minlength=n), inside
 
     def stacked_terms(self, z, need, owner, sample, count):
         """
@@ -85,8 +83,12 @@ class SquareTerms:
         inside = np.zeros(count, dtype=bool)
         inside[owner[~sample & (d < self.margin)]] = True
         bad = np.flatnonzero(sample & (d < need))
-        v = (np.square(need.take(bad)) - np.square(np.maximum(d.take(bad), 0.0))) * self.inv_s2
-        return np.bincount(owner.take(bad), weights=v, minlength=count), inside
+        return np.bincount(owner.take(bad), weights=self._excess(d, need, bad),
+                           minlength=count), inside
+
+    def _excess(self, d, need, bad):
+        """Return the terms ``(len(bad),)`` of samples ``bad``: ``(T^2 - d^2) / (h + mm)^2``."""
+        return (np.square(need.take(bad)) - np.square(np.maximum(d.take(bad), 0.0))) * self.inv_s2
 
     def distances(self, z, need):
         """
