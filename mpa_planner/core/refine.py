@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from .optimizers.common import stalled
+from .optimizers.common import stalled, stalled_each
 
 __all__ = ["refine_population", "WINDOW_POINTS"]
 
@@ -117,10 +117,7 @@ def _refine_each(fun, x, rng, iterations, lam, sigma0, callback, iteration_offse
             status = 1
             break
         if stall_iterations is not None and it >= stall_iterations:
-            now, then = f[live], per[it - stall_iterations, live]
-            with np.errstate(invalid="ignore"):  # (inf - inf where a start is still infeasible)
-                done = np.isfinite(now) & (then - now <= stall_tol * np.abs(now))
-            live = live[~done]
+            live = live[~stalled_each(f[live], per[it - stall_iterations, live], stall_tol)]
             if not len(live):
                 break
     return OptimizeResult(x=x.copy(), fun=f.copy(), nfev=nfev, nit=it + 1,

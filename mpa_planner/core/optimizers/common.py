@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["check_common", "initial_population", "make_rng", "stalled"]
+__all__ = ["check_common", "initial_population", "make_rng", "stalled", "stalled_each"]
 
 
 def make_rng(seed):
@@ -66,7 +66,15 @@ def stalled(history, it: int, stall: int | None, tol: float) -> bool:
     """
     if stall is None or it < stall:
         return False
-    now, then = history[it], history[it - stall]
-    if not np.all(np.isfinite(now)):
-        return False
-    return bool(np.all(then - now <= tol * np.abs(now)))
+    return bool(np.all(stalled_each(history[it], history[it - stall], tol)))
+
+
+def stalled_each(now, then, tol: float) -> np.ndarray:
+    """
+    Tell which best costs ``now`` improved on ``then`` by at most ``tol`` of themselves.
+
+    Element by element (any equal shapes); a cost that is not finite has not stalled.
+    """
+    now, then = np.asarray(now, float), np.asarray(then, float)
+    with np.errstate(invalid="ignore"):  # (inf - inf where a cost is still infeasible)
+        return np.isfinite(now) & (then - now <= tol * np.abs(now))
