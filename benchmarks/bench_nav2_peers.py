@@ -291,7 +291,6 @@ def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
                      previous=session.costmap)
         session.use_costmap(cm, s)
         inputs.append(time.perf_counter() - t0)
-    peers = nav2_peers.Peers(cost, res, origin)
     lethal = Lethal(cost, res, origin)
     connected = Connectivity(lethal, cost.shape, radius)
     rng = np.random.default_rng(args.seed)
@@ -303,12 +302,21 @@ def run_map(name, occ, res, origin, args, costmaps, nav2_peers):
         kind = connected(ca, cb)
         kinds[kind] += 1
         found = {}
+        # A new pair of peers for every pair: the Theta* plugin's createPlan calls clearStart()
+        # before setStartAndGoal(), so it frees the *previous* plan's start cell, which the
+        # glue does not restore (it restores this plan's start); on one long-lived instance the
+        # costmap gathers free cells at every earlier start (in Nav2 the layers rewrite them the
+        # next cycle). A fresh instance clears only its default start, cell (0, 0), a map corner.
+        # Each peer plans twice and the second, warm call is timed, as in a running planner
+        # server.
+        peers = nav2_peers.Peers(cost, res, origin)
         for planner in ("navfn", "theta", "mpa"):
             if planner == "mpa":
                 if args.changing:
                     new_costmap(i, a, b)
                 path, dt, msg = plan_as_node(session, s, a, b)
             else:
+                getattr(peers, planner)(a, b)
                 t0 = time.perf_counter()
                 path, msg = getattr(peers, planner)(a, b)
                 dt = time.perf_counter() - t0
