@@ -8,7 +8,9 @@ turtlebot3_world, depot (``../shared/maps``) and a warehouse of our own
 in cells of cost < 128, at least 1 m apart. mpa_planner plans as the node does: its parameter
 defaults with ``config/nav2_params.yaml``, the costmap as the node receives it
 (``nav_msgs/OccupancyGrid`` values), the session's request and the worker. NavFn and Theta* run
-with their plugins' defaults on the same costmap, in the same run.
+with their plugins' defaults on the same costmap, in the same run, on a fresh instance for every
+pair (Theta*'s plugin frees the previous plan's start cell; see ``run_map``), their second, warm
+call timed.
 
 Every figure is measured here, not taken from a planner: the closest approach of each path's
 segments to the lethal cells' squares (exact segment-to-square distances), the mean of c/252
