@@ -95,8 +95,8 @@ class CostField:
         self._flat = np.ascontiguousarray(self.integrand).ravel()
         self.resolution = res
         self.origin = (float(origin[0]), float(origin[1]))
-        self._at_cells = {}  # grid geometry -> f at its cell centres (see at_cells)
-        self._step_costs = None  # (grid geometry, weight), 1 + weight f (see step_costs)
+        self._at_cells = {}  # grid geometry -> the integrand at its cell centres (see at_cells)
+        self._step_costs = None  # (grid geometry, weight), 1 + weight f^power (see step_costs)
 
     @classmethod
     def from_occupancy_values(cls, values, resolution: float, origin=(0.0, 0.0),

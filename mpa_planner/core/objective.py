@@ -219,7 +219,7 @@ class PathCost:
         return t
 
     def traversal_of(self, x) -> float:
-        """``integral of f^2 ds`` (m) along the M-point polyline of ``x`` ``(2N,)``; 0 without."""
+        """``integral of f^power ds`` (m) along the M-point polyline of ``x`` ``(2N,)``, else 0."""
         if self.costs is None:
             return 0.0
         z = self.samples(np.asarray(x, float)[None, :])[0]
@@ -305,7 +305,7 @@ class PathCost:
     # ----------------------------------------------------------------- private
     def _traversal_terms(self, w, n: int) -> np.ndarray:
         """
-        ``(n,)`` ``integral of f^2 ds`` along each agent's polyline (trapezoids).
+        ``(n,)`` ``integral of f^power ds`` (``costs``' integrand) along each agent's polyline.
 
         ``sum_i f_i (h_i + h_{i+1})``, ``h`` the half chords (zero before the first sample and
         after the last): the M samples' costs weighted by the half chords on their sides.

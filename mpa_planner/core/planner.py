@@ -127,8 +127,9 @@ def plan(
     ``levy_beta``, ``levy_scale``, ``variant``, ``num_populations``, ``init``;
     PSO: ``inertia``, ``inertia_damping``, ``c1``, ``c2``, ``alpha``, ``init``).
 
-    ``cost_weight`` (>= 0): the path's cost adds ``cost_weight * integral of f^2 ds``, ``f`` the
-    ground's normalised cost (:mod:`~mpa_planner.core.costfield`): ``scene.costs`` (a Nav2
+    ``cost_weight`` (>= 0): the path's cost adds ``cost_weight * integral of f^2 ds`` (``f^power``
+    of a CostField given another ``power``), ``f`` the ground's normalised cost
+    (:mod:`~mpa_planner.core.costfield`): ``scene.costs`` (a Nav2
     costmap's), or without them Nav2's inflation formula on the scene's exact distance field
     (``inflation_radius`` m, ``cost_scaling_factor`` 1/m, NAV2_INFLATION by default, the margin as
     the inscribed radius). None: DEFAULT_COST_WEIGHT when the scene has costs (and the preset
