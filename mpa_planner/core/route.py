@@ -344,10 +344,10 @@ def find_route(scene, margin: float, cost_weight: float = 0.0, expired=None) -> 
     Return a collision-free route at ``margin`` from start to goal, or why there is none.
 
     ``cost_weight > 0`` (with ``scene.costs``): the route is cheapest by ``integral of (1 +
-    cost_weight f^2) ds`` on the grid instead of shortest, and a shortcut is taken only when it
-    costs no more than the steps it replaces. ``expired``: a clock (``() -> bool``); on a grid,
-    once it says so the line-of-sight shortcuts stop and the rest of the chain of cells is the
-    route (still keeping the margin).
+    cost_weight f^2) ds`` (``f^2`` the CostField's integrand, ``f^power``) on the grid instead of
+    shortest, and a shortcut is taken only when it costs no more than the steps it replaces.
+    ``expired``: a clock (``() -> bool``); on a grid, once it says so the line-of-sight shortcuts
+    stop and the rest of the chain of cells is the route (still keeping the margin).
     """
     circles = scene.obstacle_array
     if cost_weight > 0 and scene.costs is not None:
