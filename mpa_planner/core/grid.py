@@ -454,6 +454,37 @@ def near_cell_distance(occupied: np.ndarray, u: np.ndarray, v: np.ndarray, reach
     return np.sqrt(d2.reshape(len(d2), -1).min(axis=1))
 
 
+def near_cell_offset(occupied: np.ndarray, u: np.ndarray, v: np.ndarray, reach: int,
+                     padded: np.ndarray | None = None):
+    """
+    Return ``(du, dv)`` ``(P,)`` (cells): each point less its nearest point on an occupied cell.
+
+    The cells searched, ``u``, ``v``, ``reach`` and ``padded`` as :func:`near_cell_distance`:
+    ``hypot(du, dv)`` is its distance where that is at most ``reach`` (the gradient of the
+    distance is ``(du, dv)`` over it); 0 inside an occupied cell, and where none is near.
+    """
+    h, w = occupied.shape
+    side = np.arange(-reach, reach + 1)
+    if padded is None:
+        padded = np.pad(occupied, reach)
+    p = (padded.shape[0] - h) // 2
+    wp = padded.shape[1]
+    i0 = np.clip(np.floor(v), reach - p - 0.0, h - 1 + p - reach).astype(np.intp)
+    j0 = np.clip(np.floor(u), reach - p - 0.0, w - 1 + p - reach).astype(np.intp)
+    i = i0[:, None] + side[None, :]
+    j = j0[:, None] + side[None, :]
+    off_v = v[:, None] - np.clip(v[:, None], i, i + 1)  # (P, s) to each row's nearest point
+    off_u = u[:, None] - np.clip(u[:, None], j, j + 1)
+    d2 = np.square(off_v)[:, :, None] + np.square(off_u)[:, None, :]  # (P, s, s)
+    cell = ((i + p) * wp)[:, :, None] + (j + p)[:, None, :]
+    np.copyto(d2, np.inf, where=~padded.reshape(-1).take(cell))
+    k = d2.reshape(len(d2), -1).argmin(axis=1)
+    a, b = np.divmod(k, len(side))
+    rows = np.arange(len(u))
+    near = np.isfinite(d2.reshape(len(d2), -1)[rows, k])
+    return np.where(near, off_u[rows, b], 0.0), np.where(near, off_v[rows, a], 0.0)
+
+
 def lattice_node_bounds(D: np.ndarray, r: np.ndarray, cap: float):
     """
     Return bounds ``(lo, hi)`` (m) of the distance to the squares from points near lattice nodes.

@@ -8,7 +8,13 @@ improves, and grows (x1.5) or shrinks (x0.6) each start's step size on
 success or failure. With more than ``WINDOW_POINTS`` middle points a
 perturbation moves only a random run of ``WINDOW_POINTS`` consecutive ones
 (a long path is mended where it is wrong without shaking it elsewhere).
-Every draw comes from the caller's generator.
+Where the cost of independent starts has a ``gradient(X (S, d), which) -> (S, d)``
+(a stack of windows, :class:`~mpa_planner.core.window_stack.WindowStack`), the last
+``LINE_CANDIDATES`` of a start's candidates are steps down it instead, each
+``LINE_RATIO`` times shorter than the one before, their scale following the best of them
+(a line search in the same one evaluation): on a 512 x 512 maze a window then stalls in
+about a third of the iterations, at a shorter curve. Every draw comes from the caller's
+generator.
 """
 
 from __future__ import annotations
@@ -22,6 +28,10 @@ __all__ = ["refine_population", "WINDOW_POINTS"]
 
 #: above this many middle points a perturbation moves a run of this many consecutive ones
 WINDOW_POINTS = 6
+#: candidates of a start that step down its cost's gradient (when the cost has one)
+LINE_CANDIDATES = 4
+#: ... each this many times shorter than the one before
+LINE_RATIO = 4.0
 
 
 def refine_population(
@@ -102,13 +112,20 @@ def _refine_each(fun, x, rng, iterations, lam, sigma0, callback, iteration_offse
     history = np.empty(iterations)
     per = np.empty((iterations, S))  # each start's cost after each iteration
     live = np.arange(S)
+    gradient = getattr(fun, "gradient", None) if LINE_CANDIDATES else None
+    steps = np.full(S, float(sigma0) * float(span.max()))  # the gradient steps' scale, m
     status, it = 0, -1
     for it in range(iterations):
         xl = x[live]
         cand = _candidates(xl, sigma[live], span, lower, upper, lam, rng)
+        g = None if gradient is None else gradient(xl, live)
+        if g is not None:
+            _line_candidates(cand, xl, g, steps[live], lower, upper)
         fc = np.asarray(fun(cand.reshape(len(live) * lam, d), live),
                         dtype=float).reshape(len(live), lam)
         nfev += len(live) * lam
+        if g is not None:
+            _line_steps(steps, fc, f, live)
         _keep_best(x, f, sigma, cand, fc, live)
         per[it] = f
         history[it] = f.sum()
@@ -135,6 +152,30 @@ def _candidates(x, sigma, span, lower, upper, lam, rng):
     cand = x[:, None, :] + (sigma[:, None, None] * span) * z
     np.clip(cand, lower, upper, out=cand)
     return cand
+
+
+def _line_candidates(cand, x, g, steps, lower, upper) -> None:
+    """
+    Make the last LINE_CANDIDATES of each start's candidates steps down its gradient.
+
+    ``cand`` ``(S, lam, d)`` in place; ``x`` ``(S, d)``, ``g`` ``(S, d)`` their gradients,
+    ``steps`` ``(S,)`` (m): the longest step, the others LINE_RATIO times shorter each.
+    """
+    norm = np.sqrt((g * g).sum(axis=1))
+    u = -g / np.where(norm > 0, norm, np.inf)[:, None]
+    a = steps[:, None] * LINE_RATIO ** -np.arange(LINE_CANDIDATES)[None, :]  # (S, c)
+    cand[:, -LINE_CANDIDATES:] = np.clip(x[:, None, :] + a[:, :, None] * u[:, None, :],
+                                         lower, upper)
+
+
+def _line_steps(steps, fc, f, rows) -> None:
+    """Adapt the gradient steps of starts ``rows`` to the best of their line's candidates."""
+    line = fc[:, -LINE_CANDIDATES:]
+    j = np.argmin(line, axis=1)
+    won = line[np.arange(len(rows)), j] < f[rows]
+    s = steps[rows] * LINE_RATIO ** -j.astype(float)
+    steps[rows] = np.clip(np.where(won, s * LINE_RATIO ** 0.5 * (j == 0) + s * (j > 0),
+                                   steps[rows] / LINE_RATIO ** LINE_CANDIDATES), 1e-9, None)
 
 
 def _keep_best(x, f, sigma, cand, fc, rows) -> None:

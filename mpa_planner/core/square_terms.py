@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .grid import lattice_node_bounds, near_cell_distance
+from .grid import lattice_node_bounds, near_cell_distance, near_cell_offset
 
 __all__ = ["SquareTerms"]
 
@@ -151,6 +151,19 @@ class SquareTerms:
                                reach, self.grid.padded_occupied(reach))
         d *= res
         return d
+
+    def offsets(self, z, reach: int):
+        """
+        Return each point ``z`` ``(P,)`` (centred) less its nearest point on the squares, complex.
+
+        ``d grad d`` of the distance ``d`` to the squares' union (m), where ``d`` is at most
+        ``reach`` cells (:func:`~mpa_planner.core.grid.near_cell_offset`); 0 inside a square.
+        """
+        res = self.res
+        du, dv = near_cell_offset(self.occupied, (z.real - self.x0) / res,
+                                  (z.imag - self.y0) / res, reach,
+                                  self.grid.padded_occupied(reach))
+        return (du + 1j * dv) * res
 
     def _lattice_bounds(self, z, need):
         """

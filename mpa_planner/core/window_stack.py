@@ -20,11 +20,17 @@ The optimisers see one problem of ``S`` populations (MPA's ``num_populations`` w
 ``independent=True``, the refinement's starts): rows ``s k .. (s + 1) k - 1`` of a call belong to
 window ``s``. Windows have 2-24 free variables; the stack pads them to the largest, and the
 padding is ignored.
+
+:meth:`WindowStack.gradient` gives the refinement a descent direction for each window: the
+same maps applied backwards to the length's exact gradient and to the squares' terms' (each
+violating sample pushed away from its nearest occupied cell).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from .square_terms import CELL_SEARCH_MAX
 
 __all__ = ["WindowStack"]
 
@@ -185,6 +191,69 @@ class WindowStack:
         cost[inside.reshape(S, k)] = np.inf
         self._offer(X, which, v, cost, length)
         return cost.reshape(-1)
+
+    def gradient(self, X, which) -> np.ndarray:
+        """
+        Return the gradient ``(S, d)`` of each window's cost at its point ``X`` ``(S, d)``.
+
+        Row ``i`` by window ``which[i]``, a descent direction for the refinement: the exact
+        gradient of the length, and of the squares' terms with each sample's need ``T`` held
+        fixed (its distance's gradient from the nearest point of the occupied cells within
+        CELL_SEARCH_MAX cells), and of the bounds' excursions. The traversal cost's is left
+        out (None is returned when the windows have one, or are not :attr:`stacked`).
+        """
+        if not self.stacked or self._costs is not None:
+            return None
+        X = np.asarray(X, float)
+        which = np.asarray(which, int)
+        M, N, cr = self.M, self.N, self._rows
+        F, C = self._F[which], self._C[which]
+        A = np.einsum("srd,sd->sr", F, X) + C  # (S, R)
+        hx, hy = A[:, M + N:2 * M + N + 1], A[:, cr + M + N:cr + 2 * M + N + 1]
+        e = hx * hx + hy * hy
+        es = np.sqrt(e)
+        length = 2.0 * es.sum(axis=1)
+        cx, cy = A[:, 2 * M + N + 1:cr], A[:, cr + 2 * M + N + 1:2 * cr]
+        dev = np.sqrt((cx * cx + cy * cy).max(axis=1))
+        box = A[:, 2 * cr:]
+        mm = self._squares.margin
+        need = np.sqrt(np.maximum(e[:, :-1], e[:, 1:]) + np.square(mm + dev)[:, None])  # (S, M)
+        z = A[:, :M] + 1j * A[:, cr:cr + M]
+        valid = self._sample_valid[which]
+        idx = np.flatnonzero(valid)
+        d = self._squares.distances(z.reshape(-1).take(idx), need.reshape(-1).take(idx))
+        nd = need.reshape(-1).take(idx)
+        bad = d < nd
+        G = np.zeros(A.shape)
+        penalty = self._penalty[which]
+        v = np.maximum(box, 0.0).sum(axis=1)
+        if bad.any():
+            rows = idx[bad]
+            reach = int(np.ceil(float(nd[bad].max()) / self._squares.res))
+            off = self._squares.offsets(z.reshape(-1).take(rows), min(reach, CELL_SEARCH_MAX))
+            inv_s2 = self._squares.inv_s2
+            v += np.bincount(rows // M, weights=(np.square(nd[bad])
+                                                 - np.square(np.maximum(d[bad], 0.0))) * inv_s2,
+                             minlength=len(which))
+            s_of, m_of = np.divmod(rows, M)
+            scale = 2.0 * inv_s2 * (penalty * length)[s_of]  # d cost / d (T^2 - d^2)
+            G[s_of, m_of] = -scale * off.real
+            G[s_of, cr + m_of] = -scale * off.imag
+            # T^2: the longer of the two half chords at the sample, and (margin + dev)^2
+            j = m_of + (e[s_of, m_of + 1] > e[s_of, m_of])
+            np.add.at(G, (s_of, M + N + j), scale * hx[s_of, j])
+            np.add.at(G, (s_of, cr + M + N + j), scale * hy[s_of, j])
+            top = np.argmax(cx * cx + cy * cy, axis=1)
+            sw = np.bincount(s_of, weights=scale, minlength=len(which))
+            sw *= 2.0 * (mm + dev) / np.where(dev > 0, dev, np.inf)
+            ar = np.arange(len(which))
+            G[ar, 2 * M + N + 1 + top] += sw * cx[ar, top]
+            G[ar, cr + 2 * M + N + 1 + top] += sw * cy[ar, top]
+        grow = (1.0 + penalty * v)[:, None] * 2.0 / np.where(es > 0, es, np.inf)
+        G[:, M + N:2 * M + N + 1] = grow * hx
+        G[:, cr + M + N:cr + 2 * M + N + 1] = grow * hy
+        G[:, 2 * cr:] = (penalty * length)[:, None] * (box > 0)
+        return np.einsum("srd,sr->sd", F, G)
 
     def _offer(self, X, which, v, cost, length) -> None:
         """Count the evaluations and offer each window's cheapest certified candidate."""

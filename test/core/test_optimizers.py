@@ -338,3 +338,38 @@ def test_refine_of_independent_starts_stops_each_once_stalled():
     assert fun.rows[0] == 1 + 8 * 6
     assert fun.rows[1] > fun.rows[0] and res.nfev == fun.rows.sum() - 1
     assert res.history[-1] == pytest.approx(res.fun.sum())
+
+
+class _Valley(_Shifted):
+    """A quadratic per problem (axes scaled 1..10), with its gradient."""
+
+    def __init__(self, centres, lower, upper, with_gradient):
+        super().__init__(centres, lower, upper)
+        self.scale = np.logspace(0, 1, self.centres.shape[1])
+        if with_gradient:
+            self.gradient = lambda X, which: 2 * self.scale * (X - self.centres[which])
+
+    def __call__(self, X, which=None):
+        which = np.arange(len(self.centres)) if which is None else np.asarray(which)
+        k = len(X) // len(which)
+        c = np.repeat(self.centres[which], k, axis=0)
+        return np.sum(self.scale * (X - c) ** 2, axis=1)
+
+
+def test_refine_steps_down_the_gradient_where_the_cost_has_one():
+    # the same starts and draws, with and without the cost's gradient: the line's candidates
+    # reach the valley's floor far sooner than Gaussian steps alone, and stay in the bounds
+    from mpa_planner.core.refine import refine_population
+
+    centres = np.array([[1.0, 2.0, 3.0, 4.0, 5.0, 6.0], [-3.0, 0.0, 1.0, 2.0, 9.9, -9.9]])
+    lo, hi = -10 * np.ones(6), 10 * np.ones(6)
+    starts = np.zeros((2, 6))
+    got = {}
+    for with_gradient in (False, True):
+        fun = _Valley(centres, lo, hi, with_gradient)
+        got[with_gradient] = refine_population(fun, starts, np.random.default_rng(3),
+                                               iterations=40, lam=8, sigma0=0.02,
+                                               independent=True)
+    assert np.all(got[True].fun < 1e-3 * got[False].fun)
+    assert np.all(got[True].x >= lo) and np.all(got[True].x <= hi)
+    assert got[True].history[-1] == pytest.approx(got[True].fun.sum())

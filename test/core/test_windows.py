@@ -276,3 +276,61 @@ def test_a_stacked_sweep_plans_what_a_window_by_window_sweep_plans(monkeypatch):
         assert r.success and cell_clearance(r.path, grid) >= margin - 1e-9
     assert stacked.length == pytest.approx(alone.length, rel=0.01)
     assert not np.array_equal(stacked.middle_points, alone.middle_points)
+
+
+def _stack_at(sc, x, knots_t, samples, margin):
+    """Return the WindowStack of the first colour of windows of knots ``x`` and its guesses."""
+    sweep = Sweep(sc, x, knots_t, samples)
+    wins = windows_for(len(x) // 2)
+    subs = []
+    for k in window_stacks(len(wins))[0]:
+        scw, sub_t, m, tangents, xw, fixed = sweep.problem(wins[k], 4)
+        cost = PathCost(scw, len(xw) // 2, m, margin=margin, knots_t=sub_t,
+                        end_tangents=tangents)
+        subs.append(Pinned(cost, xw, fixed))
+    stack = WindowStack(subs)
+    return stack, stack.pad([s.free(s._x) for s in subs])
+
+
+def test_a_stacks_gradient_is_its_length_s_where_clear_and_descends_where_not():
+    sc, grid, margin = _maze_pair()
+    res = plan(sc, margin=margin, seed=0)
+    x, knots_t = res.middle_points.ravel(), res.knots_t
+    samples = res.settings["num_interpolation_points"]
+    # the same knots on a map of the same size with one occupied cell in a corner the route
+    # keeps away from: the cost is the windows' lengths alone, and the gradient is theirs
+    # (central differences)
+    cells = np.zeros(grid.occupied.shape, np.int8)
+    cells[0, -1] = 100
+    empty = map_from_grid(cells, grid.resolution, grid.origin)
+    free = Scene(sc.start, sc.goal, (), empty.bounds, grid=empty)
+    stack, X = _stack_at(free, x, knots_t, samples, margin)
+    which = np.arange(len(stack))
+    assert stack.stacked and all(s.terms(x_[None, :s.dim]).violation[0] == 0
+                                 for s, x_ in zip(stack.subs, X))
+    g = stack.gradient(X, which)
+    assert g.shape == X.shape and np.all(g[np.arange(X.shape[1]) >= np.array(
+        stack.dims)[:, None]] == 0)  # padding: no gradient
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        u = rng.standard_normal(X.shape) * (np.arange(X.shape[1]) < np.array(stack.dims)[:, None])
+        fd = (stack(X + 1e-6 * u, which) - stack(X - 1e-6 * u, which)) / 2e-6
+        np.testing.assert_allclose((g * u).sum(axis=1), fd, rtol=1e-5)
+    # on the maze, knots shaken: in every window whose curve now cuts the walls' margin (and
+    # no knot is in it), a step down the gradient lowers the cost
+    shaken = x + rng.normal(0.0, 0.05 * grid.resolution, x.shape)
+    stack, X = _stack_at(sc, shaken, knots_t, samples, margin)
+    f0 = stack(X, which)
+    cut = np.isfinite(f0) & np.array([s.terms(x_[None, :s.dim]).violation[0] > 0
+                                      for s, x_ in zip(stack.subs, X)])
+    assert cut.sum() >= 3
+    g = stack.gradient(X, which)
+    step = -1e-6 * g / np.linalg.norm(g, axis=1)[:, None]
+    assert np.all(stack(X + step, which)[cut] < f0[cut])
+    # with a traversal cost the stack has no gradient (the refinement's Gaussian steps alone)
+    from mpa_planner.core.costfield import CostField
+
+    costs = CostField.from_distance(sc, margin)
+    _, made = _sweep_windows(sc, margin, costs)
+    assert WindowStack([made[k][0][1] for k in window_stacks(len(made))[0]]).gradient(
+        X[:1], [0]) is None
