@@ -89,7 +89,7 @@ def optimise(cost, algorithm, opts, agents, iterations, rng, guess, on_grid, ref
 
 
 def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, refine, callback,
-                   stall=None, refine_callback=None, stall_tol=None) -> Run:
+                   stall=None, refine_callback=None, stall_tol=None, optimiser_stall=None) -> Run:
     """
     :func:`optimise` of a :class:`~mpa_planner.core.window_stack.WindowStack`'s windows at once.
 
@@ -97,7 +97,8 @@ def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, ref
     grid route's), one optimiser run with ``independent`` populations, then one refinement of
     all windows' best agents. ``Run.x`` is ``(S, d)``: each window's best; the history and the
     callbacks' costs are the sum of the windows' costs. ``algorithm`` must take ``independent``
-    (:attr:`~mpa_planner.core.optimizers.Optimizer.independent`).
+    (:attr:`~mpa_planner.core.optimizers.Optimizer.independent`). ``optimiser_stall``: the
+    optimiser's own stall iterations when ``stall`` is given (None: ``stall``).
     """
     spec = OPTIMIZERS[algorithm]
     if not spec.independent:
@@ -114,7 +115,8 @@ def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, ref
                               stack.lower, stack.upper)
     run_opts = dict(opts, num_populations=S, independent=True, init=init.reshape(S * agents, -1))
     if spec.stalls and stall is not None:
-        run_opts.update(stall_iterations=stall, stall_tol=stall_tol)
+        run_opts.update(stall_iterations=stall if optimiser_stall is None else optimiser_stall,
+                        stall_tol=stall_tol)
     res = spec.minimize(stack, stack.lower, stack.upper, num_agents=agents,
                         max_iterations=iterations, seed=rng, callback=callback, **run_opts)
     x, f = np.array(res.x), np.array(res.fun)

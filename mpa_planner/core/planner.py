@@ -65,6 +65,12 @@ WINDOW_REFINE = 40
 #: in the stall's iterations (1e-3: x0.69 the time, +0.85 % length, median of 8 MovingAI pairs
 #: with no limit; not taken)
 WINDOW_STALL_TOL = 1e-4
+#: a stack of windows' optimiser ends once every window's cost improved by at most
+#: WINDOW_STALL_TOL in this many iterations (its refinement, with the windows' gradients, as
+#: GRID_STALL_ITERATIONS): there the optimiser's best rarely moves after its first iterations
+#: and the refinement does the mending (maze512-4-0, every other of 20 pairs: median time
+#: -34 %, median length the same, worst +0.3 %; 1-cell maze and random 40 %: lengths the same)
+STACK_OPTIMISER_STALL = 2
 #: a time-limited plan starts another attempt (GRID_ATTEMPTS) only with this fraction of its
 #: limit left (its route is kept, but its seed, windows and certificate take time)
 ATTEMPT_TIME_LEFT = 0.1
@@ -534,7 +540,8 @@ def _run_stack(scene, args, sweep, ws, done, count, plan_margin, opts, rng, rout
     guesses = stack.pad([sub.free(xw) for _, sub, xw in made])
     r = optimise_stack(stack, args.algorithm, opts, args.num_agents, args.max_iterations, rng,
                        guesses, refine_w, mpa_cb, stall=_stall(args, route),
-                       refine_callback=refine_cb, stall_tol=WINDOW_STALL_TOL)
+                       refine_callback=refine_cb, stall_tol=WINDOW_STALL_TOL,
+                       optimiser_stall=STACK_OPTIMISER_STALL)
     for w, (cost, sub, _), xs in zip(ws, made, stack.unpad(r.x)):
         _accept_window(args, sweep, w, cost, sub.full(xs), run)
     _ended(run, r, shares, count)
