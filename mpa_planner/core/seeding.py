@@ -420,17 +420,31 @@ def tighten_chain(scene, x: np.ndarray, margin: float, room: float,
         q = np.concatenate([c, 0.5 * (c + before), 0.5 * (c + after)])
         return grid.near_clearance(q, reach).reshape(3, -1).min(axis=0)
 
-    cur = p[1:-1]
+    cur = p[1:-1].copy()
     here = np.minimum(least(cur, p[:-2], p[2:]), need)
+    # a point that did not move in a round, nor its neighbours, would be refused again: only
+    # the others are tried (the same result, at the cost of the chain's moving part)
+    active = np.arange(len(cur))
     for _ in range(iterations):
-        mid = 0.5 * (p[:-2] + p[2:])
+        if not len(active):
+            break
+        before, after = p[active], p[active + 2]
+        mid = 0.5 * (before + after)
+        c_act, h_act = cur[active], here[active]
+        moved = np.zeros(len(active), dtype=bool)
         for step in (0.5, 0.25):
-            cand = cur + step * (mid - cur)
-            c = least(cand, p[:-2], p[2:])
-            ok = c >= here
-            cur = np.where(ok[:, None], cand, cur)
-            here = np.where(ok, np.minimum(c, need), here)
+            cand = c_act + step * (mid - c_act)
+            c = least(cand, before, after)
+            ok = c >= h_act
+            c_act = np.where(ok[:, None], cand, c_act)
+            h_act = np.where(ok, np.minimum(c, need), h_act)
+            moved |= ok
+        cur[active], here[active] = c_act, h_act
         p[1:-1] = cur
+        near = np.zeros(len(cur) + 2, dtype=bool)  # a moved point and its two neighbours
+        for k in (0, 1, 2):
+            near[active[moved] + k] = True
+        active = np.flatnonzero(near[1:-1])
     return cur.ravel()
 
 
