@@ -88,6 +88,42 @@ def test_the_taut_chain_cuts_the_corners_and_keeps_the_margin():
     assert seed_clearance(sc, taut, 0.25 * res) >= m
 
 
+def _every_point_each_round(sc, x, margin, room, iterations):
+    """tighten_chain's rounds as its docstring says them: every point tried every round."""
+    grid = sc.grid
+    reach = max(1, int(np.ceil((margin + room) / grid.resolution)))
+    p = np.vstack([sc.start, np.reshape(x, (-1, 2)), sc.goal])
+    need = margin + room
+
+    def least(c, before, after):
+        q = np.concatenate([c, 0.5 * (c + before), 0.5 * (c + after)])
+        return grid.near_clearance(q, reach).reshape(3, -1).min(axis=0)
+
+    cur = p[1:-1].copy()
+    here = np.minimum(least(cur, p[:-2], p[2:]), need)
+    for _ in range(iterations):
+        mid = 0.5 * (p[:-2] + p[2:])
+        for step in (0.5, 0.25):
+            cand = cur + step * (mid - cur)
+            c = least(cand, p[:-2], p[2:])
+            ok = c >= here
+            cur = np.where(ok[:, None], cand, cur)
+            here = np.where(ok, np.minimum(c, need), here)
+        p[1:-1] = cur
+    return cur.ravel()
+
+
+def test_the_taut_chain_is_every_point_tried_every_round():
+    # tighten_chain tries only the points that moved or whose neighbours moved: the same chain
+    sc, grid, margin = _narrow_maze()
+    m = margin + _planning_slack(sc, margin)
+    chain = chain_route_points(find_route(sc, m))
+    for room, rounds in ((0.1, 20), (0.03, 7), (0.0, 60)):
+        np.testing.assert_array_equal(
+            tighten_chain(sc, chain, m, room * grid.resolution, rounds),
+            _every_point_each_round(sc, chain, m, room * grid.resolution, rounds))
+
+
 def test_a_maze_of_one_cell_corridors_is_planned_in_one_attempt_and_keeps_the_margin(monkeypatch):
     sc, grid, margin = _narrow_maze()
     r = plan(sc, margin=margin, seed=0)
