@@ -197,10 +197,13 @@ class WindowStack:
         Return the gradient ``(S, d)`` of each window's cost at its point ``X`` ``(S, d)``.
 
         Row ``i`` by window ``which[i]``, a descent direction for the refinement: the exact
-        gradient of the length, and of the squares' terms with each sample's need ``T`` held
-        fixed (its distance's gradient from the nearest point of the occupied cells within
-        CELL_SEARCH_MAX cells), and of the bounds' excursions. The traversal cost's is left
-        out (None is returned when the windows have one, or are not :attr:`stacked`).
+        gradient of the length, of the bounds' excursions, and of the squares' terms of the
+        samples that violate their need ``T``: ``T^2`` through its longer half chord and the
+        deviation bound's largest knot curvature, the distance through the offset from the
+        nearest point of the occupied cells within CELL_SEARCH_MAX cells (exact where the cost
+        computed the distance exactly; where it took the lattice's upper bound, the exact
+        distance's gradient stands for it). The traversal cost's is left out: None is returned
+        when the windows have one, or are not :attr:`stacked`.
         """
         if not self.stacked or self._costs is not None:
             return None
