@@ -434,23 +434,7 @@ def near_cell_distance(occupied: np.ndarray, u: np.ndarray, v: np.ndarray, reach
     ``padded``: ``occupied`` with ``p >= reach`` free cells on every side
     (:meth:`OccupancyMap.padded_occupied`), which saves the bounds tests.
     """
-    h, w = occupied.shape
-    side = np.arange(-reach, reach + 1)
-    if padded is None:
-        padded = np.pad(occupied, reach)
-    p = (padded.shape[0] - h) // 2
-    wp = padded.shape[1]
-    # a point's own cell, kept within the padding (one farther off is more than reach away)
-    i0 = np.clip(np.floor(v), reach - p - 0.0, h - 1 + p - reach).astype(np.intp)
-    j0 = np.clip(np.floor(u), reach - p - 0.0, w - 1 + p - reach).astype(np.intp)
-    i = i0[:, None] + side[None, :]  # (P, s) rows around each point
-    j = j0[:, None] + side[None, :]
-    gap_v = np.maximum(np.maximum(i - v[:, None], v[:, None] - (i + 1)), 0.0)
-    gap_u = np.maximum(np.maximum(j - u[:, None], u[:, None] - (j + 1)), 0.0)
-    d2 = np.square(gap_v)[:, :, None] + np.square(gap_u)[:, None, :]  # (P, s, s)
-    cell = ((i + p) * wp)[:, :, None] + (j + p)[:, None, :]
-    free = ~padded.reshape(-1).take(cell)
-    np.copyto(d2, np.inf, where=free)
+    _, _, d2 = _near_cells(occupied, u, v, reach, padded)
     return np.sqrt(d2.reshape(len(d2), -1).min(axis=1))
 
 
@@ -463,26 +447,40 @@ def near_cell_offset(occupied: np.ndarray, u: np.ndarray, v: np.ndarray, reach: 
     ``hypot(du, dv)`` is its distance where that is at most ``reach`` (the gradient of the
     distance is ``(du, dv)`` over it); 0 inside an occupied cell, and where none is near.
     """
+    off_u, off_v, d2 = _near_cells(occupied, u, v, reach, padded)
+    flat = d2.reshape(len(d2), -1)
+    k = flat.argmin(axis=1)
+    a, b = np.divmod(k, off_u.shape[1])
+    rows = np.arange(len(u))
+    near = np.isfinite(flat[rows, k])
+    return np.where(near, off_u[rows, b], 0.0), np.where(near, off_v[rows, a], 0.0)
+
+
+def _near_cells(occupied, u, v, reach, padded):
+    """
+    Return ``(off_u (P, s), off_v (P, s), d2 (P, s, s))`` of the ``s = 2 reach + 1`` cells around.
+
+    ``off_u[p, c]``: point ``p`` less its nearest point on the ``c``-th column around its own
+    cell (0 within it), ``off_v`` the same of rows; ``d2`` the squared distance to each of the
+    ``s^2`` cells, inf where the cell is free (see :func:`near_cell_distance`).
+    """
     h, w = occupied.shape
     side = np.arange(-reach, reach + 1)
     if padded is None:
         padded = np.pad(occupied, reach)
     p = (padded.shape[0] - h) // 2
     wp = padded.shape[1]
+    # a point's own cell, kept within the padding (one farther off is more than reach away)
     i0 = np.clip(np.floor(v), reach - p - 0.0, h - 1 + p - reach).astype(np.intp)
     j0 = np.clip(np.floor(u), reach - p - 0.0, w - 1 + p - reach).astype(np.intp)
-    i = i0[:, None] + side[None, :]
+    i = i0[:, None] + side[None, :]  # (P, s) rows around each point
     j = j0[:, None] + side[None, :]
-    off_v = v[:, None] - np.clip(v[:, None], i, i + 1)  # (P, s) to each row's nearest point
+    off_v = v[:, None] - np.clip(v[:, None], i, i + 1)
     off_u = u[:, None] - np.clip(u[:, None], j, j + 1)
     d2 = np.square(off_v)[:, :, None] + np.square(off_u)[:, None, :]  # (P, s, s)
     cell = ((i + p) * wp)[:, :, None] + (j + p)[:, None, :]
     np.copyto(d2, np.inf, where=~padded.reshape(-1).take(cell))
-    k = d2.reshape(len(d2), -1).argmin(axis=1)
-    a, b = np.divmod(k, len(side))
-    rows = np.arange(len(u))
-    near = np.isfinite(d2.reshape(len(d2), -1)[rows, k])
-    return np.where(near, off_u[rows, b], 0.0), np.where(near, off_v[rows, a], 0.0)
+    return off_u, off_v, d2
 
 
 def lattice_node_bounds(D: np.ndarray, r: np.ndarray, cap: float):
