@@ -28,11 +28,25 @@ violating sample pushed away from its nearest occupied cell).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .square_terms import CELL_SEARCH_MAX
 
 __all__ = ["WindowStack"]
+
+
+class _Rows(NamedTuple):
+    """The rows of a stack's maps (slices): query points, half chords, curvatures, box."""
+
+    qx: slice
+    qy: slice
+    hx: slice
+    hy: slice
+    cx: slice
+    cy: slice
+    box: slice
 
 
 class WindowStack:
@@ -146,7 +160,11 @@ class WindowStack:
             sample_valid[s, :m] = True
         self._F, self._C = F, C
         self._valid, self._sample_valid = valid, sample_valid
-        self._rows = comp_rows
+        cr = comp_rows  # the rows of each part, x then y (see above)
+        self._at = _Rows(qx=slice(0, M + N), qy=slice(cr, cr + M + N),
+                         hx=slice(M + N, 2 * M + N + 1), hy=slice(cr + M + N, cr + 2 * M + N + 1),
+                         cx=slice(2 * M + N + 1, cr), cy=slice(cr + 2 * M + N + 1, 2 * cr),
+                         box=slice(2 * cr, None))
         first = costs[0]
         self._penalty = np.array([c.penalty for c in costs])
         self._weight = np.array([c.cost_weight for c in costs])
@@ -155,13 +173,13 @@ class WindowStack:
     def _stacked(self, X, which):
         """Return the costs ``(S k,)`` of ``X`` ``(S, k, d)`` of windows ``which`` at once."""
         S, k, _ = X.shape
-        M, N, cr = self.M, self.N, self._rows
+        M, N, at = self.M, self.N, self._at
         F, C, idx, owner, sample = self._part(k, which)
         A = np.matmul(F, X.transpose(0, 2, 1))  # (S, R, k)
         A += C[:, :, None]
-        qx, qy = A[:, :M + N], A[:, cr:cr + M + N]
-        hx, hy = A[:, M + N:2 * M + N + 1], A[:, cr + M + N:cr + 2 * M + N + 1]
-        cx, cy = A[:, 2 * M + N + 1:cr], A[:, cr + 2 * M + N + 1:2 * cr]
+        qx, qy = A[:, at.qx], A[:, at.qy]
+        hx, hy = A[:, at.hx], A[:, at.hy]
+        cx, cy = A[:, at.cx], A[:, at.cy]
         e = hx * hx
         e += hy * hy  # (S, M + 1, k) squared half chords
         es = np.sqrt(e)
@@ -169,7 +187,7 @@ class WindowStack:
         c2 = cx * cx
         c2 += cy * cy
         dev = np.sqrt(c2.max(axis=1))  # (S, k) the curve's deviation bound from its chords
-        bounds_v = np.maximum(A[:, 2 * cr:], 0.0).sum(axis=1)
+        bounds_v = np.maximum(A[:, at.box], 0.0).sum(axis=1)
         mm = self._squares.margin
         need = np.full((S, M + N, k), mm)
         t = need[:, :M]
@@ -209,19 +227,19 @@ class WindowStack:
             return None
         X = np.asarray(X, float)
         which = np.asarray(which, int)
-        M, N, cr = self.M, self.N, self._rows
+        M, at = self.M, self._at
         F, C = self._F[which], self._C[which]
         A = np.einsum("srd,sd->sr", F, X) + C  # (S, R)
-        hx, hy = A[:, M + N:2 * M + N + 1], A[:, cr + M + N:cr + 2 * M + N + 1]
+        hx, hy = A[:, at.hx], A[:, at.hy]
         e = hx * hx + hy * hy
         es = np.sqrt(e)
         length = 2.0 * es.sum(axis=1)
-        cx, cy = A[:, 2 * M + N + 1:cr], A[:, cr + 2 * M + N + 1:2 * cr]
+        cx, cy = A[:, at.cx], A[:, at.cy]
         dev = np.sqrt((cx * cx + cy * cy).max(axis=1))
-        box = A[:, 2 * cr:]
+        box = A[:, at.box]
         mm = self._squares.margin
         need = np.sqrt(np.maximum(e[:, :-1], e[:, 1:]) + np.square(mm + dev)[:, None])  # (S, M)
-        z = A[:, :M] + 1j * A[:, cr:cr + M]
+        z = A[:, at.qx][:, :M] + 1j * A[:, at.qy][:, :M]
         valid = self._sample_valid[which]
         idx = np.flatnonzero(valid)
         d = self._squares.distances(z.reshape(-1).take(idx), need.reshape(-1).take(idx))
@@ -240,22 +258,22 @@ class WindowStack:
                              minlength=len(which))
             s_of, m_of = np.divmod(rows, M)
             scale = 2.0 * inv_s2 * (penalty * length)[s_of]  # d cost / d (T^2 - d^2)
-            G[s_of, m_of] = -scale * off.real
-            G[s_of, cr + m_of] = -scale * off.imag
+            G[s_of, at.qx.start + m_of] = -scale * off.real
+            G[s_of, at.qy.start + m_of] = -scale * off.imag
             # T^2: the longer of the two half chords at the sample, and (margin + dev)^2
             j = m_of + (e[s_of, m_of + 1] > e[s_of, m_of])
-            np.add.at(G, (s_of, M + N + j), scale * hx[s_of, j])
-            np.add.at(G, (s_of, cr + M + N + j), scale * hy[s_of, j])
+            np.add.at(G, (s_of, at.hx.start + j), scale * hx[s_of, j])
+            np.add.at(G, (s_of, at.hy.start + j), scale * hy[s_of, j])
             top = np.argmax(cx * cx + cy * cy, axis=1)
             sw = np.bincount(s_of, weights=scale, minlength=len(which))
             sw *= 2.0 * (mm + dev) / np.where(dev > 0, dev, np.inf)
             ar = np.arange(len(which))
-            G[ar, 2 * M + N + 1 + top] += sw * cx[ar, top]
-            G[ar, cr + 2 * M + N + 1 + top] += sw * cy[ar, top]
+            G[ar, at.cx.start + top] += sw * cx[ar, top]
+            G[ar, at.cy.start + top] += sw * cy[ar, top]
         grow = (1.0 + penalty * v)[:, None] * 2.0 / np.where(es > 0, es, np.inf)
-        G[:, M + N:2 * M + N + 1] = grow * hx
-        G[:, cr + M + N:cr + 2 * M + N + 1] = grow * hy
-        G[:, 2 * cr:] = (penalty * length)[:, None] * (box > 0)
+        G[:, at.hx] = grow * hx
+        G[:, at.hy] = grow * hy
+        G[:, at.box] = (penalty * length)[:, None] * (box > 0)
         return np.einsum("srd,sr->sd", F, G)
 
     def _offer(self, X, which, v, cost, length) -> None:
