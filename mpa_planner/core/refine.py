@@ -114,19 +114,28 @@ def _refine_each(fun, x, rng, iterations, lam, sigma0, callback, iteration_offse
     live = np.arange(S)
     gradient = getattr(fun, "gradient", None) if LINE_CANDIDATES else None
     steps = np.full(S, float(sigma0) * float(span.max()))  # the gradient steps' scale, m
+    grads, stale = np.zeros((S, d)), np.ones(S, dtype=bool)  # each start's, where it was
     status, it = 0, -1
     for it in range(iterations):
         xl = x[live]
         cand = _candidates(xl, sigma[live], span, lower, upper, lam, rng)
-        g = None if gradient is None else gradient(xl, live)
-        if g is not None:
-            _line_candidates(cand, xl, g, steps[live], lower, upper)
+        g = None
+        if gradient is not None:
+            new = live[stale[live]]  # the starts that moved since their gradient was taken
+            got = gradient(x[new], new) if len(new) else grads[new]
+            if got is not None:
+                grads[new], stale[new] = got, False
+                g = grads[live]
+                _line_candidates(cand, xl, g, steps[live], lower, upper)
         fc = np.asarray(fun(cand.reshape(len(live) * lam, d), live),
                         dtype=float).reshape(len(live), lam)
         nfev += len(live) * lam
         if g is not None:
             _line_steps(steps, fc, f, live)
+            before = f[live].copy()
         _keep_best(x, f, sigma, cand, fc, live)
+        if g is not None:
+            stale[live[f[live] < before]] = True
         per[it] = f
         history[it] = f.sum()
         if callback is not None and callback(iteration_offset + it, float(history[it]),
