@@ -89,7 +89,8 @@ def optimise(cost, algorithm, opts, agents, iterations, rng, guess, on_grid, ref
 
 
 def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, refine, callback,
-                   stall=None, refine_callback=None, stall_tol=None, optimiser_stall=None) -> Run:
+                   stall=None, refine_callback=None, stall_tol=None, optimiser_stall=None,
+                   refine_stall=None) -> Run:
     """
     :func:`optimise` of a :class:`~mpa_planner.core.window_stack.WindowStack`'s windows at once.
 
@@ -97,8 +98,9 @@ def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, ref
     grid route's), one optimiser run with ``independent`` populations, then one refinement of
     all windows' best agents. ``Run.x`` is ``(S, d)``: each window's best; the history and the
     callbacks' costs are the sum of the windows' costs. ``algorithm`` must take ``independent``
-    (:attr:`~mpa_planner.core.optimizers.Optimizer.independent`). ``optimiser_stall``: the
-    optimiser's own stall iterations when ``stall`` is given (None: ``stall``).
+    (:attr:`~mpa_planner.core.optimizers.Optimizer.independent`). ``optimiser_stall``,
+    ``refine_stall``: the optimiser's and the refinement's own stall iterations when ``stall``
+    is given (None: ``stall``).
     """
     spec = OPTIMIZERS[algorithm]
     if not spec.independent:
@@ -126,7 +128,8 @@ def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, ref
         ref = refine_population(
             stack, x, rng, iterations=refine,
             callback=callback if refine_callback is None else refine_callback,
-            iteration_offset=res.nit, sigma0=REFINE_SIGMA, stall_iterations=stall,
+            iteration_offset=res.nit, sigma0=REFINE_SIGMA,
+            stall_iterations=stall if stall is None or refine_stall is None else refine_stall,
             stall_tol=stall_tol, independent=True,
         )
         better = ref.fun < f

@@ -71,6 +71,11 @@ WINDOW_STALL_TOL = 1e-4
 #: and the refinement does the mending (maze512-4-0, every other of 20 pairs: median time
 #: -34 %, median length the same, worst +0.3 %; 1-cell maze and random 40 %: lengths the same)
 STACK_OPTIMISER_STALL = 2
+#: ... and its refinement (with the windows' gradients) after this many (maze512-1-0 / 4-0 /
+#: random512-40-0, every other of 20 pairs, against 5: median time -9 / -12 / -2 %; 8room /
+#: 64room / random512-20-0 / maze512-4-0, all 20: -16 / -8 / -6 / -13 %; median lengths the
+#: same, worst +0.31 %)
+STACK_REFINE_STALL = 3
 #: a time-limited plan starts another attempt (GRID_ATTEMPTS) only with this fraction of its
 #: limit left (its route is kept, but its seed, windows and certificate take time)
 ATTEMPT_TIME_LEFT = 0.1
@@ -541,7 +546,7 @@ def _run_stack(scene, args, sweep, ws, done, count, plan_margin, opts, rng, rout
     r = optimise_stack(stack, args.algorithm, opts, args.num_agents, args.max_iterations, rng,
                        guesses, refine_w, mpa_cb, stall=_stall(args, route),
                        refine_callback=refine_cb, stall_tol=WINDOW_STALL_TOL,
-                       optimiser_stall=STACK_OPTIMISER_STALL)
+                       optimiser_stall=STACK_OPTIMISER_STALL, refine_stall=STACK_REFINE_STALL)
     for w, (cost, sub, _), xs in zip(ws, made, stack.unpad(r.x)):
         _accept_window(args, sweep, w, cost, sub.full(xs), run)
     _ended(run, r, shares, count)
