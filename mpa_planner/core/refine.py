@@ -182,9 +182,10 @@ def _line_steps(steps, fc, f, rows) -> None:
     line = fc[:, -LINE_CANDIDATES:]
     j = np.argmin(line, axis=1)
     won = line[np.arange(len(rows)), j] < f[rows]
-    s = steps[rows] * LINE_RATIO ** -j.astype(float)
-    steps[rows] = np.clip(np.where(won, s * LINE_RATIO ** 0.5 * (j == 0) + s * (j > 0),
-                                   steps[rows] / LINE_RATIO ** LINE_CANDIDATES), 1e-9, None)
+    s = steps[rows] * LINE_RATIO ** -j.astype(float)  # the step that won
+    grown = np.where(j == 0, s * LINE_RATIO ** 0.5, s)  # the longest won: longer next time
+    steps[rows] = np.clip(np.where(won, grown, steps[rows] / LINE_RATIO ** LINE_CANDIDATES),
+                          1e-9, None)
 
 
 def _keep_best(x, f, sigma, cand, fc, rows) -> None:

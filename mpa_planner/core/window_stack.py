@@ -253,8 +253,7 @@ class WindowStack:
             reach = int(np.ceil(float(nd[bad].max()) / self._squares.res))
             off = self._squares.offsets(z.reshape(-1).take(rows), min(reach, CELL_SEARCH_MAX))
             inv_s2 = self._squares.inv_s2
-            v += np.bincount(rows // M, weights=(np.square(nd[bad])
-                                                 - np.square(np.maximum(d[bad], 0.0))) * inv_s2,
+            v += np.bincount(rows // M, weights=self._squares._excess(d, nd, np.flatnonzero(bad)),
                              minlength=len(which))
             s_of, m_of = np.divmod(rows, M)
             scale = 2.0 * inv_s2 * (penalty * length)[s_of]  # d cost / d (T^2 - d^2)
