@@ -185,23 +185,25 @@ class SegmentChecker:
         """
         Lower and upper bounds ``(K,)`` of the clearance of segments ``p -> qs[k]`` to the squares.
 
-        From the map's lattice bounds at samples every quarter cell along each segment (the ends
-        included), less half the sample spacing.
+        ``p`` ``(2,)`` or one start a segment ``(K, 2)``. From the map's lattice bounds at samples
+        every quarter cell along each segment (the ends included), less half the sample spacing.
         """
-        d = qs - p[None, :]
+        p = _starts(p, qs)
+        d = qs - p
         lengths = np.hypot(d[:, 0], d[:, 1])
         ns = np.ceil(lengths / (0.25 * self.grid.resolution)).astype(np.intp) + 1
         starts = np.concatenate([[0], np.cumsum(ns)[:-1]])
         seg = np.repeat(np.arange(len(qs)), ns)
         t = (np.arange(ns.sum()) - starts[seg]) * (1.0 / np.maximum(ns - 1, 1))[seg]
         t[starts + ns - 1] = 1.0  # (as np.linspace: the end exactly)
-        lo, hi = self.grid.clearance_bounds(p[None, :] + t[:, None] * d[seg])
+        lo, hi = self.grid.clearance_bounds(p.take(seg, axis=0) + t[:, None] * d[seg])
         half = 0.5 * lengths / np.maximum(ns - 1, 1)  # every point is this near a sample
         return np.minimum.reduceat(lo, starts) - half, np.minimum.reduceat(hi, starts)
 
     def lattice_verdicts(self, p: np.ndarray, qs: np.ndarray, within: float) -> np.ndarray | None:
         """
-        Judge segments ``p -> qs[k]`` (``qs`` ``(K, 2)``) at ``within`` by the map's lattice.
+        Judge segments ``p -> qs[k]`` (``qs`` ``(K, 2)``, ``p`` ``(2,)`` or ``(K, 2)``) at
+        ``within`` by the map's lattice.
 
         ``(K,)`` int8: 1 clear (clearance >= ``within``), 0 not, -1 open (ask :meth:`clearance`);
         each as :meth:`clearance` would find from the same samples. None without a map or with
@@ -215,7 +217,7 @@ class SegmentChecker:
         out[hi_s < within] = 0
         open_ = np.flatnonzero(out < 0)
         if len(open_) and self._cells and within > 0:
-            out[open_] = self._cell_verdicts(p, qs[open_], within)
+            out[open_] = self._cell_verdicts(_starts(p, qs)[open_], qs[open_], within)
         return out
 
     def _cell_verdicts(self, p, qs, within: float) -> np.ndarray:
@@ -248,7 +250,8 @@ class SegmentChecker:
         None when that reach would pass NEAR_CELLS_MAX cells.
         """
         res = self.grid.resolution
-        d = qs - p[None, :]
+        p = _starts(p, qs)
+        d = qs - p
         lengths = np.hypot(d[:, 0], d[:, 1])
         ns = np.ceil(lengths / (0.25 * res)).astype(np.intp) + 1
         need2 = within * within + np.square(0.5 * lengths / np.maximum(ns - 1, 1))
@@ -260,8 +263,8 @@ class SegmentChecker:
         t = (np.arange(ns.sum()) - starts[seg]) * (1.0 / np.maximum(ns - 1, 1))[seg]
         t[starts + ns - 1] = 1.0
         g = self.grid
-        x = (p[0] + t * d[seg, 0] - g.origin[0]) / res
-        y = (p[1] + t * d[seg, 1] - g.origin[1]) / res
+        x = (p[seg, 0] + t * d[seg, 0] - g.origin[0]) / res
+        y = (p[seg, 1] + t * d[seg, 1] - g.origin[1]) / res
         dist = near_cell_distance(g.occupied, x, y, reach, g.padded_occupied(reach)) * res
         return np.minimum.reduceat(dist, starts), need2
 
@@ -310,6 +313,12 @@ class SegmentChecker:
                 d = segment_distances(a, b, c)[0] - arr[idx, 2]
             best = min(best, float(d.min()))
         return best
+
+
+def _starts(p, qs) -> np.ndarray:
+    """Return the segments' starts ``(K, 2)``: ``p`` ``(2,)`` repeated, or ``p`` ``(K, 2)``."""
+    p = np.asarray(p, float)
+    return np.broadcast_to(p, qs.shape) if p.ndim == 1 else p
 
 
 def disconnected_on_cells(scene) -> Route | None:

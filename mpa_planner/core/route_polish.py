@@ -20,6 +20,13 @@ GALLOP_BATCH = 3
 SEARCH_BATCH = 7
 #: a time-limited shortcut asks its clock after every SHORTCUT_CLOCK_EVERY points it keeps
 SHORTCUT_CLOCK_EVERY = 16
+#: jumps of up to this many points are judged for many starting points at once
+#: (:class:`_ShortJumps`): in a maze most jumps taken are this short, and one batch of them costs
+#: less than a call a kept point
+SHORT_JUMPS = 8
+#: ... for chunks of this many points a call (about 150 samples a point), once the walk's last
+#: jump was that short (on open maps the walk jumps farther and asks jump by jump)
+SHORT_JUMPS_CHUNK = 64
 
 
 def safe_steps(grid, clearance, checker, margin: float, rows: np.ndarray, cols: np.ndarray):
@@ -71,17 +78,20 @@ def _segment_costs(costs, cost_weight: float, resolution: float, a, bs) -> np.nd
     """
     ``integral of (1 + w f^2) ds`` (m) along each segment ``a``-``bs[k]`` ``(K, 2)``: ``(K,)``.
 
+    ``a`` ``(2,)``, or one start a segment ``(K, 2)``.
+
     ``f^2``: the CostField's integrand (:meth:`~mpa_planner.core.costfield.CostField.at`).
 
     Trapezoids of half-cell steps (the ends included), every segment sampled in one call.
     """
-    d = bs - a[None, :]
+    a = np.broadcast_to(a, bs.shape)
+    d = bs - a
     lengths = np.hypot(d[:, 0], d[:, 1])
     ns = np.maximum(2, np.ceil(2.0 * lengths / resolution).astype(np.intp) + 1)
     starts = np.concatenate([[0], np.cumsum(ns)[:-1]])
     seg = np.repeat(np.arange(len(bs)), ns)
     t = (np.arange(ns.sum()) - starts[seg]) / (ns - 1)[seg]
-    g = 1.0 + cost_weight * costs.at(a[0] + t * d[seg, 0], a[1] + t * d[seg, 1])
+    g = 1.0 + cost_weight * costs.at(a[seg, 0] + t * d[seg, 0], a[seg, 1] + t * d[seg, 1])
     ends = g[starts] + g[starts + ns - 1]
     return lengths * (np.add.reduceat(g, starts) - 0.5 * ends) / (ns - 1)
 
@@ -100,6 +110,9 @@ def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: f
     (a CostField sampled every half cell of ``resolution``), than the steps it replaces.
     ``expired``: a clock (``() -> bool``, asked every SHORTCUT_CLOCK_EVERY kept points); once it
     says so the rest of the chain is kept as it is (its grid steps keep the margin).
+    While the walk's jumps are short (at most SHORT_JUMPS points), the jumps of 2..SHORT_JUMPS
+    points are judged SHORT_JUMPS_CHUNK starting points at a time (:class:`_ShortJumps`, the
+    same verdicts): on a maze with 1-cell corridors, ~30 calls instead of ~3,000.
     """
     out = [pts[0]]
     i, n = 0, len(pts)
@@ -115,14 +128,24 @@ def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: f
             return dear <= (upto[js] - upto[i]) * (1 + 1e-9)
         return np.ones(len(js), dtype=bool)
 
+    short = _ShortJumps(pts, checker, m, costs, cost_weight, resolution,
+                        None if cost_weight <= 0 else upto)
+    last = [SHORT_JUMPS + 1]  # the walk's last jump (points)
+
     def first_refused(i, js):
         """Index in ``js`` (ascending) of the first jump from ``i`` not taken, or len(js)."""
-        verdicts = checker.lattice_verdicts(pts[i], pts[js], m)
-        if verdicts is not None:
-            refused = np.flatnonzero(verdicts == 0)
-            if len(refused):  # the jumps after the lattice's first refusal are not asked
-                js, verdicts = js[:refused[0] + 1], verdicts[:refused[0] + 1]
-        cheap = cheap_enough(i, js)  # (the batch's costs in one call)
+        got = None
+        if js[-1] - i <= SHORT_JUMPS and (short.covers(i) or last[0] <= SHORT_JUMPS):
+            got = short.at(i)
+        if got is not None:
+            verdicts, cheap = got[0][js - i], got[1][js - i]
+        else:
+            verdicts = checker.lattice_verdicts(pts[i], pts[js], m)
+            if verdicts is not None:
+                refused = np.flatnonzero(verdicts == 0)
+                if len(refused):  # the jumps after the lattice's first refusal are not asked
+                    js, verdicts = js[:refused[0] + 1], verdicts[:refused[0] + 1]
+            cheap = cheap_enough(i, js)  # (the batch's costs in one call)
         for k, j in enumerate(js):
             verdict = -1 if verdicts is None else int(verdicts[k])
             if verdict == 0 or not cheap[k] or (
@@ -159,5 +182,62 @@ def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: f
             if k < len(mids):
                 hi = int(mids[k])
         out.append(pts[lo])
+        last[0] = lo - i
         i = lo
     return np.array(out)
+
+
+class _ShortJumps:
+    """
+    Verdicts of the jumps of 2..SHORT_JUMPS points from SHORT_JUMPS_CHUNK points at once.
+
+    :meth:`at` ``(i)`` -> ``(verdicts, cheap)`` ``(SHORT_JUMPS + 1,)``: of the jump ``i -> i + k``
+    (``i + k < n``), the lattice's verdict (as :meth:`~.route.SegmentChecker.lattice_verdicts`:
+    1, 0, -1 open) and, with ``cost_weight``, whether it is no dearer than the steps it replaces
+    (``upto``: the chain's cost up to each point); None when the checker has no lattice
+    verdicts. Computed a chunk of points at a time, from the first point asked beyond the last
+    chunk (the walk asks in order).
+    """
+
+    def __init__(self, pts, checker, margin: float, costs, cost_weight: float,
+                 resolution: float, upto):
+        self.pts, self.checker, self.margin = pts, checker, margin
+        self.costs, self.cost_weight, self.resolution, self.upto = (costs, cost_weight,
+                                                                     resolution, upto)
+        self.lo = self.hi = 0
+        self.verdicts = self.cheap = None
+        self.usable = True
+
+    def covers(self, i: int) -> bool:
+        return self.lo <= i < self.hi
+
+    def at(self, i: int):
+        if not self.covers(i) and not self._fill(i):
+            return None
+        return self.verdicts[i - self.lo], self.cheap[i - self.lo]
+
+    def _fill(self, i0: int) -> bool:
+        if not self.usable:
+            return False
+        pts, top = self.pts, SHORT_JUMPS
+        n = len(pts)
+        hi = min(n, i0 + SHORT_JUMPS_CHUNK)
+        i, k = np.divmod(np.arange((hi - i0) * (top - 1)), top - 1)
+        i += i0
+        k += 2
+        keep = i + k < n
+        i, k = i[keep], k[keep]
+        verdicts = np.zeros((hi - i0, top + 1), dtype=np.int8)
+        cheap = np.ones((hi - i0, top + 1), dtype=bool)
+        if len(i):
+            v = self.checker.lattice_verdicts(pts[i], pts[i + k], self.margin)
+            if v is None:
+                self.usable = False
+                return False
+            verdicts[i - i0, k] = v
+            if self.cost_weight > 0:
+                dear = _segment_costs(self.costs, self.cost_weight, self.resolution, pts[i],
+                                      pts[i + k])
+                cheap[i - i0, k] = dear <= (self.upto[i + k] - self.upto[i]) * (1 + 1e-9)
+        self.lo, self.hi, self.verdicts, self.cheap = i0, hi, verdicts, cheap
+        return True

@@ -96,3 +96,41 @@ def test_a_cost_aware_shortcut_is_no_dearer_than_the_steps_it_replaces(seed):
     dense = sum(_dense_cost(costs, weight, p, q) for p, q in zip(out[:-1], out[1:]))
     dense_plain = sum(_dense_cost(costs, weight, p, q) for p, q in zip(plain[:-1], plain[1:]))
     assert dense <= dense_plain * 1.01  # the cost-aware one is no dearer than the shortest
+
+
+@pytest.mark.parametrize("corridor, cost_weight", [(1, 0.0), (2, 0.0), (2, 2.0)])
+def test_the_short_jumps_judged_in_chunks_change_nothing(monkeypatch, corridor, cost_weight):
+    """
+    The walk's short jumps judged a chunk of points at once give the same route, point for point.
+
+    On mazes (1- and 2-cell corridors: most jumps of 2-8 points, so the chunks are used), with
+    and without costs, against the same walk asking the checker jump by jump (SHORT_JUMPS 1:
+    no chunk); and each chunk's verdicts are those the checker gives one start at a time.
+    """
+    import mpa_planner.core.route_polish as rp
+    from mpa_planner.core.synthetic_maps import maze
+
+    occ, res = maze(seed=3, rows=12, cols=14, corridor=corridor)
+    scene = scene_from_grid(occ, res, start=(1.5, 1.5),
+                            goal=(occ.shape[1] - 1.5, occ.shape[0] - 1.5))
+    margin = 0.25
+    costs = CostField.from_distance(scene, 0.3, 2.0, 1.0) if cost_weight else None
+    chain = find_route(scene, margin).chain
+    checker = SegmentChecker(scene.obstacle_array, scene.square_array, scene.grid)
+    calls = []
+    fill = rp._ShortJumps._fill
+    monkeypatch.setattr(rp._ShortJumps, "_fill", lambda self, i: calls.append(i) or fill(self, i))
+    chunked = shortcut(chain, checker, margin, costs, cost_weight, 1.0)
+    assert len(calls) >= 3  # the chunks were used
+    monkeypatch.setattr(rp, "SHORT_JUMPS", 1)
+    single = shortcut(chain, checker, margin, costs, cost_weight, 1.0)
+    np.testing.assert_array_equal(chunked, single)
+    assert len(chunked) < len(chain)
+    # one start a segment, as one start at a time
+    i = np.arange(len(chain) - 5)
+    ks = 2 + i % 4
+    many = checker.lattice_verdicts(chain[i], chain[i + ks], margin)
+    one = [checker.lattice_verdicts(chain[a], chain[a + k][None, :], margin)[0]
+           for a, k in zip(i, ks)]
+    np.testing.assert_array_equal(many, one)
+    assert {0, 1} <= set(many.tolist())
