@@ -187,7 +187,7 @@ def grid_route_points(
     res = route.resolution
     room = PUSH_ROOM_CELLS * res
     flank = flank_cells * res
-    graze = [_grazing(scene, pts[i], pts[i + 1], margin, res, flank) for i in range(len(legs))]
+    graze = _grazing(scene, pts, margin, res, flank)
     while True:
         fracs = []
         for L, gz in zip(legs, graze):
@@ -202,16 +202,26 @@ def grid_route_points(
         if n <= max_points or flank > legs.sum():
             break
         flank *= GRADE
-    out = []
+    legs_pts, at, normals = [], [], []
     for i, (f, fg) in enumerate(fracs):
         a, b = pts[i], pts[i + 1]
-        leg = a + f[:, None] * (b - a)
-        for j in np.flatnonzero(np.isin(f, fg)):
-            leg[j] = _push(scene, leg[j], _normal(b - a), margin, room, both=True)
+        legs_pts.append(a + f[:, None] * (b - a))
+        j = np.flatnonzero(np.isin(f, fg))
+        at.append(np.column_stack([np.full(len(j), i), j]))
+        normals.append(np.broadcast_to(_normal(b - a), (len(j), 2)))
+    at = np.vstack(at)
+    if len(at):  # the grazing points, each moved from its leg, either way
+        moved = _push(scene, np.array([legs_pts[i][j] for i, j in at]), np.vstack(normals),
+                      margin, room, both=True)
+        for (i, j), q in zip(at, moved):
+            legs_pts[i][j] = q
+    u = _units(np.diff(pts, axis=0))
+    turns = _push(scene, pts[1:-1], _units(u[:-1] - u[1:]), margin, room)  # outwards
+    out = []
+    for i, leg in enumerate(legs_pts):
         out.append(leg)
-        if i < len(fracs) - 1:
-            u1, u2 = _unit(b - a), _unit(pts[i + 2] - b)
-            out.append(_push(scene, b, _unit(u1 - u2), margin, room)[None, :])
+        if i < len(legs_pts) - 1:
+            out.append(turns[i:i + 1])
     x = np.vstack(out)
     if len(x) < MIN_MIDDLE_POINTS:  # a short route: the paper's N
         return route_points(np.vstack([scene.start, x, scene.goal]), MIN_MIDDLE_POINTS)
@@ -228,39 +238,56 @@ def _normal(v):
     return np.array([-u[1], u[0]])
 
 
-def _grazing(scene, a, b, margin, res, flank) -> list:
+def _units(v):
+    """Return the unit vectors ``(K, 2)`` of ``v`` ``(K, 2)`` (0 for a zero vector)."""
+    n = np.hypot(v[:, 0], v[:, 1])
+    return np.divide(v, n[:, None], out=np.zeros(v.shape), where=n[:, None] > 0)
+
+
+def _grazing(scene, pts, margin, res, flank) -> list:
     """
-    Return the fractions of the leg ``a -> b`` where it grazes an obstacle.
+    Return, for each leg ``pts[k] -> pts[k + 1]``, the fractions of it where it grazes an obstacle.
 
     Where it passes within ``PUSH_ROOM_CELLS`` cells of the margin to an obstacle: the least clear
-    sample of each run of such samples, more than ``flank`` (m) from both ends.
+    sample (every half cell) of each run of such samples, more than ``flank`` (m) from both ends.
+    Every leg's samples in one call.
     """
-    L = float(np.hypot(*(b - a)))
-    n = max(2, int(np.ceil(2.0 * L / res)) + 1)
-    f = np.linspace(0.0, 1.0, n)
-    clr = clearance_estimate(scene, a[None, :] + f[:, None] * (b - a)[None, :])
+    d = np.diff(pts, axis=0)
+    L = np.hypot(d[:, 0], d[:, 1])
+    n = np.maximum(2, np.ceil(2.0 * L / res).astype(np.intp) + 1)
+    starts = np.concatenate([[0], np.cumsum(n)[:-1]])
+    seg = np.repeat(np.arange(len(L)), n)
+    f = (np.arange(n.sum()) - starts[seg]) * (1.0 / (n - 1))[seg]
+    f[starts + n - 1] = 1.0  # (as np.linspace: the end exactly)
+    clr = clearance_estimate(scene, pts[:-1].take(seg, axis=0) + f[:, None] * d[seg])
     low = clr < margin + PUSH_ROOM_CELLS * res
-    low[0] = low[-1] = False  # the ends are turns
-    out = []
-    for run in np.split(np.arange(n), np.flatnonzero(np.diff(low.astype(int))) + 1):
-        if len(run) and low[run[0]]:
-            j = run[int(np.argmin(clr[run]))]
-            if flank < f[j] * L < L - flank:
-                out.append(float(f[j]))
+    low[starts] = low[starts + n - 1] = False  # the ends are turns
+    out = [[] for _ in L]
+    idx = np.flatnonzero(low)
+    if not len(idx):
+        return out
+    run = np.cumsum(np.r_[True, np.diff(idx) > 1])  # runs of low samples (never across legs)
+    order = np.lexsort((clr[idx], run))  # each run's least clear first (then the earliest)
+    j = idx[order][np.r_[True, np.diff(run[order]) > 0]]
+    for k, fj in zip(seg[j].tolist(), f[j].tolist()):
+        if flank < fj * L[k] < L[k] - flank:
+            out[k].append(fj)
     return out
 
 
 def _push(scene, p, direction, margin, room, both=False):
     """
-    Return ``p`` moved along ``direction`` (or against it, ``both``) to gain clearance.
+    Return points ``p`` ``(K, 2)`` each moved along its ``direction`` (or against it, ``both``).
 
-    By the largest of ``room``, ``room / 2``, ``room / 4`` that gains clearance, else ``p``.
+    By the largest of ``room``, ``room / 2``, ``room / 4`` that gains clearance, else not moved.
     """
+    steps = np.array([1.0, 0.5, 0.25]) * room
     dirs = [direction, -direction] if both else [direction]
-    cand = [p] + [p + s * room * d for d in dirs for s in (1.0, 0.5, 0.25)]
-    clr = clearance_estimate(scene, np.array(cand))
-    best = int(np.argmax(np.minimum(clr, margin + room) + 1e-9 * np.arange(len(cand))[::-1]))
-    return cand[best]
+    cand = np.stack([p] + [p + s * d for d in dirs for s in steps], axis=1)  # (K, C, 2)
+    clr = clearance_estimate(scene, cand.reshape(-1, 2)).reshape(cand.shape[:2])
+    c = cand.shape[1]
+    best = np.argmax(np.minimum(clr, margin + room) + 1e-9 * np.arange(c)[::-1], axis=1)
+    return cand[np.arange(len(p)), best]
 
 
 def clearance_estimate(scene, pts: np.ndarray) -> np.ndarray:

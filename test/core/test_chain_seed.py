@@ -148,3 +148,40 @@ def test_wide_corridors_keep_the_usual_seed():
     r = plan(Scene(tuple(s), tuple(g), (), grid.bounds, grid=grid), margin=0.25 * res, seed=0)
     assert r.success and r.settings["seed_points"] == "turns"
     assert cell_clearance(np.asarray(r.path), grid) >= 0.25 * res - 1e-9
+
+
+def test_the_grazing_points_of_all_legs_at_once_are_each_legs_own():
+    """
+    Every leg's grazing fractions found in one call are those the leg gives alone.
+
+    On a route through random blocks (legs along their sides): each fraction lies more than the
+    flank from the leg's ends, and its point's clearance bound is within PUSH_ROOM_CELLS cells of
+    the margin.
+    """
+    rng = np.random.default_rng(0)
+    data = np.zeros((60, 60), dtype=np.int8)
+    for _ in range(25):
+        r, c = rng.integers(0, 56, 2)
+        h, w = rng.integers(1, 5, 2)
+        data[r:r + h, c:c + w] = 100
+    data[:6, :6] = data[-6:, -6:] = 0
+    res = 0.1
+    grid = map_from_grid(data, res)
+    sc = Scene((0.25, 0.25), (5.75, 5.75), (), grid.bounds, grid=grid)
+    margin = 0.15
+    corners = find_route(sc, margin).corners
+    flank = seeding.FLANK_CELLS * res
+    every = seeding._grazing(sc, corners, margin, res, flank)
+    assert len(every) == len(corners) - 1
+    alone = [seeding._grazing(sc, corners[k:k + 2], margin, res, flank)[0]
+             for k in range(len(corners) - 1)]
+    assert every == alone
+    assert sum(map(len, every)) >= 3
+    for k, fs in enumerate(every):
+        a, b = corners[k], corners[k + 1]
+        L = float(np.hypot(*(b - a)))
+        for f in fs:
+            assert flank < f * L < L - flank
+            p = a + f * (b - a)
+            bound = seeding.clearance_estimate(sc, p[None, :])[0]
+            assert bound < margin + seeding.PUSH_ROOM_CELLS * res
