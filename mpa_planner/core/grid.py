@@ -276,6 +276,12 @@ class OccupancyMap:
             group = np.flatnonzero(reach == k)
             side = np.arange(-k, k + 1)
             di, dj = np.repeat(side, len(side)), np.tile(side, len(side))
+            # a point is at most half a cell from its nearest centre: offsets whose cells' centres
+            # are farther than every radius of the group cannot pair
+            gap = (np.square(np.maximum(np.abs(di) - 0.5, 0.0))
+                   + np.square(np.maximum(np.abs(dj) - 0.5, 0.0)))
+            near = gap <= r2[group].max()
+            di, dj = di[near], dj[near]
             chunk = max(1, NEAR_CHUNK_CELLS // len(di))
             for lo in range(0, len(group), chunk):
                 g = group[lo:lo + chunk]
