@@ -39,8 +39,10 @@ __all__ = ["plan", "plan_through", "evaluate", "prepare", "PlanResult", "PlanSta
            "ALGORITHMS", "DEFAULT_COST_WEIGHT"]
 
 #: the certified objective plans with the margin grown by this fraction of the bounds' diagonal
+#: (scenes without a map)
 PLANNING_SLACK = 1e-4
-#: ... and on a map by at least this fraction of a cell
+#: ... and on a map by this fraction of a cell (the diagonal's share was 0.07 cell on a 512 x 512
+#: map, 0.14 on 1024 x 1024: a margin that much wider at every turn, 1-1.3 % of a maze's length)
 PLANNING_SLACK_CELLS = 0.02
 #: the quick attempts on a grid route (the default preset, agents and iterations not given):
 #: agents and optimiser iterations
@@ -640,13 +642,11 @@ def _planning_slack(scene, margin: float) -> float:
     """
     How much wider than the margin the certified objective plans (m).
 
-    ``PLANNING_SLACK`` of the bounds' diagonal, on a map at least ``PLANNING_SLACK_CELLS`` of a
-    cell; at most half the room that start and goal have beyond the margin (the path must leave
-    them).
+    ``PLANNING_SLACK`` of the bounds' diagonal, on a map ``PLANNING_SLACK_CELLS`` of a cell; at
+    most half the room that start and goal have beyond the margin (the path must leave them).
     """
-    slack = PLANNING_SLACK * float(np.hypot(*(scene.upper - scene.lower)))
-    if scene.grid is not None:
-        slack = max(slack, PLANNING_SLACK_CELLS * scene.grid.resolution)
+    slack = (PLANNING_SLACK * float(np.hypot(*(scene.upper - scene.lower))) if scene.grid is None
+             else PLANNING_SLACK_CELLS * scene.grid.resolution)
     ends = np.array([scene.start, scene.goal])
     room = float(np.min(clearance_estimate(scene, ends))) - margin
     return float(np.clip(0.5 * room, 0.0, slack))
@@ -672,8 +672,7 @@ def prepare(grid, margin: float = 0.0, *, costs=None, cost_weight: float | None 
     if cost_weight is None:
         cost_weight = DEFAULT_COST_WEIGHT if costs is not None else 0.0
     (x0, x1), (y0, y1) = grid.bounds if bounds is None else bounds
-    slack = max(PLANNING_SLACK * float(np.hypot(x1 - x0, y1 - y0)),
-                PLANNING_SLACK_CELLS * grid.resolution)
+    slack = PLANNING_SLACK_CELLS * grid.resolution
     prepare_routes(grid, float(margin) + slack, costs if cost_weight > 0 else None,
                    float(cost_weight))
 
