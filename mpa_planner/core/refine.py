@@ -9,12 +9,12 @@ success or failure. With more than ``WINDOW_POINTS`` middle points a
 perturbation moves only a random run of ``WINDOW_POINTS`` consecutive ones
 (a long path is mended where it is wrong without shaking it elsewhere).
 Where the cost of independent starts has a ``gradient(X (S, d), which) -> (S, d)``
-(a stack of windows, :class:`~mpa_planner.core.window_stack.WindowStack`), the last
-``LINE_CANDIDATES`` of a start's candidates are steps down it instead, each
-``LINE_RATIO`` times shorter than the one before, their scale following the best of them
-(a line search in the same one evaluation): on a 512 x 512 maze a window then stalls in
-about a third of the iterations, at a shorter curve. Every draw comes from the caller's
-generator.
+(a stack of windows, :class:`~mpa_planner.core.window_stack.WindowStack`), a start's
+candidates are ``LINE_CANDIDATES`` steps down it instead (and ``GAUSSIAN_WITH_GRADIENT``
+Gaussian ones), each ``LINE_RATIO`` times shorter than the one before, their scale following
+the best of them (a line search in the same one evaluation): on a 512 x 512 maze a window then
+stalls in about a third of the iterations, at a shorter curve. Every draw comes from the
+caller's generator.
 """
 
 from __future__ import annotations
@@ -32,6 +32,9 @@ WINDOW_POINTS = 6
 LINE_CANDIDATES = 4
 #: ... each this many times shorter than the one before
 LINE_RATIO = 4.0
+#: Gaussian candidates a start keeps beside them where there is a gradient (on the MovingAI maps
+#: none of the four there were won an iteration: 0 of ~2,600 wins on three pairs)
+GAUSSIAN_WITH_GRADIENT = 0
 
 
 def refine_population(
@@ -118,18 +121,28 @@ def _refine_each(fun, x, rng, iterations, lam, sigma0, callback, iteration_offse
     status, it = 0, -1
     for it in range(iterations):
         xl = x[live]
-        cand = _candidates(xl, sigma[live], span, lower, upper, lam, rng)
         g = None
         if gradient is not None:
             new = live[stale[live]]  # the starts that moved since their gradient was taken
             got = gradient(x[new], new) if len(new) else grads[new]
-            if got is not None:
+            if got is None:  # (the cost has none here: Gaussian steps from now on)
+                gradient = None
+            else:
                 grads[new], stale[new] = got, False
                 g = grads[live]
-                _line_candidates(cand, xl, g, steps[live], lower, upper)
-        fc = np.asarray(fun(cand.reshape(len(live) * lam, d), live),
-                        dtype=float).reshape(len(live), lam)
-        nfev += len(live) * lam
+        if g is None:
+            cand = _candidates(xl, sigma[live], span, lower, upper, lam, rng)
+        else:  # the line's steps, and GAUSSIAN_WITH_GRADIENT Gaussian ones before them
+            k = GAUSSIAN_WITH_GRADIENT + LINE_CANDIDATES
+            cand = np.empty((len(live), k, d))
+            if GAUSSIAN_WITH_GRADIENT:
+                cand[:, :GAUSSIAN_WITH_GRADIENT] = _candidates(
+                    xl, sigma[live], span, lower, upper, GAUSSIAN_WITH_GRADIENT, rng)
+            _line_candidates(cand, xl, g, steps[live], lower, upper)
+        k = cand.shape[1]
+        fc = np.asarray(fun(cand.reshape(len(live) * k, d), live),
+                        dtype=float).reshape(len(live), k)
+        nfev += len(live) * k
         if g is not None:
             _line_steps(steps, fc, f, live)
             before = f[live].copy()
