@@ -90,7 +90,7 @@ def optimise(cost, algorithm, opts, agents, iterations, rng, guess, on_grid, ref
 
 def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, refine, callback,
                    stall=None, refine_callback=None, stall_tol=None, optimiser_stall=None,
-                   refine_stall=None) -> Run:
+                   refine_stall=None, refine_first=False) -> Run:
     """
     :func:`optimise` of a :class:`~mpa_planner.core.window_stack.WindowStack`'s windows at once.
 
@@ -100,15 +100,72 @@ def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, ref
     callbacks' costs are the sum of the windows' costs. ``algorithm`` must take ``independent``
     (:attr:`~mpa_planner.core.optimizers.Optimizer.independent`). ``optimiser_stall``,
     ``refine_stall``: the optimiser's and the refinement's own stall iterations when ``stall``
-    is given (None: ``stall``).
+    is given (None: ``stall``). ``refine_first``: every window is refined from its guess first,
+    and the optimiser (then a second refinement) runs only on the windows whose cost that left
+    infinite (a middle point inside an obstacle's margin: no local step mends it).
     """
     spec = OPTIMIZERS[algorithm]
     if not spec.independent:
         raise ValueError(f"algorithm={algorithm!r}: cannot optimise a stack of windows")
-    opts = dict(opts)
     stall_tol = GRID_STALL_TOL if stall_tol is None else stall_tol
-    S = len(stack)
     guesses = np.asarray(guesses, float)
+    refine_cb = callback if refine_callback is None else refine_callback
+    refine_opts = dict(sigma0=REFINE_SIGMA, stall_tol=stall_tol, independent=True,
+                       stall_iterations=stall if stall is None or refine_stall is None
+                       else refine_stall)
+    if not (refine_first and refine):
+        return _stack_run(stack, spec, opts, agents, iterations, rng, guesses, refine, callback,
+                          refine_cb, refine_callback is not None, stall, stall_tol,
+                          optimiser_stall, refine_opts)
+    S = len(stack)
+    f = np.asarray(stack(guesses, np.arange(S)), float)
+    ref = refine_population(stack, guesses, rng, iterations=refine, callback=refine_cb,
+                            **refine_opts)
+    x = guesses.copy()
+    better = ref.fun < f
+    x[better], f[better] = ref.x[better], ref.fun[better]
+    history, nfev = np.minimum(ref.history, np.sum(f)), S + ref.nfev
+    status = PlanStatus.STOPPED if ref.status == 1 else PlanStatus.OK
+    todo = np.flatnonzero(~np.isfinite(f))  # a middle point still inside: not a local fix
+    message = "the windows refined from their seeds"
+    if len(todo) and status == PlanStatus.OK:
+        part = _StackPart(stack, todo)
+
+        def over(cb, f_done):  # the part's callback as the whole stack's
+            if cb is None:
+                return None
+
+            def whole(it, total, X):
+                full = x.copy()
+                full[todo] = X
+                return cb(len(history) + it, f_done + total, full)
+            return whole
+
+        f_rest = float(np.sum(np.delete(f, todo)))
+        r = _stack_run(part, spec, opts, agents, iterations, rng, x[todo], refine,
+                       over(callback, f_rest), over(refine_cb, f_rest),
+                       refine_callback is not None, stall, stall_tol, optimiser_stall,
+                       refine_opts)
+        ft = np.asarray(stack(r.x, todo), float)
+        better = ft < f[todo]
+        x[todo[better]], f[todo[better]] = r.x[better], ft[better]
+        history = np.concatenate([history, f_rest + np.minimum(r.history, np.sum(f[todo]))])
+        nfev += r.nfev + len(todo)
+        status, message = r.status, r.message
+        opts = r.options
+    return Run(x, history, nfev, status, message, dict(opts, num_populations=1))
+
+
+def _stack_run(stack, spec, opts, agents, iterations, rng, guesses, refine, callback, refine_cb,
+               own_share, stall, stall_tol, optimiser_stall, refine_opts) -> Run:
+    """
+    The optimiser on every window of ``stack`` (one population each), then the refinement.
+
+    ``own_share``: the refinement has a callback of its own (a time share) and runs even where
+    the optimiser's stopped it.
+    """
+    opts = dict(opts)
+    S = len(stack)
     init = np.empty((S, agents, stack.dim))
     for s in range(S):
         noise = rng.normal(0.0, GRID_SEED_NOISE, (agents - 1, stack.dim))
@@ -124,14 +181,9 @@ def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, ref
     x, f = np.array(res.x), np.array(res.fun)
     history, nfev = res.history, res.nfev
     status = PlanStatus.STOPPED if res.status == 1 else PlanStatus.OK
-    if refine and (status == PlanStatus.OK or refine_callback is not None):
-        ref = refine_population(
-            stack, x, rng, iterations=refine,
-            callback=callback if refine_callback is None else refine_callback,
-            iteration_offset=res.nit, sigma0=REFINE_SIGMA,
-            stall_iterations=stall if stall is None or refine_stall is None else refine_stall,
-            stall_tol=stall_tol, independent=True,
-        )
+    if refine and (status == PlanStatus.OK or own_share):
+        ref = refine_population(stack, x, rng, iterations=refine, callback=refine_cb,
+                                iteration_offset=res.nit, **refine_opts)
         better = ref.fun < f
         x[better] = ref.x[better]
         history = np.concatenate([history, np.minimum(ref.history, np.sum(f))])
@@ -139,6 +191,23 @@ def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, ref
         if ref.status == 1:
             status = PlanStatus.STOPPED
     return Run(x, history, nfev, status, res.message, dict(opts, num_populations=1))
+
+
+class _StackPart:
+    """Windows ``rows`` of a stack as a stack of their own (rows of a call by ``rows[which]``)."""
+
+    def __init__(self, stack, rows):
+        self.stack, self.rows = stack, np.asarray(rows, int)
+        self.dim, self.lower, self.upper = stack.dim, stack.lower, stack.upper
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def __call__(self, X, which=None):
+        return self.stack(X, self.rows if which is None else self.rows[np.asarray(which, int)])
+
+    def gradient(self, X, which):
+        return self.stack.gradient(X, self.rows[np.asarray(which, int)])
 
 
 def _seeded_population(cost, algorithm, opts, agents, rng, guess, on_grid) -> np.ndarray:

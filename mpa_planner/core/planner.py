@@ -81,6 +81,13 @@ STACK_REFINE_STALL = 3
 #: a time-limited plan starts another attempt (GRID_ATTEMPTS) only with this fraction of its
 #: limit left (its route is kept, but its seed, windows and certificate take time)
 ATTEMPT_TIME_LEFT = 0.1
+#: a stack's windows are refined from their seeds first, and the optimiser runs only on those
+#: whose cost the refinement leaves infinite (``optimise_stack(refine_first=True)``): on the
+#: MovingAI maps the stacks' MPA, run first, ended at its seed in every window (the same lengths
+#: without it), and run after the refinement on the windows it left uncertified (their fixed
+#: context's violation) it certified none
+STACK_REFINE_FIRST = True
+STACK_REFINE_FIRST = True
 
 
 def plan(
@@ -548,7 +555,8 @@ def _run_stack(scene, args, sweep, ws, done, count, plan_margin, opts, rng, rout
     r = optimise_stack(stack, args.algorithm, opts, args.num_agents, args.max_iterations, rng,
                        guesses, refine_w, mpa_cb, stall=_stall(args, route),
                        refine_callback=refine_cb, stall_tol=WINDOW_STALL_TOL,
-                       optimiser_stall=STACK_OPTIMISER_STALL, refine_stall=STACK_REFINE_STALL)
+                       optimiser_stall=STACK_OPTIMISER_STALL, refine_stall=STACK_REFINE_STALL,
+                       refine_first=STACK_REFINE_FIRST)
     for w, (cost, sub, _), xs in zip(ws, made, stack.unpad(r.x)):
         _accept_window(args, sweep, w, cost, sub.full(xs), run)
     _ended(run, r, shares, count)

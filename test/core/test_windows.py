@@ -334,3 +334,61 @@ def test_a_stacks_gradient_is_its_length_s_where_clear_and_descends_where_not():
     _, made = _sweep_windows(sc, margin, costs)
     assert WindowStack([made[k][0][1] for k in window_stacks(len(made))[0]]).gradient(
         X[:1], [0]) is None
+
+
+def test_a_stacks_optimiser_runs_only_on_the_windows_the_refinement_leaves_infinite(monkeypatch):
+    # refine_first: every window refined from its seed; MPA (then a second refinement) only on
+    # the windows whose cost is still infinite (a middle point in a wall), evaluated by theirs
+    from mpa_planner.core import optimise as op
+    from mpa_planner.core.optimizers import OPTIMIZERS
+
+    sc, grid, margin = _maze_pair()
+    res = plan(sc, margin=margin, seed=0)
+    stack, guesses = _stack_at(sc, res.middle_points.ravel(), res.knots_t,
+                               res.settings["num_interpolation_points"], margin)
+    spec = OPTIMIZERS["mpa"]
+    calls = []
+
+    def minimize(fun, lower, upper, **kw):
+        calls.append(kw["num_populations"])
+        return spec.minimize(fun, lower, upper, **kw)
+
+    monkeypatch.setitem(OPTIMIZERS, "mpa", __import__("dataclasses").replace(spec,
+                                                                           minimize=minimize))
+    run = op.optimise_stack(stack, "mpa", {}, 6, 20, np.random.default_rng(0), guesses, 30,
+                            None, stall=5, refine_first=True)
+    assert calls == []  # the seeds' windows are all finite: refined only
+    f0, f = stack(guesses), stack(run.x)
+    assert np.all(np.isfinite(f)) and np.all(f <= f0)
+    # one window's middle point moved into a wall, and a refinement that moves nothing
+    bad = guesses.copy()
+    wall = grid.cell_centres(*np.argwhere(grid.occupied)[[len(np.argwhere(grid.occupied)) // 2]].T)
+    s = 1
+    bad[s, 2:4] = wall[0]
+    assert np.isinf(stack(bad)[s]) and np.isfinite(np.delete(stack(bad), s)).all()
+    real_refine = op.refine_population
+    first = []
+
+    def refine(fun, starts, rng, **kw):
+        if not first:  # the first pass leaves every start where it is
+            first.append(True)
+            from scipy.optimize import OptimizeResult
+            fs = np.asarray(fun(starts, np.arange(len(starts))), float)
+            return OptimizeResult(x=starts.copy(), fun=fs, nfev=len(starts), nit=1,
+                                  history=np.array([fs.sum()]), status=0)
+        return real_refine(fun, starts, rng, **kw)
+
+    monkeypatch.setattr(op, "refine_population", refine)
+    seen = []
+    real_call = WindowStack.__call__
+    monkeypatch.setattr(WindowStack, "__call__",
+                        lambda self, X, which=None: seen.append(None if which is None else
+                                                                tuple(np.atleast_1d(which)))
+                        or real_call(self, X, which))
+    run = op.optimise_stack(stack, "mpa", {}, 6, 20, np.random.default_rng(0), bad, 30, None,
+                            stall=5, refine_first=True)
+    assert calls == [1]  # one population: the one window left infinite
+    full = tuple(range(len(stack)))
+    after = seen[len(seen) - seen[::-1].index(full):]  # past the first pass's evaluations
+    assert after and all(w == (s,) for w in after)
+    np.testing.assert_array_equal(np.delete(run.x, s, axis=0), np.delete(bad, s, axis=0))
