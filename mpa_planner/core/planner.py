@@ -533,9 +533,10 @@ def _run_stack(scene, args, sweep, ws, done, count, plan_margin, opts, rng, rout
     """
     Optimise windows ``ws`` (disjoint, none another's context) of ``sweep`` at once.
 
-    One :class:`~mpa_planner.core.window_stack.WindowStack` of their sub-problems, one optimiser
-    run of one population a window and one refinement of them all (``optimise_stack``); then
-    each window as :func:`_run_window` ends one. ``done``: windows of the sweep run before.
+    One :class:`~mpa_planner.core.window_stack.WindowStack` of their sub-problems, one refinement
+    of them all and an optimiser run (one population a window) on those it leaves infinite
+    (``optimise_stack(refine_first=STACK_REFINE_FIRST)``); then each window as
+    :func:`_run_window` ends one. ``done``: windows of the sweep run before.
     """
     spline = sweep.spline()
     made = [_window_cost(scene, args, sweep, w, plan_margin, spline) for w in ws]
