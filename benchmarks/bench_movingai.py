@@ -151,11 +151,13 @@ def main(argv=None) -> int:
         d = run_map(args.dir, name, MAPS[name], args.pairs, args.time_limit,
                     not args.no_reference)
         failed = ", ".join(f"{k} {v}" for k, v in sorted(d["codes"].items())) or "-"
+        ratio, worst = ((f"{d['ratio']:.4f}", f"{d['worst']:.4f}") if d["ratio"] == d["ratio"]
+                        else ("-", "-"))  # (no reference: --no-reference, or none certified)
         print(f"| {d['name']} | {d['size']} | {d['margin']:g} | {d['n']} "
               f"| {d['ok']}/{d['n']} ({100 * d['ok'] / d['n']:.0f} %) | {d['bad']} | {failed} "
               f"| {d['tight']} "
               f"| {d['first']:.2f} | {d['median']:.2f} | {d['p99']:.2f} | {d['tmax']:.2f} "
-              f"| {d['over']} | {d['ratio']:.4f} | {d['worst']:.4f} | {d['rss']:.0f} |",
+              f"| {d['over']} | {ratio} | {worst} | {d['rss']:.0f} |",
               flush=True)
     return 0
 
