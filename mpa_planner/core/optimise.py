@@ -159,7 +159,7 @@ def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, ref
 def _stack_run(stack, spec, opts, agents, iterations, rng, guesses, refine, callback, refine_cb,
                own_share, stall, stall_tol, optimiser_stall, refine_opts) -> Run:
     """
-    The optimiser on every window of ``stack`` (one population each), then the refinement.
+    Run the optimiser on every window of ``stack`` (one population each), then the refinement.
 
     ``own_share``: the refinement has a callback of its own (a time share) and runs even where
     the optimiser's stopped it.

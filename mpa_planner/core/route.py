@@ -202,12 +202,12 @@ class SegmentChecker:
 
     def lattice_verdicts(self, p: np.ndarray, qs: np.ndarray, within: float) -> np.ndarray | None:
         """
-        Judge segments ``p -> qs[k]`` (``qs`` ``(K, 2)``, ``p`` ``(2,)`` or ``(K, 2)``) at
-        ``within`` by the map's lattice.
+        Judge segments ``p -> qs[k]`` (``qs`` ``(K, 2)``) at ``within`` by the map's lattice.
 
-        ``(K,)`` int8: 1 clear (clearance >= ``within``), 0 not, -1 open (ask :meth:`clearance`);
-        each as :meth:`clearance` would find from the same samples. None without a map or with
-        circles (then ask :meth:`clearance` for each).
+        ``p`` ``(2,)``, or one start a segment ``(K, 2)``. ``(K,)`` int8: 1 clear (clearance >=
+        ``within``), 0 not, -1 open (ask :meth:`clearance`); each as :meth:`clearance` would find
+        from the same samples. None without a map or with circles (then ask :meth:`clearance` for
+        each).
         """
         if self.grid is None or not len(self.squares) or len(self.circles):
             return None

@@ -202,8 +202,8 @@ class _ShortJumps:
     def __init__(self, pts, checker, margin: float, costs, cost_weight: float,
                  resolution: float, upto):
         self.pts, self.checker, self.margin = pts, checker, margin
-        self.costs, self.cost_weight, self.resolution, self.upto = (costs, cost_weight,
-                                                                     resolution, upto)
+        self.costs, self.cost_weight = costs, cost_weight
+        self.resolution, self.upto = resolution, upto
         self.lo = self.hi = 0
         self.verdicts = self.cheap = None
         self.usable = True

@@ -353,8 +353,8 @@ def test_a_stacks_optimiser_runs_only_on_the_windows_the_refinement_leaves_infin
         calls.append(kw["num_populations"])
         return spec.minimize(fun, lower, upper, **kw)
 
-    monkeypatch.setitem(OPTIMIZERS, "mpa", __import__("dataclasses").replace(spec,
-                                                                           minimize=minimize))
+    import dataclasses
+    monkeypatch.setitem(OPTIMIZERS, "mpa", dataclasses.replace(spec, minimize=minimize))
     run = op.optimise_stack(stack, "mpa", {}, 6, 20, np.random.default_rng(0), guesses, 30,
                             None, stall=5, refine_first=True)
     assert calls == []  # the seeds' windows are all finite: refined only
