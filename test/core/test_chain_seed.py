@@ -15,7 +15,8 @@ from mpa_planner.core.planner import _planning_slack
 from mpa_planner.core.route import find_route
 from mpa_planner.core.seeding import (CHAIN_SEED_ABOVE, chain_route_points, grid_route_points,
                                       seed_clearance, seed_shortfall, tighten_chain)
-from occupied_cells import cell_clearance  # test/core's helper
+from block_maps import random_blocks  # test/core's helpers
+from occupied_cells import cell_clearance
 
 
 def _narrow_maze():
@@ -158,17 +159,8 @@ def test_the_grazing_points_of_all_legs_at_once_are_each_legs_own():
     flank from the leg's ends, and its point's clearance bound is within PUSH_ROOM_CELLS cells of
     the margin.
     """
-    rng = np.random.default_rng(0)
-    data = np.zeros((60, 60), dtype=np.int8)
-    for _ in range(25):
-        r, c = rng.integers(0, 56, 2)
-        h, w = rng.integers(1, 5, 2)
-        data[r:r + h, c:c + w] = 100
-    data[:6, :6] = data[-6:, -6:] = 0
-    res = 0.1
-    grid = map_from_grid(data, res)
-    sc = Scene((0.25, 0.25), (5.75, 5.75), (), grid.bounds, grid=grid)
-    margin = 0.15
+    sc = random_blocks(0)
+    res, margin = sc.grid.resolution, 0.15
     corners = find_route(sc, margin).corners
     flank = seeding.FLANK_CELLS * res
     every = seeding._grazing(sc, corners, margin, res, flank)

@@ -8,21 +8,11 @@ from mpa_planner.core.grid import scene_from_grid
 from mpa_planner.core.route import SegmentChecker, find_route
 from mpa_planner.core.route_polish import shortcut
 
-from occupied_cells import cell_clearance  # test/core's helper
+import block_maps  # test/core's helpers
+from block_maps import random_blocks as _scene
+from occupied_cells import cell_clearance
 
-RES, MARGIN = 0.1, 0.15
-
-
-def _scene(seed):
-    """Return a 60 x 60-cell map of random blocks, start and goal in opposite corners."""
-    rng = np.random.default_rng(seed)
-    data = np.zeros((60, 60), dtype=np.int8)
-    for _ in range(25):
-        r, c = rng.integers(0, 56, 2)
-        h, w = rng.integers(1, 5, 2)
-        data[r:r + h, c:c + w] = 100
-    data[:6, :6] = data[-6:, -6:] = 0
-    return scene_from_grid(data, RES, start=(0.25, 0.25), goal=(5.75, 5.75))
+RES, MARGIN = block_maps.RES, 0.15
 
 
 def _chain(scene):
