@@ -117,14 +117,10 @@ def optimise_stack(stack, algorithm, opts, agents, iterations, rng, guesses, ref
         return _stack_run(stack, spec, opts, agents, iterations, rng, guesses, refine, callback,
                           refine_cb, refine_callback is not None, stall, stall_tol,
                           optimiser_stall, refine_opts)
-    S = len(stack)
-    f = np.asarray(stack(guesses, np.arange(S)), float)
     ref = refine_population(stack, guesses, rng, iterations=refine, callback=refine_cb,
-                            **refine_opts)
-    x = guesses.copy()
-    better = ref.fun < f
-    x[better], f[better] = ref.x[better], ref.fun[better]
-    history, nfev = np.minimum(ref.history, np.sum(f)), S + ref.nfev
+                            **refine_opts)  # (each start's best: never dearer than its guess)
+    x, f = np.array(ref.x), np.array(ref.fun)
+    history, nfev = ref.history, ref.nfev
     status = PlanStatus.STOPPED if ref.status == 1 else PlanStatus.OK
     todo = np.flatnonzero(~np.isfinite(f))  # a middle point still inside: not a local fix
     message = "the windows refined from their seeds"
