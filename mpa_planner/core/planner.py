@@ -87,7 +87,6 @@ ATTEMPT_TIME_LEFT = 0.1
 #: without it), and run after the refinement on the windows it left uncertified (their fixed
 #: context's violation) it certified none
 STACK_REFINE_FIRST = True
-STACK_REFINE_FIRST = True
 
 
 def plan(
