@@ -123,13 +123,13 @@ def shortcut(pts: np.ndarray, checker, margin: float, costs=None, cost_weight: f
         upto = np.concatenate([[0.0], np.cumsum(steps)])
 
     def cheap_enough(i, js):  # (len(js),) bool: no dearer than the steps they replace
+        # (i: one start, or one a jump)
         if cost_weight > 0:
             dear = _segment_costs(costs, cost_weight, resolution, pts[i], pts[js])
             return dear <= (upto[js] - upto[i]) * (1 + 1e-9)
         return np.ones(len(js), dtype=bool)
 
-    short = _ShortJumps(pts, checker, m, costs, cost_weight, resolution,
-                        None if cost_weight <= 0 else upto)
+    short = _ShortJumps(pts, checker, m, cheap_enough)
     last = [SHORT_JUMPS + 1]  # the walk's last jump (points)
 
     def first_refused(i, js):
@@ -193,17 +193,14 @@ class _ShortJumps:
 
     :meth:`at` ``(i)`` -> ``(verdicts, cheap)`` ``(SHORT_JUMPS + 1,)``: of the jump ``i -> i + k``
     (``i + k < n``), the lattice's verdict (as :meth:`~.route.SegmentChecker.lattice_verdicts`:
-    1, 0, -1 open) and, with ``cost_weight``, whether it is no dearer than the steps it replaces
-    (``upto``: the chain's cost up to each point); None when the checker has no lattice
-    verdicts. Computed a chunk of points at a time, from the first point asked beyond the last
-    chunk (the walk asks in order).
+    1, 0, -1 open) and ``cheap_enough(starts, ends)`` (the shortcut's cost test); None when the
+    checker has no lattice verdicts. Computed a chunk of points at a time, from the first point
+    asked beyond the last chunk (the walk asks in order).
     """
 
-    def __init__(self, pts, checker, margin: float, costs, cost_weight: float,
-                 resolution: float, upto):
+    def __init__(self, pts, checker, margin: float, cheap_enough):
         self.pts, self.checker, self.margin = pts, checker, margin
-        self.costs, self.cost_weight = costs, cost_weight
-        self.resolution, self.upto = resolution, upto
+        self.cheap_enough = cheap_enough
         self.lo = self.hi = 0
         self.verdicts = self.cheap = None
         self.usable = True
@@ -235,9 +232,6 @@ class _ShortJumps:
                 self.usable = False
                 return False
             verdicts[i - i0, k] = v
-            if self.cost_weight > 0:
-                dear = _segment_costs(self.costs, self.cost_weight, self.resolution, pts[i],
-                                      pts[i + k])
-                cheap[i - i0, k] = dear <= (self.upto[i + k] - self.upto[i]) * (1 + 1e-9)
+            cheap[i - i0, k] = self.cheap_enough(i, i + k)
         self.lo, self.hi, self.verdicts, self.cheap = i0, hi, verdicts, cheap
         return True
