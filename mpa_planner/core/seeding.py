@@ -202,20 +202,20 @@ def grid_route_points(
         if n <= max_points or flank > legs.sum():
             break
         flank *= GRADE
-    legs_pts, at, normals = [], [], []
+    u = _units(np.diff(pts, axis=0))  # each leg's direction
+    legs_pts, at = [], []
     for i, (f, fg) in enumerate(fracs):
         a, b = pts[i], pts[i + 1]
         legs_pts.append(a + f[:, None] * (b - a))
         j = np.flatnonzero(np.isin(f, fg))
         at.append(np.column_stack([np.full(len(j), i), j]))
-        normals.append(np.broadcast_to(_normal(b - a), (len(j), 2)))
     at = np.vstack(at)
-    if len(at):  # the grazing points, each moved from its leg, either way
-        moved = _push(scene, np.array([legs_pts[i][j] for i, j in at]), np.vstack(normals),
-                      margin, room, both=True)
+    if len(at):  # the grazing points, each moved across its leg, either way
+        normals = np.column_stack([-u[at[:, 0], 1], u[at[:, 0], 0]])
+        moved = _push(scene, np.array([legs_pts[i][j] for i, j in at]), normals, margin, room,
+                      both=True)
         for (i, j), q in zip(at, moved):
             legs_pts[i][j] = q
-    u = _units(np.diff(pts, axis=0))
     turns = _push(scene, pts[1:-1], _units(u[:-1] - u[1:]), margin, room)  # outwards
     out = []
     for i, leg in enumerate(legs_pts):
@@ -226,16 +226,6 @@ def grid_route_points(
     if len(x) < MIN_MIDDLE_POINTS:  # a short route: the paper's N
         return route_points(np.vstack([scene.start, x, scene.goal]), MIN_MIDDLE_POINTS)
     return x[:max_points].ravel()
-
-
-def _unit(v):
-    n = float(np.hypot(*v))
-    return v / n if n > 0 else np.zeros(2)
-
-
-def _normal(v):
-    u = _unit(v)
-    return np.array([-u[1], u[0]])
 
 
 def _units(v):
