@@ -245,18 +245,21 @@ class WindowStack:
         d = self._squares.distances(z.reshape(-1).take(idx), need.reshape(-1).take(idx))
         nd = need.reshape(-1).take(idx)
         bad = d < nd
-        G = np.zeros(A.shape)
         penalty = self._penalty[which]
+        rows = idx[bad]  # the violating samples' flat (window, sample)
         v = np.maximum(box, 0.0).sum(axis=1)
-        if bad.any():
-            rows = idx[bad]
+        v += np.bincount(rows // M, weights=self._squares._excess(d, nd, np.flatnonzero(bad)),
+                         minlength=len(which))
+        G = np.zeros(A.shape)
+        grow = (1.0 + penalty * v)[:, None] * 2.0 / np.where(es > 0, es, np.inf)
+        G[:, at.hx] = grow * hx  # the length's
+        G[:, at.hy] = grow * hy
+        G[:, at.box] = (penalty * length)[:, None] * (box > 0)
+        if len(rows):  # their terms' (after the length's: the half chords' rows add up)
             reach = int(np.ceil(float(nd[bad].max()) / self._squares.res))
             off = self._squares.offsets(z.reshape(-1).take(rows), min(reach, CELL_SEARCH_MAX))
-            inv_s2 = self._squares.inv_s2
-            v += np.bincount(rows // M, weights=self._squares._excess(d, nd, np.flatnonzero(bad)),
-                             minlength=len(which))
             s_of, m_of = np.divmod(rows, M)
-            scale = 2.0 * inv_s2 * (penalty * length)[s_of]  # d cost / d (T^2 - d^2)
+            scale = 2.0 * self._squares.inv_s2 * (penalty * length)[s_of]  # d cost / d (T^2 - d^2)
             G[s_of, at.qx.start + m_of] = -scale * off.real
             G[s_of, at.qy.start + m_of] = -scale * off.imag
             # T^2: the longer of the two half chords at the sample, and (margin + dev)^2
@@ -269,10 +272,6 @@ class WindowStack:
             ar = np.arange(len(which))
             G[ar, at.cx.start + top] += sw * cx[ar, top]
             G[ar, at.cy.start + top] += sw * cy[ar, top]
-        grow = (1.0 + penalty * v)[:, None] * 2.0 / np.where(es > 0, es, np.inf)
-        G[:, at.hx] = grow * hx
-        G[:, at.hy] = grow * hy
-        G[:, at.box] = (penalty * length)[:, None] * (box > 0)
         return np.einsum("srd,sr->sd", F, G)
 
     def _offer(self, X, which, v, cost, length) -> None:
