@@ -437,7 +437,7 @@ def tighten_chain(scene, x: np.ndarray, margin: float, room: float,
         q = np.concatenate([c, 0.5 * (c + before), 0.5 * (c + after)])
         return grid.near_clearance(q, reach).reshape(3, -1).min(axis=0)
 
-    cur = p[1:-1].copy()
+    cur = p[1:-1]  # (a view: the round's moves are p's)
     here = np.minimum(least(cur, p[:-2], p[2:]), need)
     # a point that did not move in a round, nor its neighbours, would be refused again: only
     # the others are tried (the same result, at the cost of the chain's moving part)
@@ -457,12 +457,11 @@ def tighten_chain(scene, x: np.ndarray, margin: float, room: float,
             h_act = np.where(ok, np.minimum(c, need), h_act)
             moved |= ok
         cur[active], here[active] = c_act, h_act
-        p[1:-1] = cur
         near = np.zeros(len(cur) + 2, dtype=bool)  # a moved point and its two neighbours
         for k in (0, 1, 2):
             near[active[moved] + k] = True
         active = np.flatnonzero(near[1:-1])
-    return cur.ravel()
+    return cur.ravel().copy()
 
 
 def seed_clearance(scene, x: np.ndarray, spacing: float, reach: int = 2) -> float:
